@@ -1,0 +1,1 @@
+"""One module per subcommand; see `qubot_fleet.cli` for the protocol a module follows."""

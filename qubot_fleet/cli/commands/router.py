@@ -1,0 +1,23 @@
+"""`qubot-fleet router`: run a zenoh router on this host."""
+
+from __future__ import annotations
+
+import argparse
+
+COMMAND = ("router",)
+HELP = "run a zenoh router (one per host; processes connect to it)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from qubot_fleet.mesh.session import add_mesh_arguments
+
+    add_mesh_arguments(parser, default_mode="router")
+
+
+def run(args: argparse.Namespace) -> int:
+    from qubot_fleet.mesh.session import options_from_args
+    from qubot_fleet.nodes.lifecycle import StopFlag
+    from qubot_fleet.nodes.router import run_router
+
+    opts = options_from_args(args)
+    return run_router(opts, StopFlag())

@@ -1,0 +1,345 @@
+"""Learners with one interface, each vectorised across a batch of seeds.
+
+Why a batch: the paper's Fig. 4 is a curve over many runs; running 20 seeds as one
+numpy pass makes the whole sweep take seconds.  Every table has a leading seed axis:
+``(B, S, A)`` for amplitudes or Q values, ``(B, S)`` for state values.
+
+Why one random stream per seed: seed ``k`` gives the same run whether it is trained
+alone (``train(..., seed=k)``) or as one member of a batch, because a seed only draws
+from its own Generator and only while its own episode is running.
+
+The interface (all array arguments are for the seeds listed in ``idx``):
+
+* ``act(idx, s) -> a``: choose actions in states ``s`` (explores).
+* ``update(idx, s, a, r, s2, done)``: learn from one transition each.
+* ``begin_episode(idx)``: forget per-episode state (SARSA's pending action).
+* ``greedy() -> (B, S)``: the greedy action per state; ``values() -> (B, S)``;
+  ``table() -> (B, S, A)``: what the learner keeps per action (|C_a|^2 or Q).
+
+Algorithms:
+
+* ``qrl``: the paper's rule.  The action register of each state is sum_a C_a |a>;
+  acting measures it (probability |C_a|^2, the register collapses to |a>).
+  V(s) <- V(s) + alpha (r + gamma V(s') - V(s)); C_a <- exp(lambda (r + V(s'))) C_a,
+  renormalised.  The C_a stay real and positive, so they are kept as log|C_a|.
+* ``qrl-grover``: the 2008 rule (Dong, Chen, Li, Tarn).  Same V update; the chosen
+  action is amplified by L = int(k (r + V(s'))) Grover iterations U_{a0} U_a,
+  L clipped to [0, grover_iterations_cap(N_a)], through qubot_fleet.quantum.grover.
+* ``q-learning`` and ``sarsa``: the classical baselines, with epsilon-greedy or
+  softmax (Boltzmann) exploration.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from qubot_fleet.quantum.grover import amplify, grover_iterations_cap
+
+__all__ = [
+    "ALGORITHMS",
+    "EXPLORATIONS",
+    "DEFAULT_HYPER",
+    "Learner",
+    "QRL",
+    "QRLGrover",
+    "QLearning",
+    "Sarsa",
+    "SeedStreams",
+    "make_learner",
+    "parse_algorithm",
+]
+
+ALGORITHMS: tuple[str, ...] = ("qrl", "qrl-grover", "q-learning", "sarsa")
+EXPLORATIONS: tuple[str, ...] = ("epsilon", "softmax")
+
+# Defaults per algorithm (alpha is always passed explicitly).  Chosen once on the
+# shipped map by the sweep in docs/learning.md; the same for every seed and map.
+DEFAULT_HYPER: dict[str, dict[str, float]] = {
+    "qrl": {"gamma": 0.99, "lam": 0.05},
+    "qrl-grover": {"gamma": 0.99, "k": 0.05},
+    "q-learning": {"gamma": 0.99, "epsilon": 0.1, "tau": 2.0},
+    "sarsa": {"gamma": 0.99, "epsilon": 0.1, "tau": 2.0},
+}
+
+
+def parse_algorithm(name: str, exploration: str | None = None) -> tuple[str, str | None]:
+    """Split ``"q-learning-softmax"`` into ("q-learning", "softmax"); validate both parts.
+
+    The quantum learners take no exploration (measurement is their exploration).
+    """
+    base, explore = name, exploration
+    for e in EXPLORATIONS:
+        if name.endswith("-" + e) and name[: -len(e) - 1] in ("q-learning", "sarsa"):
+            base = name[: -len(e) - 1]
+            if explore is not None and explore != e:
+                raise ValueError(f"algorithm {name!r} contradicts exploration={exploration!r}")
+            explore = e
+    if base not in ALGORITHMS:
+        names = list(ALGORITHMS) + [f"{b}-softmax" for b in ("q-learning", "sarsa")]
+        raise ValueError(f"unknown algorithm {name!r}; expected one of {', '.join(names)}")
+    if base.startswith("qrl"):
+        if explore is not None:
+            raise ValueError(f"{base} explores by measurement; exploration={explore!r} does not apply")
+        return base, None
+    explore = explore or "epsilon"
+    if explore not in EXPLORATIONS:
+        raise ValueError(f"unknown exploration {explore!r}; expected one of {EXPLORATIONS}")
+    return base, explore
+
+
+class SeedStreams:
+    """One numpy Generator per seed; draws only for the seeds asked about."""
+
+    def __init__(self, seeds: Sequence[int]) -> None:
+        self.seeds = [int(s) for s in seeds]
+        if not self.seeds:
+            raise ValueError("need at least one seed")
+        self._gens = [np.random.default_rng(s) for s in self.seeds]
+
+    def __len__(self) -> int:
+        return len(self._gens)
+
+    def uniform(self, idx: np.ndarray, k: int) -> np.ndarray:
+        """(len(idx), k) uniforms in [0, 1), row i from seed idx[i]'s own stream."""
+        if len(idx) == 0:
+            return np.empty((0, k))
+        return np.stack([self._gens[i].random(k) for i in idx])
+
+
+def _sample(p: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Inverse-CDF sampling of one action per row of probabilities p (rows sum to 1)."""
+    cdf = np.cumsum(p, axis=1)
+    cdf[:, -1] = np.inf  # rounding must never make the last action unreachable
+    return np.argmax(cdf > u[:, None], axis=1)
+
+
+def _argmax_random_ties(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Row-wise argmax breaking exact ties with the uniforms u (shape like x)."""
+    best = x == x.max(axis=1, keepdims=True)
+    return np.argmax(np.where(best, u + 1.0, 0.0), axis=1)
+
+
+class Learner:
+    """Shared shape and V table; subclasses implement the action part."""
+
+    name = "learner"
+
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float, gamma: float) -> None:
+        if not 0.0 < alpha <= 1.0:
+            raise ValueError(f"alpha must be in (0, 1], got {alpha!r}")
+        if not 0.0 <= gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
+        self.rng = SeedStreams(seeds)
+        self.n_seeds = len(self.rng)
+        self.n_states = int(n_states)
+        self.n_actions = int(n_actions)
+        self.alpha = float(alpha)
+        self.gamma = float(gamma)
+
+    def begin_episode(self, idx: np.ndarray) -> None:
+        """Nothing to forget by default."""
+
+    def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def update(self, idx: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, s2: np.ndarray, done: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def table(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def values(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def greedy(self) -> np.ndarray:
+        """Greedy action per state (first action on ties): (B, S)."""
+        return np.argmax(self.table(), axis=2)
+
+
+class _ValueLearner(Learner):
+    """The TD(0) state-value part shared by both QRL rules."""
+
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float, gamma: float) -> None:
+        super().__init__(n_states, n_actions, seeds, alpha, gamma)
+        self.V = np.zeros((self.n_seeds, self.n_states))
+
+    def _td_update(self, idx: np.ndarray, s: np.ndarray, r: np.ndarray, s2: np.ndarray, done: np.ndarray) -> np.ndarray:
+        """V(s) <- V(s) + alpha (r + gamma V(s') - V(s)); returns r + V(s') for the action rule."""
+        v_next = np.where(done, 0.0, self.V[idx, s2])
+        self.V[idx, s] += self.alpha * (r + self.gamma * v_next - self.V[idx, s])
+        # The pseudocode updates V(s) first, so a blocked move (s' = s) sees the new V.
+        return r + np.where(done, 0.0, self.V[idx, s2])
+
+    def values(self) -> np.ndarray:
+        return self.V.copy()
+
+
+class QRL(_ValueLearner):
+    """The paper's QRL: collapse to act, exp(lambda (r + V(s'))) to reinforce."""
+
+    name = "qrl"
+
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float, gamma: float = 0.99, lam: float = 0.05) -> None:
+        super().__init__(n_states, n_actions, seeds, alpha, gamma)
+        if not np.isfinite(lam) or lam <= 0:
+            raise ValueError(f"lam (lambda) must be > 0, got {lam!r}")
+        self.lam = float(lam)
+        # log|C_a|, uniform start: |C_a| = 1/sqrt(N_a).
+        self.log_amp = np.full((self.n_seeds, self.n_states, self.n_actions), -0.5 * np.log(self.n_actions))
+
+    def probabilities(self, idx: np.ndarray | slice = slice(None), s: np.ndarray | slice = slice(None)) -> np.ndarray:
+        return np.exp(2.0 * self.log_amp[idx, s])
+
+    def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
+        u = self.rng.uniform(idx, 1)[:, 0]
+        return _sample(np.exp(2.0 * self.log_amp[idx, s]), u)
+
+    def update(self, idx, s, a, r, s2, done) -> None:
+        target = self._td_update(idx, s, r, s2, done)
+        row = self.log_amp[idx, s]  # (n, A) copy
+        row[np.arange(len(idx)), a] += self.lam * target
+        # Renormalise sum |C_a|^2 = 1 in log space (log-sum-exp with the max taken out).
+        two = 2.0 * row
+        top = two.max(axis=1, keepdims=True)
+        row -= 0.5 * (top + np.log(np.exp(two - top).sum(axis=1, keepdims=True)))
+        self.log_amp[idx, s] = row
+
+    def table(self) -> np.ndarray:
+        return np.exp(2.0 * self.log_amp)
+
+    def amplitudes(self) -> np.ndarray:
+        """C_a (real, positive): (B, S, A)."""
+        return np.exp(self.log_amp)
+
+
+class QRLGrover(_ValueLearner):
+    """The 2008 QRL: L = int(k (r + V(s'))) Grover iterations on the chosen action."""
+
+    name = "qrl-grover"
+
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float, gamma: float = 0.99, k: float = 0.05) -> None:
+        super().__init__(n_states, n_actions, seeds, alpha, gamma)
+        if not np.isfinite(k) or k <= 0:
+            raise ValueError(f"k must be > 0, got {k!r}")
+        self.k = float(k)
+        self.cap = grover_iterations_cap(self.n_actions)
+        self.amp = np.full((self.n_seeds, self.n_states, self.n_actions), 1.0 / np.sqrt(self.n_actions))
+        self.iterations_applied = 0  # total Grover iterations run: the oracle cost
+
+    def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
+        u = self.rng.uniform(idx, 1)[:, 0]
+        return _sample(self.amp[idx, s] ** 2, u)
+
+    def update(self, idx, s, a, r, s2, done) -> None:
+        target = self._td_update(idx, s, r, s2, done)
+        L = np.clip(np.floor(self.k * target), 0, self.cap).astype(np.int64)
+        go = L > 0
+        if np.any(go):
+            self.amp[idx[go], s[go]] = amplify(self.amp[idx[go], s[go]], a[go], L[go])
+            self.iterations_applied += int(L.sum())
+
+    def table(self) -> np.ndarray:
+        return self.amp**2
+
+    def amplitudes(self) -> np.ndarray:
+        return self.amp.copy()
+
+
+class _QTable(Learner):
+    """Q table with epsilon-greedy or softmax exploration."""
+
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float, gamma: float = 0.99,
+                 exploration: str = "epsilon", epsilon: float = 0.1, tau: float = 2.0) -> None:
+        super().__init__(n_states, n_actions, seeds, alpha, gamma)
+        if exploration not in EXPLORATIONS:
+            raise ValueError(f"unknown exploration {exploration!r}; expected one of {EXPLORATIONS}")
+        if not 0.0 <= epsilon <= 1.0:
+            raise ValueError(f"epsilon must be in [0, 1], got {epsilon!r}")
+        if not np.isfinite(tau) or tau <= 0:
+            raise ValueError(f"tau (softmax temperature) must be > 0, got {tau!r}")
+        self.exploration = exploration
+        self.epsilon = float(epsilon)
+        self.tau = float(tau)
+        self.name = f"{self.name}-softmax" if exploration == "softmax" else self.name
+        self.Q = np.zeros((self.n_seeds, self.n_states, self.n_actions))
+
+    def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
+        q = self.Q[idx, s]
+        u = self.rng.uniform(idx, 2 + self.n_actions)
+        if self.exploration == "softmax":
+            z = (q - q.max(axis=1, keepdims=True)) / self.tau
+            p = np.exp(z)
+            p /= p.sum(axis=1, keepdims=True)
+            return _sample(p, u[:, 0])
+        greedy = _argmax_random_ties(q, u[:, 2:])
+        explore = u[:, 0] < self.epsilon
+        random_a = np.minimum((u[:, 1] * self.n_actions).astype(np.int64), self.n_actions - 1)
+        return np.where(explore, random_a, greedy)
+
+    def values(self) -> np.ndarray:
+        return self.Q.max(axis=2)
+
+    def table(self) -> np.ndarray:
+        return self.Q.copy()
+
+
+class QLearning(_QTable):
+    """Off-policy TD control: Q(s,a) += alpha (r + gamma max_a' Q(s',a') - Q(s,a))."""
+
+    name = "q-learning"
+
+    def update(self, idx, s, a, r, s2, done) -> None:
+        nxt = np.where(done, 0.0, self.Q[idx, s2].max(axis=1))
+        self.Q[idx, s, a] += self.alpha * (r + self.gamma * nxt - self.Q[idx, s, a])
+
+
+class Sarsa(_QTable):
+    """On-policy TD control: the next action is chosen now and then taken."""
+
+    name = "sarsa"
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._pending = np.full(self.n_seeds, -1, dtype=np.int64)
+
+    def begin_episode(self, idx: np.ndarray) -> None:
+        self._pending[idx] = -1
+
+    def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
+        out = self._pending[idx].copy()
+        fresh = out < 0
+        if np.any(fresh):
+            out[fresh] = super().act(idx[fresh], s[fresh])
+        return out
+
+    def update(self, idx, s, a, r, s2, done) -> None:
+        a2 = np.zeros(len(idx), dtype=np.int64)
+        live = ~done
+        if np.any(live):
+            a2[live] = super().act(idx[live], s2[live])
+        nxt = np.where(done, 0.0, self.Q[idx, s2, a2])
+        self.Q[idx, s, a] += self.alpha * (r + self.gamma * nxt - self.Q[idx, s, a])
+        self._pending[idx] = np.where(done, -1, a2)
+
+
+def make_learner(algorithm: str, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float,
+                 exploration: str | None = None, **hyper: float) -> Learner:
+    """Build a learner by name (``qrl``, ``qrl-grover``, ``q-learning[-softmax]``, ``sarsa[-softmax]``).
+
+    ``hyper`` overrides DEFAULT_HYPER (gamma; lam for qrl; k for qrl-grover; epsilon and
+    tau for the baselines).  Unknown hyperparameters are an error, not ignored.
+    """
+    base, explore = parse_algorithm(algorithm, exploration)
+    params = dict(DEFAULT_HYPER[base])
+    unknown = set(hyper) - set(params)
+    if unknown:
+        raise ValueError(f"{base} takes no hyperparameter(s) {sorted(unknown)}; it takes {sorted(params)}")
+    params.update({k: float(v) for k, v in hyper.items()})
+    if base == "qrl":
+        return QRL(n_states, n_actions, seeds, alpha, **params)
+    if base == "qrl-grover":
+        return QRLGrover(n_states, n_actions, seeds, alpha, **params)
+    cls = QLearning if base == "q-learning" else Sarsa
+    return cls(n_states, n_actions, seeds, alpha, exploration=explore, **params)

@@ -1,0 +1,117 @@
+"""Open zenoh sessions from a JSON5 file, `ZENOH_CONFIG`, or the zenoh examples' flags.
+
+Precedence: `-c/--config FILE`, else the file named by `ZENOH_CONFIG`, else zenoh's
+defaults; then the flags on top. With no configuration at all a process works on one
+machine: it connects to a router on loopback (`qubot-fleet router`, port 7447), listens
+on loopback only, and multicast scouting is off, so nothing leaks onto the LAN.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
+DEFAULT_LISTEN = "tcp/127.0.0.1:0"
+MODES = ("peer", "client", "router")
+
+
+@dataclass
+class MeshOptions:
+    """What the mesh flags say; `None` leaves the config file's (or zenoh's) value."""
+
+    mode: str | None = None
+    connect: list[str] = field(default_factory=list)
+    listen: list[str] = field(default_factory=list)
+    config_file: str | None = None
+
+
+def add_mesh_arguments(parser: argparse.ArgumentParser, default_mode: str = "peer") -> None:
+    g = parser.add_argument_group("mesh (zenoh)")
+    g.add_argument("-m", "--mode", choices=MODES, default=None,
+                   help=f"zenoh session mode (default: {default_mode})")
+    g.add_argument("-e", "--connect", action="append", default=[], metavar="ENDPOINT",
+                   help=f"endpoint to connect to, repeatable (default: {DEFAULT_ROUTER})")
+    g.add_argument("-l", "--listen", action="append", default=[], metavar="ENDPOINT",
+                   help=f"endpoint to listen on, repeatable (default: {DEFAULT_LISTEN})")
+    g.add_argument("-c", "--config", default=None, metavar="FILE",
+                   help="zenoh JSON5 config file (default: $ZENOH_CONFIG if set)")
+    parser.set_defaults(_default_mode=default_mode)
+
+
+def options_from_args(args: argparse.Namespace) -> MeshOptions:
+    return MeshOptions(
+        mode=args.mode or getattr(args, "_default_mode", "peer"),
+        connect=list(args.connect or []),
+        listen=list(args.listen or []),
+        config_file=args.config,
+    )
+
+
+def mesh_argv(opts: MeshOptions) -> list[str]:
+    """The flags that reproduce `opts`, for starting a child process on the same mesh."""
+    argv: list[str] = []
+    if opts.config_file:
+        argv += ["-c", opts.config_file]
+    for ep in opts.connect:
+        argv += ["-e", ep]
+    return argv
+
+
+def build_config(opts: MeshOptions) -> Any:
+    import zenoh
+
+    path = opts.config_file or os.environ.get("ZENOH_CONFIG")
+    if path:
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"zenoh config file not found: {path}")
+        conf = zenoh.Config.from_file(path)
+        from_file = True
+    else:
+        conf = zenoh.Config()
+        from_file = False
+    mode = opts.mode or "peer"
+
+    def put(key: str, value: Any) -> None:
+        conf.insert_json5(key, json.dumps(value))
+
+    put("mode", mode)
+    if opts.connect:
+        put("connect/endpoints", list(opts.connect))
+    elif not from_file and mode != "router":
+        put("connect/endpoints", [DEFAULT_ROUTER])
+    if opts.listen:
+        put("listen/endpoints", list(opts.listen))
+    elif not from_file:
+        put("listen/endpoints", [DEFAULT_ROUTER] if mode == "router" else ([] if mode == "client" else [DEFAULT_LISTEN]))
+    if not from_file:
+        put("scouting/multicast/enabled", False)
+        if mode == "peer":
+            # A peer keeps retrying its router, so a restarted router is found again.
+            put("connect/timeout_ms", {"router": -1, "peer": -1, "client": 0})
+            put("connect/exit_on_failure", {"router": False, "peer": False, "client": True})
+    return conf
+
+
+def open_session(opts: MeshOptions | argparse.Namespace) -> Any:
+    """Open a session; the caller closes it (`with open_session(...) as session:`)."""
+    import zenoh
+
+    if isinstance(opts, argparse.Namespace):
+        opts = options_from_args(opts)
+    return zenoh.open(build_config(opts))
+
+
+def describe(opts: MeshOptions) -> str:
+    parts = [f"mode={opts.mode or 'peer'}"]
+    if opts.connect:
+        parts.append("connect=" + ",".join(opts.connect))
+    if opts.listen:
+        parts.append("listen=" + ",".join(opts.listen))
+    if opts.config_file:
+        parts.append(f"config={opts.config_file}")
+    return " ".join(parts)
+

@@ -1,0 +1,1 @@
+"""Processes: qubot, mainframe, qnet, router, launcher, replay. They move messages in and out."""

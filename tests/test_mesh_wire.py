@@ -1,0 +1,123 @@
+"""Two processes through a real router exchange every message type of the contract."""
+
+from __future__ import annotations
+
+import queue
+import sys
+import time
+
+import pytest
+
+from qubot_fleet import messages as m
+from qubot_fleet.mesh.codec import ENCODING, encode
+from qubot_fleet.mesh.rpc import call, query
+from conftest import ROOT, Child
+
+FLEET = "wiretest"
+
+
+def examples() -> list[m.Message]:
+    t = m.now_ns()
+    record = m.TaskRecord(task_id="t-1", request_id="r1", kind="navigate", params={"goal": [8, 8]},
+                          state="queued", created_ns=t, updated_ns=t)
+    return [
+        m.TaskRequest(request_id="r1", kind="navigate", params={"goal": [8, 8]}, priority=7),
+        record,
+        m.TaskList(tasks=[record]),
+        m.TaskEvent(task_id="t-1", qubot="q01", attempt=1, event="started", seq=0, stamp_ns=t, cell=(4, 4)),
+        m.QubotState(id="q01", seq=3, stamp_ns=t, cell=(4, 4), status="idle"),
+        m.SensorReading(qubot="q01", sensor="squid", seq=0, stamp_ns=t, cell=(1, 2), value=0.5,
+                        unit="V", field_t=5e-5, noise_t=1e-12),
+        m.Bid(task_id="t-1", qubot="q01", cost=24.0),
+        m.Assignment(task=record, attempt=1),
+        m.Ack(task_id="t-1", qubot="q01", attempt=1),
+        m.ErrorReply(error="schema", detail="x"),
+        m.LivelinessChange(key="qf/a/qubot/q01", kind="put", stamp_ns=t),
+        m.MainframeState(seq=0, stamp_ns=t, fleet="a"),
+        m.QcommMessage(sender="q01", receiver="q02", channel="bb84", session="s1", seq=0, stamp_ns=t),
+    ]
+
+
+def test_every_wire_model_has_an_example() -> None:
+    assert {type(x) for x in examples()} == set(m.WIRE_MODELS)
+
+
+@pytest.fixture
+def echo(procs, router) -> Child:
+    child = Child([sys.executable, str(ROOT / "tests" / "mesh_echo.py"), FLEET, router.endpoint], "echo")
+    procs.children.append(child)
+    child.wait_for("echo ready")
+    return child
+
+
+def _wait_for_queryable(session, key: str, timeout: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if query(session, key, m.ErrorReply, timeout=0.5):
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"no queryable on {key}")
+
+
+def test_queryable_round_trip_of_every_type(echo, session) -> None:
+    _wait_for_queryable(session, f"qf/{FLEET}/echo/ErrorReply")
+    for msg in examples():
+        got = call(session, f"qf/{FLEET}/echo/{type(msg).__name__}", type(msg), msg, timeout=5)
+        assert got == msg
+
+
+def test_samples_of_every_type_cross_processes(echo, session) -> None:
+    inbox: queue.Queue = queue.Queue()
+    sub = session.declare_subscriber(f"qf/{FLEET}/out/*", lambda s: inbox.put((str(s.key_expr), s.payload.to_bytes())))
+    try:
+        _wait_for_queryable(session, f"qf/{FLEET}/echo/ErrorReply")
+        want = {type(x).__name__: x for x in examples()}
+        got: dict[str, m.Message] = {}
+        deadline = time.monotonic() + 15
+        while len(got) < len(want) and time.monotonic() < deadline:
+            for name, msg in want.items():
+                if name not in got:
+                    session.put(f"qf/{FLEET}/in/{name}", encode(msg), encoding=ENCODING)
+            try:
+                while True:
+                    key, raw = inbox.get(timeout=0.5)
+                    name = key.rsplit("/", 1)[-1]
+                    got[name] = type(want[name]).model_validate_json(raw)
+            except queue.Empty:
+                pass
+        assert got == want
+    finally:
+        sub.undeclare()
+
+
+@pytest.mark.parametrize(
+    "payload, error",
+    [
+        (b"{not json", "not-json"),
+        (b"\xff\xfe", "not-utf8"),
+        (b"[1, 2]", "not-object"),
+        (b'{"request_id": "r", "kind": "navigate", "params": {"goal": [1]}}', "schema"),
+        (b'{"request_id": "r", "kind": "fly", "params": {}}', "schema"),
+        (b'{"request_id": "r", "kind": "navigate", "params": {"goal": [1, 1]}, "priority": 42}', "schema"),
+        (b"{" + b" " * (1 << 20) + b"}", "too-large"),
+    ],
+    ids=["bad-json", "bad-utf8", "array", "missing-field", "unknown-kind", "out-of-range", "oversized"],
+)
+def test_invalid_queries_get_error_replies_and_service_continues(echo, session, payload, error) -> None:
+    key = f"qf/{FLEET}/echo/TaskRequest"
+    _wait_for_queryable(session, key)
+    replies = []
+    handler = session.get(key, payload=payload, encoding=ENCODING, timeout=5)
+    for reply in handler:
+        replies.append(reply)
+    assert len(replies) == 1 and replies[0].err is not None
+    err = m.ErrorReply.model_validate_json(replies[0].err.payload.to_bytes())
+    assert err.error == error and err.detail
+    good = m.TaskRequest(request_id="ok", kind="navigate", params={"goal": [2, 2]})
+    assert call(session, key, m.TaskRequest, good, timeout=5) == good
+
+
+def test_unknown_key_gets_error_reply(echo, session) -> None:
+    _wait_for_queryable(session, f"qf/{FLEET}/echo/ErrorReply")
+    replies = query(session, f"qf/{FLEET}/echo/NoSuchType", m.ErrorReply, body=m.ErrorReply(error="x"), timeout=5)
+    assert len(replies) == 1 and replies[0].error is not None and replies[0].error.error == "unknown-type"
