@@ -1,0 +1,196 @@
+"""The Grover family a qubot plans with: known-M search, BBHT, Durr-Hoyer minimum.
+
+Why here and not in the robot: these are quantum subroutines with a cost, and the
+cost is the point of the paper (Table 1).  Every call returns how many oracle
+queries it used, counted the way the literature counts them: one per Grover iterate
+(the phase oracle) plus one per classical check of a measured candidate.
+
+Registers: N items live on n = ceil(log2 N) qubits (paper eq. 15) unless
+``register="items"`` asks for an N-dimensional register; padding states >= N are
+never marked.  ``method`` picks the simulator path ('dense', 'subspace', 'auto').
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from qubot_fleet.quantum.grover import optimal_iterations
+from qubot_fleet.quantum.paths import make_path, register_size
+
+__all__ = ["SearchResult", "MinimumResult", "grover_search", "bbht_search", "durr_hoyer_minimum", "durr_hoyer_budget"]
+
+BBHT_LAMBDA = 6.0 / 5.0
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Outcome of one search.
+
+    index:          the measured basis index (the candidate action).
+    found:          whether index is marked (the simulator knows; a caller pays one
+                    classical query to learn it, see oracle_queries).
+    oracle_queries: Grover iterates applied plus classical checks made.
+    iterations:     Grover iterates of the last round.
+    rounds:         measure-and-check rounds (1 for a known-M search).
+    success_probability: probability of measuring a marked index in the last round.
+    register_size:  D, the number of basis states searched.
+    method:         'dense' or 'subspace'.
+    """
+
+    index: int
+    found: bool
+    oracle_queries: int
+    iterations: int
+    rounds: int
+    success_probability: float
+    register_size: int
+    method: str
+
+
+@dataclass(frozen=True)
+class MinimumResult:
+    """Outcome of Durr-Hoyer minimum finding over a value array."""
+
+    index: int
+    value: float
+    oracle_queries: int
+    rounds: int
+    improvements: int
+    budget: int
+    queries_to_last_improvement: int = 0  # when y last moved: the cost had the qubot known to stop
+
+
+def _method_name(path: object) -> str:
+    return "dense" if type(path).__name__ == "DenseGrover" else "subspace"
+
+
+def grover_search(
+    n_items: int,
+    marked: np.ndarray | list[int] | int,
+    rng: np.random.Generator,
+    *,
+    iterations: int | None = None,
+    method: str = "auto",
+    register: str = "qubits",
+) -> SearchResult:
+    """Grover search with a known number M of marked items: int(pi/(4 theta)) iterates.
+
+    sin^2(theta) = M/D.  Failure probability is at most M/D (Boyer et al. 1998).
+    oracle_queries counts the iterates only; verifying the answer costs one more
+    classical query, which the caller pays if it needs to know.
+    """
+    marked_arr = np.atleast_1d(np.asarray(marked, dtype=np.int64))
+    path = make_path(n_items, marked_arr, method, register)
+    m = int(path.marked.size)  # type: ignore[union-attr]
+    j = optimal_iterations(path.dim, m) if iterations is None else int(iterations)
+    if j < 0:
+        raise ValueError(f"iterations must be >= 0, got {iterations}")
+    path.iterate(j)
+    p = path.success_probability()
+    index = path.measure(rng)
+    found = bool(np.isin(index, path.marked))  # type: ignore[union-attr]
+    return SearchResult(index, found, path.oracle_queries, j, 1, p, path.dim, _method_name(path))
+
+
+def bbht_search(
+    n_items: int,
+    marked: np.ndarray | list[int] | int,
+    rng: np.random.Generator,
+    *,
+    max_queries: int | None = None,
+    lam: float = BBHT_LAMBDA,
+    method: str = "auto",
+    register: str = "qubits",
+) -> SearchResult:
+    """Boyer-Brassard-Hoyer-Tapp search for an unknown number of marked items.
+
+    m = 1; repeat: j uniform in [0, m), j iterates from uniform, measure, check
+    (one query); on failure m <- min(lam m, sqrt(D)).  Expected O(sqrt(D/M)) queries.
+    With no marked item it would never stop, so it gives up after ``max_queries``
+    (default ceil(9 sqrt(D)) + 1) and returns found=False.
+    """
+    if not 1.0 < lam < 4.0 / 3.0:
+        raise ValueError(f"lam must be in (1, 4/3), got {lam}")
+    marked_arr = np.atleast_1d(np.asarray(marked, dtype=np.int64))
+    path = make_path(n_items, marked_arr, method, register)
+    budget = int(math.ceil(9.0 * math.sqrt(path.dim))) + 1 if max_queries is None else int(max_queries)
+    if budget < 1:
+        raise ValueError(f"max_queries must be >= 1, got {max_queries}")
+    return _bbht(path, rng, budget, lam)
+
+
+def _bbht(path, rng: np.random.Generator, budget: int, lam: float) -> SearchResult:  # type: ignore[no-untyped-def]
+    m = 1.0
+    cap = math.sqrt(path.dim)
+    rounds = 0
+    j = 0
+    p = 0.0
+    index = 0
+    while True:
+        j = int(rng.integers(0, max(1, math.ceil(m))))  # uniform in [0, m)
+        j = min(j, budget - path.oracle_queries - 1)
+        if j < 0:
+            break
+        path.reset()
+        path.iterate(j)
+        p = path.success_probability()
+        index = path.measure(rng)
+        path.oracle_queries += 1  # the classical check of the candidate
+        rounds += 1
+        k = np.searchsorted(path.marked, index)
+        if k < path.marked.size and path.marked[k] == index:
+            return SearchResult(index, True, path.oracle_queries, j, rounds, p, path.dim, _method_name(path))
+        m = min(lam * m, cap)
+        if path.oracle_queries >= budget:
+            break
+    return SearchResult(index, False, path.oracle_queries, max(j, 0), rounds, p, path.dim, _method_name(path))
+
+
+def durr_hoyer_budget(n_items: int) -> int:
+    """ceil(22.5 sqrt(N) + 1.4 lg^2 N): enough queries for the minimum with p >= 1/2."""
+    n = max(1, int(n_items))
+    return int(math.ceil(22.5 * math.sqrt(n) + 1.4 * math.log2(n) ** 2)) if n > 1 else 1
+
+
+def durr_hoyer_minimum(
+    values: np.ndarray | list[float],
+    rng: np.random.Generator,
+    *,
+    max_queries: int | None = None,
+    method: str = "auto",
+    register: str = "qubits",
+) -> MinimumResult:
+    """Durr-Hoyer minimum finding: how a qubot picks the action of least cost.
+
+    y = a uniform random index; repeat BBHT with the oracle T[i] < T[y] and move y to
+    what it finds, until the query budget (default durr_hoyer_budget(N)) is spent.
+    Returns the last y; it is the minimum with probability >= 1/2 (in practice far
+    more).  Ties: any index holding the minimum value counts as the minimum.
+    """
+    t = np.asarray(values, dtype=np.float64).reshape(-1)
+    if t.size < 1:
+        raise ValueError("durr_hoyer_minimum needs at least one value")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("durr_hoyer_minimum values must be finite")
+    n = int(t.size)
+    register_size(n, register)  # validates register
+    budget = durr_hoyer_budget(n) if max_queries is None else int(max_queries)
+    if budget < 1:
+        raise ValueError(f"max_queries must be >= 1, got {max_queries}")
+    y = int(rng.integers(n))
+    used = rounds = improvements = last = 0
+    while used < budget:
+        marked = np.flatnonzero(t < t[y])
+        path = make_path(n, marked, method, register)
+        res = _bbht(path, rng, budget - used, BBHT_LAMBDA)
+        used += res.oracle_queries
+        rounds += res.rounds
+        if not res.found:
+            break
+        y = res.index
+        improvements += 1
+        last = used
+    return MinimumResult(y, float(t[y]), used, rounds, improvements, budget, last)
