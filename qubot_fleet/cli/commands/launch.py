@@ -1,0 +1,94 @@
+"""`qubot-fleet launch`: a router, the mainframe, qnet and N qubots, supervised."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from qubot_fleet.cli import CliError
+
+COMMAND = ("launch",)
+HELP = "start a fleet (router, mainframe, qnet, N qubots) and keep it running until Ctrl-C"
+
+
+def add_fleet_arguments(parser: argparse.ArgumentParser, qubots: int = 4) -> None:
+    """Flags shared by `launch` and `demo`."""
+    parser.add_argument("--qubots", type=int, default=qubots, help=f"number of qubot processes (default {qubots})")
+    parser.add_argument("--map", default="rooms_with_corridor", help="shipped world name or map file")
+    parser.add_argument("--fleet", default="default", help="fleet name (default: default)")
+    parser.add_argument("--rate", type=float, default=10.0, help="qubot state rate in Hz (default 10)")
+    parser.add_argument("--run-dir", default=None, help="folder for logs, ledger and recording (default runs/<time>)")
+    parser.add_argument("--record", default=None, help="MCAP recording (default <run-dir>/fleet.mcap)")
+    parser.add_argument("--db", default=None, help="SQLite ledger (default <run-dir>/fleet.db)")
+    parser.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1 (0: any free port; default 7447)")
+    parser.add_argument("--seed", type=int, default=0, help="base seed; qubot i gets seed+i")
+    parser.add_argument("--no-qnet", action="store_true", help="do not start the quantum-network process")
+    parser.add_argument("--manifest", default=None, help="fleet manifest file (deploy/fleet.example.toml)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_fleet_arguments(parser)
+    parser.add_argument("--restart", choices=["on-failure", "never"], default="on-failure",
+                        help="restart a process that dies (default on-failure, with backoff)")
+    parser.add_argument("--max-restarts", type=int, default=5, help="restarts per process before giving up")
+
+
+def prepare(args: argparse.Namespace) -> tuple["object", Path]:
+    """Validate the flags and build the process list; raises CliError with one line."""
+    from qubot_fleet.learning.world import MapError, load_world
+    from qubot_fleet.nodes.fleet_plan import FleetPlan, plan_processes
+    from qubot_fleet.nodes.launcher import free_port, port_in_use
+
+    if args.qubots < 0 or args.qubots > 256:
+        raise CliError(f"--qubots must be between 0 and 256, not {args.qubots}")
+    if args.rate <= 0 or args.rate > 1000:
+        raise CliError(f"--rate must be in (0, 1000] Hz, not {args.rate:g}")
+    try:
+        world = load_world(args.map)
+    except (MapError, OSError, ValueError) as exc:
+        raise CliError(f"cannot load map {args.map!r}: {exc}") from None
+    run_dir = Path(args.run_dir or Path("runs") / time.strftime("%Y%m%d-%H%M%S"))
+    port = args.port or free_port()
+    if port_in_use(port):
+        raise CliError(f"port {port} on 127.0.0.1 is in use (another fleet?); pass --port 0 for a free one")
+    plan = FleetPlan(
+        fleet=args.fleet, qubots=args.qubots, world=args.map, rate=args.rate,
+        endpoint=f"tcp/127.0.0.1:{port}",
+        db=Path(args.db) if args.db else run_dir / "fleet.db",
+        record=Path(args.record) if args.record else run_dir / "fleet.mcap",
+        qnet=not args.no_qnet, seed=args.seed,
+    )
+    if args.manifest:
+        from qubot_fleet.nodes.manifest import apply_manifest
+
+        try:
+            plan = apply_manifest(plan, args.manifest)
+        except (OSError, ValueError) as exc:
+            raise CliError(f"bad manifest {args.manifest}: {exc}") from None
+    return (plan, plan_processes(plan, world)), run_dir
+
+
+def run(args: argparse.Namespace) -> int:
+    from qubot_fleet.nodes.launcher import Fleet
+    from qubot_fleet.nodes.lifecycle import StopFlag
+
+    (plan, specs), run_dir = prepare(args)
+    stop = StopFlag()
+    qubots = [s.name for s in specs if s.args[0] == "qubot"]
+    with Fleet(specs, run_dir, restart=args.restart, max_restarts=args.max_restarts) as fleet:
+        try:
+            fleet.start([s.name for s in specs if s.name not in qubots])
+            fleet.start_all_then_wait(qubots)
+        except RuntimeError as exc:
+            raise CliError(str(exc).splitlines()[0]) from None
+        print(f"fleet {plan.fleet!r} up: router {plan.endpoint}, mainframe, {len(qubots)} qubots")
+        print(f"  logs:      {run_dir}/*.log")
+        print(f"  recording: {plan.record}")
+        print(f"  ledger:    {plan.db}")
+        print(f"  try:       qubot-fleet status -e {plan.endpoint}")
+        print("Ctrl-C stops the fleet.", flush=True)
+        fleet.supervise(stop.is_set)
+        print("stopping the fleet ...", flush=True)
+    print(f"stopped; recording in {plan.record}; replay: qubot-fleet replay info {plan.record}")
+    return 0
