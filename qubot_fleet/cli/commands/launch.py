@@ -6,7 +6,13 @@ import argparse
 import time
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 from qubot_fleet.cli import CliError
+
+if TYPE_CHECKING:
+    from qubot_fleet.nodes.fleet_plan import FleetPlan
+    from qubot_fleet.nodes.launcher import ProcessSpec
 
 COMMAND = ("launch",)
 HELP = "start a fleet (router, mainframe, qnet, N qubots) and keep it running until Ctrl-C"
@@ -34,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-restarts", type=int, default=5, help="restarts per process before giving up")
 
 
-def prepare(args: argparse.Namespace) -> tuple["object", Path]:
+def prepare(args: argparse.Namespace) -> tuple["FleetPlan", list["ProcessSpec"], Path]:
     """Validate the flags and build the process list; raises CliError with one line."""
     from qubot_fleet.learning.world import MapError, load_world
     from qubot_fleet.nodes.fleet_plan import FleetPlan, plan_processes
@@ -66,14 +72,14 @@ def prepare(args: argparse.Namespace) -> tuple["object", Path]:
             plan = apply_manifest(plan, args.manifest)
         except (OSError, ValueError) as exc:
             raise CliError(f"bad manifest {args.manifest}: {exc}") from None
-    return (plan, plan_processes(plan, world)), run_dir
+    return plan, plan_processes(plan, world), run_dir
 
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.nodes.launcher import Fleet
     from qubot_fleet.nodes.lifecycle import StopFlag
 
-    (plan, specs), run_dir = prepare(args)
+    plan, specs, run_dir = prepare(args)
     stop = StopFlag()
     qubots = [s.name for s in specs if s.args[0] == "qubot"]
     with Fleet(specs, run_dir, restart=args.restart, max_restarts=args.max_restarts) as fleet:
