@@ -60,6 +60,7 @@ class Child:
     next_start: float = 0.0
     started_at: float = 0.0
     gave_up: bool = False
+    log_offset: int = 0  # where this run's output starts in the (appended) log
     _log_file: object = field(default=None, repr=False)
 
     @property
@@ -106,6 +107,7 @@ class Fleet:
 
     def _spawn(self, child: Child) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        child.log_offset = child.log_path.stat().st_size if child.log_path.exists() else 0
         fh = open(child.log_path, "ab")
         child._log_file = fh
         child.proc = subprocess.Popen(
@@ -124,30 +126,27 @@ class Fleet:
         for child in self.children:
             if names is not None and child.spec.name not in names:
                 continue
-            offset = child.log_path.stat().st_size if child.log_path.exists() else 0
             self._spawn(child)
             if child.spec.ready:
-                self.wait_ready(child, ready_timeout, offset)
+                self.wait_ready(child, ready_timeout)
 
     def start_all_then_wait(self, names: list[str], ready_timeout: float = 60.0) -> None:
         """Start many children at once (qubots), then wait for all their ready lines."""
-        offsets = {}
         for name in names:
-            child = self.child(name)
-            offsets[name] = child.log_path.stat().st_size if child.log_path.exists() else 0
-            self._spawn(child)
+            self._spawn(self.child(name))
         for name in names:
             child = self.child(name)
             if child.spec.ready:
-                self.wait_ready(child, ready_timeout, offsets[name])
+                self.wait_ready(child, ready_timeout)
 
-    def wait_ready(self, child: Child, timeout: float, offset: int = 0) -> None:
+    def wait_ready(self, child: Child, timeout: float) -> None:
+        """Wait for the ready line in the output of the child's current run."""
         deadline = time.monotonic() + timeout
         assert child.spec.ready is not None
         while time.monotonic() < deadline:
             if child.log_path.exists():
                 with open(child.log_path, "rb") as fh:
-                    fh.seek(offset)
+                    fh.seek(child.log_offset)
                     if child.spec.ready.encode() in fh.read():
                         return
             if child.proc is not None and child.proc.poll() is not None:

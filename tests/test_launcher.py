@@ -1,0 +1,70 @@
+"""The launcher's supervision with real child processes and real signals."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+from qubot_fleet.learning.world import load_world
+from qubot_fleet.nodes.fleet_plan import FleetPlan, plan_processes, spread_starts
+from qubot_fleet.nodes.launcher import Fleet, ProcessSpec
+from conftest import free_port
+
+
+def _router_spec(port: int) -> ProcessSpec:
+    return ProcessSpec("router", ["router", "-l", f"tcp/127.0.0.1:{port}"], ready="router ready", critical=True)
+
+
+def test_killed_child_is_restarted_with_backoff_and_stop_is_clean(tmp_path: Path) -> None:
+    with Fleet([_router_spec(free_port())], tmp_path, restart="on-failure", backoff=0.2) as fleet:
+        fleet.start()
+        child = fleet.child("router")
+        first = child.pid
+        os.kill(first, signal.SIGKILL)
+        notes: list[str] = []
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline and not any("restarted" in n for n in notes):
+            notes += fleet.poll()
+            time.sleep(0.05)
+        assert any("restarting in 0.2 s" in n for n in notes), notes
+        assert any("restarted (restart 1)" in n for n in notes), notes
+        assert child.pid != first and child.alive()
+        fleet.wait_ready(child, 20)
+        codes = fleet.stop()
+    assert codes["router"] == 0  # SIGINT was enough: a clean exit
+    assert "router ready" in (tmp_path / "router.log").read_text()
+
+
+def test_restart_never_leaves_a_dead_child_dead(tmp_path: Path) -> None:
+    with Fleet([_router_spec(free_port())], tmp_path, restart="never") as fleet:
+        fleet.start()
+        os.kill(fleet.child("router").pid, signal.SIGKILL)
+        fleet.child("router").proc.wait(10)
+        notes = fleet.poll()
+        assert notes == ["router exited with code -9"]
+        time.sleep(0.3)
+        assert fleet.poll() == [] and not fleet.child("router").alive()
+
+
+def test_restart_cap(tmp_path: Path) -> None:
+    spec = ProcessSpec("bad", ["router", "--mode", "no-such-mode"])  # exits 2 at once
+    with Fleet([spec], tmp_path, restart="on-failure", max_restarts=2, backoff=0.01) as fleet:
+        fleet.start()
+        notes: list[str] = []
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not any("giving up" in n for n in notes):
+            notes += fleet.poll()
+            time.sleep(0.02)
+    assert sum("restarted" in n for n in notes) == 2
+    assert "2 restarts, giving up" in notes[-1]
+
+
+def test_plan_spreads_qubots_over_distinct_free_cells() -> None:
+    world = load_world("rooms_with_corridor")
+    starts = spread_starts(world, 16)
+    assert starts[0] == world.start and len(set(starts)) == 16
+    assert all(world.is_free(c) for c in starts)
+    specs = plan_processes(FleetPlan(qubots=3, qnet=False), world)
+    assert [s.name for s in specs] == ["router", "mainframe", "q01", "q02", "q03"]
