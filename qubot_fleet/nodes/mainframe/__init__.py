@@ -1,0 +1,1 @@
+"""The paper's distant mainframe: dispatcher (pure), ledger (SQLite), node (zenoh)."""

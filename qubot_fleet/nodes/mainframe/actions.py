@@ -1,0 +1,50 @@
+"""What the dispatcher asks the world to do; the node carries these out.
+
+The dispatcher never touches the network, the clock or the disk: it answers each event
+with a list of these actions, so every rule can be tested by feeding events and reading
+actions, and the zenoh code around it stays a thin loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from qubot_fleet.messages import Assignment, TaskRecord
+
+
+@dataclass(frozen=True)
+class PublishRecord:
+    """A record changed: commit it to the ledger, then put it on `task/<id>`."""
+
+    record: TaskRecord
+
+
+@dataclass(frozen=True)
+class QueryBids:
+    """Run a sealed-bid auction: query bids (all qubots, or only `qubot` when pinned) for
+    `window_s` seconds, then feed every Bid back with `Dispatcher.bids_collected(auction, ...)`."""
+
+    auction: int
+    task: TaskRecord
+    qubot: str | None
+    window_s: float
+
+
+@dataclass(frozen=True)
+class SendAssignment:
+    """Query `qubot/<qubot>/assign` once; feed the Ack (or the failure) back with
+    `Dispatcher.assign_result`. The dispatcher schedules the retries itself."""
+
+    qubot: str
+    assignment: Assignment
+
+
+@dataclass(frozen=True)
+class Note:
+    """A line worth logging (a transition, a stale event, a retry)."""
+
+    level: str
+    text: str
+
+
+Action = PublishRecord | QueryBids | SendAssignment | Note

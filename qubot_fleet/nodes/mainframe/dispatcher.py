@@ -1,0 +1,433 @@
+"""The mainframe's dispatcher: the task lifecycle as a pure state machine.
+
+It is fed events (a submit, a cancel, the bids of an auction, an Ack, a qubot's
+TaskEvent, a qubot appearing or vanishing, the clock ticking) and answers each with
+actions (`actions.py`) for the node to carry out. It never reads the clock itself, so
+a test drives time by passing `now` (integer ns), and it never blocks.
+
+Rules (the issue's, in the order a task meets them):
+- A repeated `request_id` returns the existing task; nothing new is queued.
+- Queued tasks are served by priority (higher first), then first come first served.
+  One auction runs at a time; a task no qubot takes right now waits `rebid_s` and the
+  next eligible task is tried, so a pinned or unplaceable task never blocks the queue.
+- Sealed-bid auction: bids arriving within the window; the lowest cost wins, ties go to
+  the lowest qubot id. Qubots this dispatcher knows to hold a task are skipped.
+- The award makes the record `assigned` with `attempts` + 1 (so `attempts` is the number
+  of the current attempt, and the Assignment's `attempt`) and sends the Assignment,
+  retried every `assign_retry_s` until an Ack comes (the qubot makes repeats idempotent).
+- A pinned task (`qubot` in the request) is auctioned to that qubot only, and only while
+  it is alive and free.
+- A qubot's liveliness token going returns its assigned/underway tasks to `queued`; the
+  next award is attempt `attempts` + 1. A task whose lost attempt was its
+  `max_attempts`-th becomes `failed` with the reason.
+- Cancel works in every non-final state; a task a qubot holds is also withdrawn from it
+  with Assignment op=cancel (retried until acknowledged or the qubot is gone).
+- TaskEvents whose (qubot, attempt) is not the record's current holder are stale: they
+  are counted and noted, never applied. Every transition appends to `history`.
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Iterable
+
+from qubot_fleet.messages import (
+    FINAL_STATES,
+    Ack,
+    Assignment,
+    Bid,
+    QubotState,
+    TaskEvent,
+    TaskRecord,
+    TaskRequest,
+    TaskTransition,
+)
+from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
+
+_NS = 1_000_000_000
+_TASK_ID_RE = re.compile(r"^t(\d+)$")
+
+
+class UnknownTask(KeyError):
+    """No task with that id in the ledger."""
+
+
+@dataclass(frozen=True)
+class DispatcherConfig:
+    max_attempts: int = 3
+    bid_window_s: float = 0.2
+    assign_retry_s: float = 0.5
+    assign_max_tries: int = 20  # then the attempt counts as lost (the qubot is alive but mute)
+    cancel_max_tries: int = 10
+    rebid_s: float = 0.5  # wait after an auction nobody won
+    hard_decline_limit: int = 3  # auctions in a row that every qubot declined for good
+    recheck_grace_s: float = 5.0  # a restored task's qubot must show up within this
+
+    def __post_init__(self) -> None:
+        if self.max_attempts < 1:
+            raise ValueError(f"max_attempts must be >= 1, got {self.max_attempts}")
+        if not 0 < self.bid_window_s <= 60:
+            raise ValueError(f"bid window must be in (0, 60] s, got {self.bid_window_s}")
+
+
+@dataclass
+class _Send:
+    """An Assignment (run or cancel) that has not been acknowledged yet."""
+
+    qubot: str
+    assignment: Assignment
+    tries: int = 0
+    next_ns: int = 0
+    in_flight: bool = False
+    deadline_ns: int | None = None  # set when the qubot is not (yet) known to be alive
+
+
+@dataclass
+class QubotView:
+    """What the mainframe knows of one qubot, for `status`."""
+
+    id: str
+    alive: bool = False
+    last_seen_ns: int = 0
+    state: QubotState | None = None
+
+
+@dataclass
+class _Auction:
+    number: int
+    task_id: str
+
+
+@dataclass
+class Dispatcher:
+    config: DispatcherConfig = field(default_factory=DispatcherConfig)
+    tasks: dict[str, TaskRecord] = field(default_factory=dict)
+    qubots: dict[str, QubotView] = field(default_factory=dict)
+    stats: Counter[str] = field(default_factory=Counter)
+
+    def __post_init__(self) -> None:
+        self._by_request: dict[str, str] = {}
+        self._order: dict[str, int] = {}
+        self._next = 1
+        self._auction: _Auction | None = None
+        self._auctions = 0
+        self._rebid_at: dict[str, int] = {}
+        self._hard_declines: dict[str, int] = {}
+        self._sends: dict[tuple[str, int, str], _Send] = {}
+
+    # ---- start-up -------------------------------------------------------------------
+
+    def restore(self, records: Iterable[TaskRecord], now: int) -> list[Action]:
+        """Load the ledger (in creation order). Queued tasks are dispatched again;
+        assigned/underway ones are re-checked by re-sending their Assignment."""
+        actions: list[Action] = []
+        for rec in records:
+            self._add(rec)
+            if rec.state in ("assigned", "underway") and rec.qubot:
+                self._queue_send(rec, "run", now, deadline=now + int(self.config.recheck_grace_s * _NS))
+                actions.append(Note("info", f"{rec.task_id}: re-checking {rec.state} attempt {rec.attempts} with {rec.qubot}"))
+        return actions
+
+    def _add(self, rec: TaskRecord) -> None:
+        self.tasks[rec.task_id] = rec
+        self._by_request[rec.request_id] = rec.task_id
+        m = _TASK_ID_RE.match(rec.task_id)
+        number = int(m.group(1)) if m else self._next
+        self._order[rec.task_id] = number
+        self._next = max(self._next, number + 1)
+
+    # ---- client requests ------------------------------------------------------------
+
+    def submit(self, req: TaskRequest, now: int) -> tuple[TaskRecord, bool, list[Action]]:
+        """A TaskRequest; returns (record, created, actions). A known request_id is not new."""
+        existing = self._by_request.get(req.request_id)
+        if existing is not None:
+            self.stats["duplicate-request"] += 1
+            return self.tasks[existing], False, []
+        task_id = f"t{self._next:04d}"
+        rec = TaskRecord(
+            task_id=task_id, request_id=req.request_id, kind=req.kind, params=dict(req.params),
+            priority=req.priority, state="queued", qubot=None, attempts=0,
+            created_ns=now, updated_ns=now,
+            history=[TaskTransition(state="queued", stamp_ns=now, qubot=req.qubot, attempt=0,
+                                    note=f"submitted (pinned to {req.qubot})" if req.qubot else "submitted")],
+        )
+        self._add(rec)
+        return rec, True, [PublishRecord(rec.model_copy(deep=True))] + self.tick(now)
+
+    @staticmethod
+    def pinned(rec: TaskRecord) -> str | None:
+        """The qubot a task is pinned to. TaskRecord has no field for it, so the pin lives in
+        the first history entry's `qubot`, and survives the ledger with the record."""
+        first = rec.history[0] if rec.history else None
+        return first.qubot if first is not None and first.state == "queued" else None
+
+    def cancel(self, task_id: str, now: int) -> tuple[TaskRecord, list[Action]]:
+        rec = self.get(task_id)
+        if rec.state in FINAL_STATES:
+            return rec, []
+        actions: list[Action] = []
+        holder = rec.qubot if rec.state in ("assigned", "underway") else None
+        self._drop_sends(task_id, "run")
+        note = "canceled by request" + (f"; withdrawn from {holder}" if holder else "")
+        actions.append(self._transition(rec, "canceled", now, note, qubot=rec.qubot))
+        if holder is not None:
+            self._queue_send(rec, "cancel", now, qubot=holder)
+            actions += self._due_sends(now)
+        return rec, actions
+
+    def get(self, task_id: str) -> TaskRecord:
+        try:
+            return self.tasks[task_id]
+        except KeyError:
+            raise UnknownTask(task_id) from None
+
+    def list(self, state: str | None = None) -> list[TaskRecord]:
+        recs = sorted(self.tasks.values(), key=lambda r: self._order[r.task_id])
+        return [r for r in recs if state is None or r.state == state]
+
+    def counts(self) -> dict[str, int]:
+        return dict(Counter(r.state for r in self.tasks.values()))
+
+    # ---- the auction ----------------------------------------------------------------
+
+    def _busy(self) -> set[str]:
+        held = {r.qubot for r in self.tasks.values() if r.state in ("assigned", "underway") and r.qubot}
+        held |= {s.qubot for s in self._sends.values()}
+        return held
+
+    def _eligible(self, now: int) -> TaskRecord | None:
+        alive = {q for q, v in self.qubots.items() if v.alive}
+        free = alive - self._busy()
+        if not free:
+            return None
+        queued = [r for r in self.tasks.values() if r.state == "queued"]
+        queued.sort(key=lambda r: (-r.priority, self._order[r.task_id]))
+        for rec in queued:
+            if self._rebid_at.get(rec.task_id, 0) > now:
+                continue
+            pin = self.pinned(rec)
+            if pin is not None and pin not in free:
+                continue
+            return rec
+        return None
+
+    def bids_collected(self, auction: int, bids: list[Bid], now: int) -> list[Action]:
+        current = self._auction
+        if current is None or current.number != auction:
+            return [Note("debug", f"auction {auction}: late bids ignored")]
+        self._auction = None
+        rec = self.tasks.get(current.task_id)
+        if rec is None or rec.state != "queued":
+            return self.tick(now)
+        pin = self.pinned(rec)
+        busy = self._busy()
+        valid = [
+            b for b in bids
+            if b.task_id == rec.task_id and not b.declined and b.cost is not None
+            and b.qubot in self.qubots and self.qubots[b.qubot].alive and b.qubot not in busy
+            and (pin is None or b.qubot == pin)
+        ]
+        if not valid:
+            return self._no_winner(rec, bids, now) + self.tick(now)
+        win = min(valid, key=lambda b: (b.cost, b.qubot))
+        self._hard_declines.pop(rec.task_id, None)
+        self._rebid_at.pop(rec.task_id, None)
+        rec.attempts += 1
+        note = f"won by {win.qubot} at cost {win.cost:g} ({len(valid)} bid{'s' if len(valid) != 1 else ''})"
+        actions: list[Action] = [self._transition(rec, "assigned", now, note, qubot=win.qubot)]
+        self._queue_send(rec, "run", now)
+        return actions + self._due_sends(now) + self.tick(now)
+
+    def _no_winner(self, rec: TaskRecord, bids: list[Bid], now: int) -> list[Action]:
+        self._rebid_at[rec.task_id] = now + int(self.config.rebid_s * _NS)
+        hard = [b for b in bids if b.task_id == rec.task_id and b.declined and (b.reason or "") != "busy"]
+        if bids and len(hard) == len(bids):
+            n = self._hard_declines.get(rec.task_id, 0) + 1
+            self._hard_declines[rec.task_id] = n
+            if n >= self.config.hard_decline_limit:
+                reasons = "; ".join(f"{b.qubot}: {b.reason or 'declined'}" for b in sorted(hard, key=lambda b: b.qubot))
+                rec.error = f"no qubot can do this task ({reasons})"
+                return [self._transition(rec, "failed", now, rec.error)]
+        else:
+            self._hard_declines.pop(rec.task_id, None)
+        return [Note("debug", f"{rec.task_id}: no winner among {len(bids)} bid(s); rebid later")]
+
+    # ---- assignments ----------------------------------------------------------------
+
+    def _queue_send(self, rec: TaskRecord, op: str, now: int, qubot: str | None = None,
+                    deadline: int | None = None) -> None:
+        target = qubot or rec.qubot
+        assert target is not None
+        snapshot = rec.model_copy(deep=True)
+        if op == "run":
+            snapshot.history = []  # the qubot needs the task, not its past
+        assignment = Assignment(task=snapshot, attempt=max(rec.attempts, 1), op=op, stamp_ns=now)  # type: ignore[arg-type]
+        self._sends[(rec.task_id, assignment.attempt, op)] = _Send(target, assignment, next_ns=now, deadline_ns=deadline)
+
+    def _drop_sends(self, task_id: str, op: str | None = None) -> None:
+        for key in [k for k in self._sends if k[0] == task_id and (op is None or k[2] == op)]:
+            del self._sends[key]
+
+    def _due_sends(self, now: int) -> list[Action]:
+        out: list[Action] = []
+        for key, send in list(self._sends.items()):
+            if send.in_flight or send.next_ns > now:
+                continue
+            view = self.qubots.get(send.qubot)
+            if view is None or not view.alive:
+                if send.deadline_ns is not None and now >= send.deadline_ns:
+                    del self._sends[key]
+                    if key[2] == "run":
+                        out += self._lose(key[0], key[1], send.qubot, f"{send.qubot} did not come back", now)
+                continue
+            send.in_flight = True
+            send.tries += 1
+            out.append(SendAssignment(send.qubot, send.assignment))
+        return out
+
+    def assign_result(self, qubot: str, assignment: Assignment, ack: Ack | None, error: str | None,
+                      now: int) -> list[Action]:
+        """The outcome of one SendAssignment: an Ack, or `error` (no reply, error reply)."""
+        key = (assignment.task.task_id, assignment.attempt, assignment.op)
+        send = self._sends.get(key)
+        if send is None or send.qubot != qubot:
+            return self.tick(now)
+        send.in_flight = False
+        if ack is not None and (ack.accepted or ack.duplicate):
+            del self._sends[key]
+            return self.tick(now)
+        rec = self.tasks.get(key[0])
+        if ack is not None:  # refused
+            del self._sends[key]
+            self.stats["assignment-refused"] += 1
+            if key[2] == "run" and rec is not None and rec.state == "assigned" and rec.attempts == key[1]:
+                self._rebid_at[rec.task_id] = now + int(self.config.rebid_s * _NS)
+                return [self._transition(rec, "queued", now, f"{qubot} refused: {ack.reason or 'no reason'}")] + self.tick(now)
+            return self.tick(now)
+        limit = self.config.assign_max_tries if key[2] == "run" else self.config.cancel_max_tries
+        if send.tries >= limit:
+            del self._sends[key]
+            if key[2] == "run":
+                return self._lose(key[0], key[1], qubot, f"{qubot} never acknowledged ({send.tries} tries: {error})", now) + self.tick(now)
+            return [Note("warning", f"{key[0]}: {qubot} never acknowledged the cancel ({error})")]
+        send.next_ns = now + int(self.config.assign_retry_s * _NS)
+        return [Note("info", f"{key[0]}: {assignment.op} to {qubot} try {send.tries} failed ({error}); retrying")]
+
+    # ---- qubots ---------------------------------------------------------------------
+
+    def _view(self, qubot: str) -> QubotView:
+        view = self.qubots.get(qubot)
+        if view is None:
+            view = self.qubots[qubot] = QubotView(qubot)
+        return view
+
+    def qubot_appeared(self, qubot: str, now: int) -> list[Action]:
+        view = self._view(qubot)
+        was = view.alive
+        view.alive, view.last_seen_ns = True, now
+        if not was:
+            self._rebid_at.clear()  # a new qubot may take what nobody could
+        return ([] if was else [Note("info", f"qubot {qubot} appeared")]) + self.tick(now)
+
+    def qubot_vanished(self, qubot: str, now: int) -> list[Action]:
+        view = self._view(qubot)
+        view.alive = False
+        if view.state is not None:
+            view.state = view.state.model_copy(update={"status": "offline"})
+        actions: list[Action] = [Note("warning", f"qubot {qubot} vanished")]
+        for key in [k for k, s in self._sends.items() if s.qubot == qubot and s.deadline_ns is None]:
+            del self._sends[key]
+        for rec in list(self.tasks.values()):
+            if rec.state in ("assigned", "underway") and rec.qubot == qubot:
+                actions += self._lose(rec.task_id, rec.attempts, qubot, f"{qubot} lost (liveliness)", now)
+        return actions + self.tick(now)
+
+    def qubot_state(self, state: QubotState, now: int) -> list[Action]:
+        view = self._view(state.id)
+        before = view.state.status if view.state is not None else None
+        view.state, view.last_seen_ns = state, now
+        if state.status == "idle" and before != "idle":
+            self._rebid_at.clear()
+        return self.tick(now) if state.status == "idle" and before != "idle" else []
+
+    def _lose(self, task_id: str, attempt: int, qubot: str, reason: str, now: int) -> list[Action]:
+        rec = self.tasks.get(task_id)
+        if rec is None or rec.state in FINAL_STATES or rec.attempts != attempt or rec.state == "queued":
+            return []
+        self._drop_sends(task_id, "run")
+        if rec.attempts >= self.config.max_attempts:
+            rec.error = f"{reason}; gave up after attempt {rec.attempts} of {self.config.max_attempts}"
+            return [self._transition(rec, "failed", now, rec.error, qubot=qubot)]
+        return [self._transition(rec, "queued", now, f"{reason}; requeued for attempt {rec.attempts + 1}")]
+
+    # ---- the qubots' reports --------------------------------------------------------
+
+    @staticmethod
+    def holder(rec: TaskRecord) -> tuple[str | None, int]:
+        """Who holds the record's current attempt: the qubot of its last award."""
+        for step in reversed(rec.history):
+            if step.state == "assigned":
+                return step.qubot, step.attempt
+        return None, 0
+
+    def task_event(self, ev: TaskEvent, now: int) -> list[Action]:
+        view = self._view(ev.qubot)
+        view.last_seen_ns = now
+        rec = self.tasks.get(ev.task_id)
+        stale = (
+            rec is None or rec.state in FINAL_STATES
+            or self.holder(rec) != (ev.qubot, ev.attempt) or rec.attempts != ev.attempt
+            or (rec.state == "queued" and ev.event != "completed")
+        )
+        if stale or rec is None:
+            self.stats["stale-event"] += 1
+            return [Note("info", f"stale {ev.event} event for {ev.task_id} attempt {ev.attempt} from {ev.qubot}")]
+        if ev.event in ("accepted", "started", "progress"):
+            # The qubot has it: any unacknowledged Assignment is acknowledged in effect.
+            self._drop_sends(rec.task_id, "run")
+        if ev.event == "started" and rec.state == "assigned":
+            return [self._transition(rec, "underway", now, "started", qubot=ev.qubot)]
+        if ev.event == "completed":
+            rec.result = ev.result or {}
+            return [self._transition(rec, "completed", now, "completed", qubot=ev.qubot)] + self.tick(now)
+        if ev.event == "failed":
+            rec.error = ev.error or "failed on the qubot"
+            return [self._transition(rec, "failed", now, rec.error, qubot=ev.qubot)] + self.tick(now)
+        if ev.event == "canceled":
+            return [self._transition(rec, "canceled", now, f"canceled by {ev.qubot}", qubot=ev.qubot)] + self.tick(now)
+        if ev.event == "rejected":
+            self._drop_sends(rec.task_id, "run")
+            self._rebid_at[rec.task_id] = now + int(self.config.rebid_s * _NS)
+            reason = ev.error or "rejected"
+            return [self._transition(rec, "queued", now, f"{ev.qubot} rejected it: {reason}")] + self.tick(now)
+        return []
+
+    # ---- time -----------------------------------------------------------------------
+
+    def tick(self, now: int) -> list[Action]:
+        """Send what is due, and start the next auction when none is running."""
+        actions = self._due_sends(now)
+        if self._auction is None:
+            rec = self._eligible(now)
+            if rec is not None:
+                self._auctions += 1
+                self._auction = _Auction(self._auctions, rec.task_id)
+                snapshot = rec.model_copy(deep=True)
+                snapshot.history = []
+                actions.append(QueryBids(self._auctions, snapshot, self.pinned(rec), self.config.bid_window_s))
+        return actions
+
+    # ---- transitions ----------------------------------------------------------------
+
+    def _transition(self, rec: TaskRecord, state: str, now: int, note: str, qubot: str | None = None) -> PublishRecord:
+        rec.state = state  # type: ignore[assignment]
+        rec.qubot = qubot if state != "queued" else None
+        rec.updated_ns = now
+        rec.history.append(TaskTransition(state=state, stamp_ns=now, qubot=qubot, attempt=rec.attempts, note=note))  # type: ignore[arg-type]
+        if state in FINAL_STATES:
+            self._rebid_at.pop(rec.task_id, None)
+            self._hard_declines.pop(rec.task_id, None)
+        return PublishRecord(rec.model_copy(deep=True))
