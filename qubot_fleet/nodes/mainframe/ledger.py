@@ -1,0 +1,122 @@
+"""The task ledger: one SQLite file (WAL), so a restarted mainframe picks up where it was.
+
+Each record is stored whole, as its wire JSON, with the columns queries need beside it.
+`save` commits before it returns, and the node publishes a record only after saving it,
+so no one on the mesh ever sees a state the ledger could lose. Rows keep their first
+insert's rowid, which is the tasks' creation order (FIFO within a priority).
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from pathlib import Path
+from typing import Iterable
+
+from qubot_fleet.messages import TaskRecord
+
+SCHEMA_VERSION = 1
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS tasks (
+    task_id    TEXT PRIMARY KEY,
+    request_id TEXT NOT NULL UNIQUE,
+    state      TEXT NOT NULL,
+    qubot      TEXT,
+    attempts   INTEGER NOT NULL,
+    updated_ns INTEGER NOT NULL,
+    record     TEXT NOT NULL
+);
+CREATE INDEX IF NOT EXISTS tasks_state ON tasks(state);
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+"""
+
+
+class LedgerError(RuntimeError):
+    """The ledger file cannot be used (not SQLite, another schema, unreadable)."""
+
+
+class Ledger:
+    """Durable TaskRecords. Use from one thread (the node's loop); close when done."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if self.path.parent and not self.path.parent.exists():
+            raise LedgerError(f"ledger folder does not exist: {self.path.parent}")
+        try:
+            self._db = sqlite3.connect(str(self.path), isolation_level=None, check_same_thread=False)
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: durable across process crashes
+            self._db.executescript(_SCHEMA)
+            row = self._db.execute("SELECT value FROM meta WHERE key='schema'").fetchone()
+            if row is None:
+                self._db.execute("INSERT INTO meta(key, value) VALUES('schema', ?)", (str(SCHEMA_VERSION),))
+            elif row[0] != str(SCHEMA_VERSION):
+                raise LedgerError(f"{self.path}: ledger schema {row[0]}, this mainframe reads {SCHEMA_VERSION}")
+        except sqlite3.DatabaseError as exc:
+            raise LedgerError(f"{self.path}: not a usable ledger ({exc})") from None
+
+    @property
+    def journal_mode(self) -> str:
+        return str(self._db.execute("PRAGMA journal_mode").fetchone()[0])
+
+    def save(self, records: Iterable[TaskRecord]) -> int:
+        """Insert or update records in one transaction; returns how many were written."""
+        rows = [
+            (r.task_id, r.request_id, r.state, r.qubot, r.attempts, r.updated_ns, r.model_dump_json())
+            for r in records
+        ]
+        if not rows:
+            return 0
+        with self._tx():
+            self._db.executemany(
+                "INSERT INTO tasks(task_id, request_id, state, qubot, attempts, updated_ns, record) "
+                "VALUES(?,?,?,?,?,?,?) ON CONFLICT(task_id) DO UPDATE SET state=excluded.state, "
+                "qubot=excluded.qubot, attempts=excluded.attempts, updated_ns=excluded.updated_ns, "
+                "record=excluded.record",
+                rows,
+            )
+        return len(rows)
+
+    def _tx(self) -> "_Transaction":
+        return _Transaction(self._db)
+
+    def load(self, state: str | None = None) -> list[TaskRecord]:
+        """All records (or those in `state`) in creation order."""
+        if state is None:
+            cur = self._db.execute("SELECT record FROM tasks ORDER BY rowid")
+        else:
+            cur = self._db.execute("SELECT record FROM tasks WHERE state=? ORDER BY rowid", (state,))
+        return [TaskRecord.model_validate_json(row[0]) for row in cur]
+
+    def get(self, task_id: str) -> TaskRecord | None:
+        row = self._db.execute("SELECT record FROM tasks WHERE task_id=?", (task_id,)).fetchone()
+        return TaskRecord.model_validate_json(row[0]) if row else None
+
+    def count(self) -> dict[str, int]:
+        return {s: n for s, n in self._db.execute("SELECT state, COUNT(*) FROM tasks GROUP BY state")}
+
+    def close(self) -> None:
+        try:
+            self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        except sqlite3.DatabaseError:
+            pass
+        self._db.close()
+
+    def __enter__(self) -> "Ledger":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class _Transaction:
+    """BEGIN IMMEDIATE ... COMMIT, rolled back on any error."""
+
+    def __init__(self, db: sqlite3.Connection) -> None:
+        self._db = db
+
+    def __enter__(self) -> None:
+        self._db.execute("BEGIN IMMEDIATE")
+
+    def __exit__(self, exc_type: object, *rest: object) -> None:
+        self._db.execute("ROLLBACK" if exc_type else "COMMIT")
