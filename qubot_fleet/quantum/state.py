@@ -18,7 +18,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from qubot_fleet.quantum.gates import PAULI, Gate, H, S, SDG
+from qubot_fleet.quantum.gates import PAULI, Gate, H, SDG
+from qubot_fleet.quantum.kernels import apply_matrix_inplace
 
 __all__ = ["StateVector", "fidelity", "MAX_DENSE_QUBITS"]
 
@@ -90,19 +91,24 @@ class StateVector:
         The result is indexed like a register of those qubits: bit i of the index is
         the outcome of qubits[i].
         """
-        probs = np.abs(self._psi) ** 2
+        return self._marginal(np.abs(self._psi) ** 2, self._n, qubits)
+
+    @staticmethod
+    def _marginal(probs: np.ndarray, n: int, qubits: Sequence[int] | None) -> np.ndarray:
+        """Sum a 2^n probability vector down to ``qubits`` (bit i of the result = qubits[i])."""
         if qubits is None:
             return probs
-        qs = self._check_qubits(qubits)
-        tensor = probs.reshape((2,) * self._n)
-        keep = [self._axis(q) for q in qs]
-        drop = tuple(a for a in range(self._n) if a not in keep)
+        qs = tuple(int(q) for q in qubits)
+        if any(not 0 <= q < n for q in qs) or len(set(qs)) != len(qs):
+            raise ValueError(f"qubits {list(qs)} must be distinct and in [0, {n})")
+        tensor = probs.reshape((2,) * n)
+        keep = [n - 1 - q for q in qs]
+        drop = tuple(a for a in range(n) if a not in keep)
         marg = tensor.sum(axis=drop) if drop else tensor
-        # remaining axes are in increasing axis order; reorder so qubits[-1] is the first axis
+        # remaining axes are in increasing axis order; put qubits[-1] first (most significant)
         order = sorted(keep)
-        want = [self._axis(q) for q in reversed(qs)]
-        marg = np.transpose(marg, [order.index(a) for a in want])
-        return marg.reshape(-1)
+        want = [n - 1 - q for q in reversed(qs)]
+        return np.transpose(marg, [order.index(a) for a in want]).reshape(-1)
 
     def expectation(self, observable: Gate | np.ndarray | str, qubits: Sequence[int]) -> float:
         """<psi| O |psi> for a Hermitian O on ``qubits``.
@@ -250,45 +256,7 @@ class StateVector:
         tensor[tuple(idx)] = keep / math.sqrt(prob)
 
     def _apply_matrix(self, m: np.ndarray, controls: Sequence[int], targets: Sequence[int]) -> None:
-        tensor = self._psi.reshape((2,) * self._n)
-        base: list[int | slice] = [slice(None)] * self._n
-        for c in controls:
-            base[self._axis(c)] = 1
-        # axes of the target qubits inside the control-fixed view
-        view = tensor[tuple(base)]
-        free = [a for a in range(self._n) if a not in {self._axis(c) for c in controls}]
-        t_axes = [free.index(self._axis(t)) for t in targets]
-        k = len(targets)
-        dim = 1 << k
-        slices = []
-        for r in range(dim):
-            idx: list[int | slice] = [slice(None)] * view.ndim
-            for i, a in enumerate(t_axes):
-                bit = (r >> (k - 1 - i)) & 1
-                idx[a] = slice(bit, bit + 1)  # a slice keeps a view even when 0-d would not
-            slices.append(view[tuple(idx)])
-        diag = np.diag(m)
-        if np.count_nonzero(m - np.diag(diag)) == 0:
-            for r in range(dim):
-                if diag[r] != 1:
-                    slices[r] *= diag[r]
-            return
-        if k == 1 and m[0, 0] == 0 and m[1, 1] == 0:  # X, Y: swap with phases
-            s0 = slices[0].copy()
-            slices[0][...] = slices[1]
-            slices[1][...] = s0
-            if m[0, 1] != 1:
-                slices[0] *= m[0, 1]
-            if m[1, 0] != 1:
-                slices[1] *= m[1, 0]
-            return
-        old = [s.copy() for s in slices]
-        for r in range(dim):
-            out = slices[r]
-            out[...] = 0
-            for c in range(dim):
-                if m[r, c] != 0:
-                    out += m[r, c] * old[c]
+        apply_matrix_inplace(self._psi, self._n, m, controls, targets)
 
 
 def fidelity(a: StateVector | np.ndarray, b: StateVector | np.ndarray) -> float:

@@ -1,0 +1,75 @@
+"""The one in-place gate kernel shared by the state vector and the density matrix.
+
+Why shared: a density matrix rho on n qubits, flattened row-major, is a vector on 2n
+"qubits" (rows are the high n, columns the low n), and U rho U^dagger is U on the row
+qubits and conj(U) on the column qubits.  So one kernel over strided views serves both.
+
+Qubit q is bit q of the flat index, i.e. axis n-1-q of the (2,)*n reshape.  Fixing
+the controls to 1 with basic indexing is a view; the 2^t target slices of that view
+(taken as length-1 slices so they stay views) are recombined with the small matrix.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+__all__ = ["apply_matrix_inplace"]
+
+
+def apply_matrix_inplace(
+    flat: np.ndarray, n: int, m: np.ndarray, controls: Sequence[int], targets: Sequence[int]
+) -> None:
+    """flat <- (controlled m on targets) flat, without any 2^n x 2^n matrix.
+
+    ``m`` is (2^t, 2^t), big-endian over ``targets``; ``controls`` must all be |1>.
+    Qubits are assumed valid and distinct (callers check).
+    """
+    tensor = flat.reshape((2,) * n)
+    base: list[int | slice] = [slice(None)] * n
+    control_axes = {n - 1 - c for c in controls}
+    for a in control_axes:
+        base[a] = 1
+    view = tensor[tuple(base)]
+    free = [a for a in range(n) if a not in control_axes]
+    t_axes = [free.index(n - 1 - t) for t in targets]
+    k = len(targets)
+    dim = 1 << k
+    slices = []
+    for r in range(dim):
+        idx: list[int | slice] = [slice(None)] * view.ndim
+        for i, a in enumerate(t_axes):
+            bit = (r >> (k - 1 - i)) & 1
+            idx[a] = slice(bit, bit + 1)  # a slice keeps a view even when an int would not
+        slices.append(view[tuple(idx)])
+    diag = np.diag(m)
+    if np.count_nonzero(m - np.diag(diag)) == 0:
+        for r in range(dim):
+            if diag[r] != 1:
+                slices[r] *= diag[r]
+        return
+    if k == 1 and m[0, 0] == 0 and m[1, 1] == 0:  # X, Y: a swap with phases
+        s0 = slices[0].copy()
+        slices[0][...] = slices[1]
+        slices[1][...] = s0
+        if m[0, 1] != 1:
+            slices[0] *= m[0, 1]
+        if m[1, 0] != 1:
+            slices[1] *= m[1, 0]
+        return
+    if k == 1:
+        s0, s1 = slices
+        t0 = s0.copy()
+        s0 *= m[0, 0]
+        s0 += m[0, 1] * s1
+        s1 *= m[1, 1]
+        s1 += m[1, 0] * t0
+        return
+    old = [s.copy() for s in slices]
+    for r in range(dim):
+        out = slices[r]
+        out[...] = 0
+        for c in range(dim):
+            if m[r, c] != 0:
+                out += m[r, c] * old[c]
