@@ -1,0 +1,71 @@
+"""`qubot-fleet record`: a recorder process of its own, independent of the mainframe.
+
+Why a separate process is useful: a fleet can be recorded from any host on the mesh,
+and a replay can be recorded again to compare it with the original.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from dataclasses import dataclass, field
+from typing import Any
+
+from qubot_fleet.mesh.session import MeshOptions, describe, open_session
+from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
+from qubot_fleet.nodes.recorder.recorder import Recorder
+from qubot_fleet.nodes.recorder.subscriber import RecordingSubscriber
+
+log = logging.getLogger("qubot_fleet.recorder")
+
+
+@dataclass
+class RecordOptions:
+    out: str
+    fleet: str = "default"
+    split_size: int | None = None
+    split_duration: float | None = None
+    world: Any = None
+    status_every: float = 10.0
+    extra: dict[str, str] = field(default_factory=dict)
+
+
+def run_recorder(mesh: MeshOptions, opts: RecordOptions, stop: StopFlag) -> int:
+    init_zenoh_logging()
+    metadata = {
+        "config.source": "qubot-fleet record",
+        "config.fleet": opts.fleet,
+        "config.out": opts.out,
+        "config.mesh": describe(mesh),
+        "config.split_size": str(opts.split_size or ""),
+        "config.split_duration": str(opts.split_duration or ""),
+        **opts.extra,
+    }
+    recorder = Recorder(opts.out, opts.fleet, metadata, world=opts.world,
+                        split_size=opts.split_size, split_duration=opts.split_duration)
+    try:
+        with open_session(mesh) as session:
+            sub = RecordingSubscriber(session, recorder, opts.fleet)
+            print(f"recorder ready {recorder.stats()['path']}", flush=True)
+            tty = sys.stderr.isatty()
+            waited = 0.0
+            try:
+                while not stop.wait(0.5):
+                    waited += 0.5
+                    if tty or waited >= opts.status_every:
+                        waited = 0.0
+                        s = recorder.stats()
+                        line = f"recording {s['path']}: {s['messages']} messages, {s['channels']} channels, {s['undecodable']} undecodable"
+                        sys.stderr.write(("\r" + line + "\033[K") if tty else line + "\n")
+                        sys.stderr.flush()
+            finally:
+                if tty:
+                    sys.stderr.write("\n")
+                sub.close()
+    finally:
+        recorder.close()
+    s = recorder.stats()
+    log.info("recorder stopping on %s", stop.signal_name or "request")
+    print(f"recorder finished {' '.join(s['paths'])} messages={s['messages']} channels={s['channels']} "
+          f"undecodable={s['undecodable']} files={s['files']}", flush=True)
+    return 0
