@@ -1,0 +1,1 @@
+"""Benchmarks: every figure is printed beside a yardstick measured in the same run."""
