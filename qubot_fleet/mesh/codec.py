@@ -29,6 +29,8 @@ KIND_MODELS: dict[str, type[BaseModel]] = {
     "mainframe_state": m.MainframeState,
     "task": m.TaskRecord,
     "qcomm": m.QcommMessage,
+    "qnet_state": m.QnetState,
+    "qnet_ops": m.QnetRequest,
 }
 
 

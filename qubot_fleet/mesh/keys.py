@@ -15,6 +15,10 @@ ROOT = "qf"
 DEFAULT_FLEET = "default"
 _ID_RE = re.compile(ID_PATTERN)
 _CHANNEL_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,62}$")
+# qcomm channels of the simulated quantum channel: a sender puts qubits on `qtx`
+# (qnet listens), qnet delivers them, after loss/noise/Eve, on `qrx` to the receiver.
+QUANTUM_TX = "qtx"
+QUANTUM_RX = "qrx"
 
 
 class BadKey(ValueError):
@@ -138,6 +142,27 @@ class Keys:
     def qcomm_to(self, receiver: str) -> str:
         return f"{self.base}/qcomm/*/{check_id(receiver, 'receiver id')}/*"
 
+    # qnet: the simulated quantum physical layer
+    @property
+    def qnet_token(self) -> str:
+        return f"{self.base}/qnet"
+
+    @property
+    def qnet_state(self) -> str:
+        return f"{self.base}/qnet/state"
+
+    def qnet_ops(self, holder: str) -> str:
+        return f"{self.base}/qnet/ops/{check_id(holder, 'holder id')}"
+
+    @property
+    def all_qnet_ops(self) -> str:
+        return f"{self.base}/qnet/ops/*"
+
+    @property
+    def all_quantum_tx(self) -> str:
+        """Qubits entering the quantum channel (only qnet subscribes)."""
+        return f"{self.base}/qcomm/*/*/{QUANTUM_TX}"
+
 
 @dataclass(frozen=True)
 class ParsedKey:
@@ -177,6 +202,13 @@ def parse_key(key: str) -> ParsedKey:
             return ParsedKey(fleet, "mainframe_task", task_id=check_id(rest[2], "task id"))
         if n == 4 and rest[1] == "tasks" and rest[3] == "cancel":
             return ParsedKey(fleet, "mainframe_cancel", task_id=check_id(rest[2], "task id"))
+    elif head == "qnet":
+        if n == 1:
+            return ParsedKey(fleet, "qnet_token")
+        if n == 2 and rest[1] == "state":
+            return ParsedKey(fleet, "qnet_state")
+        if n == 3 and rest[1] == "ops":
+            return ParsedKey(fleet, "qnet_ops", qubot=check_id(rest[2], "holder id"))
     elif head == "task" and n == 2:
         return ParsedKey(fleet, "task", task_id=check_id(rest[1], "task id"))
     elif head == "qcomm" and n == 4:

@@ -30,6 +30,11 @@ KEY_TABLE: list[tuple[str, str, str]] = [
     ("qf/<fleet>/mainframe/tasks/<task_id>/cancel", "queryable", "- in, TaskRecord out"),
     ("qf/<fleet>/task/<task_id>", "put, on every change", "TaskRecord"),
     ("qf/<fleet>/qcomm/<from>/<to>/<channel>", "put", "QcommMessage (quantum-channel and classical side-channel messages)"),
+    ("qf/<fleet>/qcomm/<from>/<to>/qtx", "put (only qnet subscribes)", "QcommMessage, body `{qubits: [[[re, im], [re, im]], ...]}`: prepared qubits entering the simulated quantum channel"),
+    ("qf/<fleet>/qcomm/<from>/<to>/qrx", "put (by qnet)", "QcommMessage, body `{qubits: [... or null when lost]}`: the same qubits after loss, noise and any eavesdropper"),
+    ("qf/<fleet>/qnet", "liveliness token", "-"),
+    ("qf/<fleet>/qnet/state", "put, 1 Hz", "QnetState"),
+    ("qf/<fleet>/qnet/ops/<holder>", "queryable", "QnetRequest in, QnetReply out (Bell pairs, local gates, measurements, fidelity checks)"),
 ]
 
 README_HEAD = """\

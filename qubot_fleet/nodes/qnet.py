@@ -1,0 +1,146 @@
+"""The qnet process: the zenoh shell around `qnet_core.QuantumNetwork`.
+
+Why a shell this thin: all the physics is in the pure core; here are only the wires.
+- Quantum channel: subscribes `qcomm/*/*/qtx`, carries each message's qubits through the
+  core (loss, depolarizing noise, the eavesdropper) and puts the result on
+  `qcomm/<from>/<to>/qrx` for the receiver.
+- Entanglement source: a queryable on `qnet/ops/<holder>` runs a holder's batch of ops
+  (pair, prepare, gate, measure, send, fidelity, release). The key names the holder, so
+  the router's access control can bind a holder id to a certificate.
+- Heartbeat `qnet/state` at 1 Hz and a liveliness token `qnet`.
+One lock serialises the two worker threads' use of the core.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from qubot_fleet import messages as m
+from qubot_fleet.mesh.codec import ENCODING, DecodeError, decode, encode
+from qubot_fleet.mesh.keys import QUANTUM_RX, BadKey, Keys, parse_key
+from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
+from qubot_fleet.mesh.session import MeshOptions, describe, open_session
+from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
+from qubot_fleet.qnet_core import QnetError, QuantumNetwork
+
+log = logging.getLogger("qubot_fleet.qnet")
+
+
+@dataclass
+class QnetConfig:
+    fleet: str = "default"
+    loss: float = 0.0
+    depolarize: float = 0.0
+    eavesdrop: tuple[str, str] | None = None
+    seed: int | None = None
+
+
+class QnetService:
+    """The core plus the handlers the zenoh callbacks feed; usable without a session."""
+
+    def __init__(self, config: QnetConfig) -> None:
+        self.config = config
+        self.keys = Keys(config.fleet)
+        self.core = QuantumNetwork(np.random.default_rng(config.seed), config.loss, config.depolarize, config.eavesdrop)
+        self.lock = threading.Lock()
+        self.rejections = Rejections(log)
+
+    def handle_ops(self, req: Request[m.QnetRequest]) -> m.QnetReply:
+        body = req.body
+        assert body is not None
+        holder = parse_key(req.key).qubot
+        if holder != body.holder:
+            raise RequestError("holder-mismatch", f"key names {holder!r}, body says {body.holder!r}")
+        ops = [op.model_dump(mode="json") for op in body.ops]
+        with self.lock:
+            try:
+                results = self.core.run_ops(body.holder, ops)
+            except QnetError as exc:
+                raise RequestError(exc.reason, exc.detail) from None
+        return m.QnetReply(holder=body.holder, session=body.session,
+                           results=[m.QnetOpResult.model_validate(r) for r in results])
+
+    def relay(self, key: str, payload: bytes) -> tuple[str, m.QcommMessage] | None:
+        """One `qtx` sample in, the `qrx` message to put out (None when refused)."""
+        try:
+            parsed = parse_key(key)
+            msg = decode(payload, m.QcommMessage)
+            if (msg.sender, msg.receiver) != (parsed.sender, parsed.receiver):
+                raise DecodeError("addr-mismatch", f"key says {parsed.sender}->{parsed.receiver}, "
+                                                   f"message says {msg.sender}->{msg.receiver}")
+            qubits = msg.body.get("qubits")
+            if not isinstance(qubits, list) or len(qubits) > 100_000:
+                raise DecodeError("bad-qubits", "body.qubits must be a list of at most 100000 qubits")
+            with self.lock:
+                out = self.core.transmit(msg.sender, msg.receiver, qubits)
+        except (DecodeError, BadKey, QnetError) as exc:
+            reason = getattr(exc, "reason", "bad-key")
+            self.rejections.add(reason, key, str(exc))
+            return None
+        body = {k: v for k, v in msg.body.items() if k != "qubits"}
+        body["qubits"] = out
+        fwd = msg.model_copy(update={"channel": QUANTUM_RX, "body": body, "stamp_ns": m.now_ns()})
+        return self.keys.qcomm(msg.sender, msg.receiver, QUANTUM_RX), fwd
+
+    def state(self, seq: int) -> m.QnetState:
+        with self.lock:
+            live = self.core.live()
+            counters = self.core.counters.as_dict()
+        return m.QnetState(
+            seq=seq, stamp_ns=m.now_ns(), fleet=self.config.fleet, loss=self.config.loss,
+            depolarize=self.config.depolarize,
+            eavesdrop=list(self.config.eavesdrop) if self.config.eavesdrop else None,
+            live_qubits=live, counters=counters, rejected=self.rejections.snapshot(),
+        )
+
+
+def run_qnet(config: QnetConfig, mesh: MeshOptions, stop: StopFlag) -> int:
+    import zenoh
+
+    init_zenoh_logging()
+    service = QnetService(config)
+    keys = service.keys
+    samples: queue.Queue[tuple[str, bytes] | None] = queue.Queue(maxsize=10_000)
+
+    def on_sample(sample: Any) -> None:  # zenoh thread: hand over, never block
+        try:
+            samples.put_nowait((str(sample.key_expr), bytes(sample.payload.to_bytes())))
+        except queue.Full:
+            service.rejections.add("overload", str(sample.key_expr), "relay queue full, qubits dropped")
+
+    with open_session(mesh) as session:
+        def relay_worker() -> None:
+            while (item := samples.get()) is not None:
+                out = service.relay(*item)
+                if out is not None:
+                    session.put(out[0], encode(out[1]), encoding=ENCODING)
+
+        worker = threading.Thread(target=relay_worker, name="qnet relay", daemon=True)
+        worker.start()
+        sub = session.declare_subscriber(keys.all_quantum_tx, on_sample)
+        server = QueryServer(session, keys.all_qnet_ops, service.handle_ops, m.QnetRequest, service.rejections)
+        token = session.liveliness().declare_token(keys.qnet_token)
+        eve = ",".join(config.eavesdrop) if config.eavesdrop else "none"
+        log.info("qnet up (%s) loss=%g depolarize=%g eavesdrop=%s seed=%s", describe(mesh),
+                 config.loss, config.depolarize, eve, config.seed)
+        print(f"qnet ready loss={config.loss:g} depolarize={config.depolarize:g} eavesdrop={eve}", flush=True)
+        seq = 0
+        try:
+            while not stop.wait(1.0):
+                publish(session, keys.qnet_state, service.state(seq))
+                seq += 1
+        finally:
+            log.info("qnet stopping on %s", stop.signal_name or "request")
+            samples.put(None)
+            worker.join(timeout=2)
+            sub.undeclare()
+            server.close()
+            token.undeclare()
+    _ = zenoh
+    return 0

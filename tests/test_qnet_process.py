@@ -1,0 +1,77 @@
+"""The qnet process over a real router: relay with Eve, ops queryable, CHSH experiment."""
+
+from __future__ import annotations
+
+import json
+import math
+import queue
+import subprocess
+import sys
+
+import pytest
+
+from qubot_fleet import messages as m
+from qubot_fleet.mesh.codec import decode, encode
+from qubot_fleet.mesh.keys import Keys
+from qubot_fleet.mesh.rpc import RequestError, call
+from conftest import ROOT
+
+K = Keys("default")
+PLUS = [[math.sqrt(0.5), 0.0], [math.sqrt(0.5), 0.0]]
+
+
+def test_relay_applies_eve_on_her_link_only_and_ops_check_the_holder(procs, router, session) -> None:
+    qnet = procs.start("qnet", "--eavesdrop", "q01,q02", "--seed", "5", *router.mesh_args)
+    qnet.wait_for("qnet ready")
+    got: queue.Queue = queue.Queue()
+    sub = session.declare_subscriber(K.qcomm_to("q02"), lambda s: got.put((str(s.key_expr), bytes(s.payload.to_bytes()))))
+    sub3 = session.declare_subscriber(K.qcomm_to("q03"), lambda s: got.put((str(s.key_expr), bytes(s.payload.to_bytes()))))
+    import time
+    time.sleep(1.0)  # let the subscriptions reach the router
+    for to in ("q02", "q03"):
+        msg = m.QcommMessage(sender="q01", receiver=to, channel="qtx", session="s1", seq=0,
+                             stamp_ns=m.now_ns(), body={"qubits": [PLUS] * 400})
+        session.put(K.qcomm("q01", to, "qtx"), encode(msg))
+    seen = {}
+    while len(seen) < 2:
+        try:
+            key, payload = got.get(timeout=10)
+        except queue.Empty:
+            raise AssertionError(qnet.output()) from None
+        if key.endswith("/qrx"):
+            seen[key.split("/")[4]] = decode(payload, m.QcommMessage)
+    eve = seen["q02"].body["qubits"]
+    collapsed = sum(abs(q[0][0] ** 2 - 0.5) > 0.4 for q in eve)
+    assert 140 < collapsed < 260  # Eve measures in Z half the time: Binomial(400, 1/2), > 5 sigma
+    assert all(abs(q[0][0] ** 2 - 0.5) < 1e-9 for q in seen["q03"].body["qubits"])  # no Eve on q01-q03
+    sub.undeclare()
+    sub3.undeclare()
+
+    req = m.QnetRequest(holder="q01", ops=[m.QnetOp(op="pair", peer="q02", count=2)])
+    reply = call(session, K.qnet_ops("q01"), m.QnetReply, req, timeout=5)
+    mine, theirs = reply.results[0].handles, reply.results[0].peer_handles
+    with pytest.raises(RequestError, match="not-holder"):  # q02 may not measure q01's halves
+        call(session, K.qnet_ops("q02"), m.QnetReply,
+             m.QnetRequest(holder="q02", ops=[m.QnetOp(op="measure", handles=mine)]), timeout=5)
+    with pytest.raises(RequestError, match="holder-mismatch"):  # the key names the holder
+        call(session, K.qnet_ops("q02"), m.QnetReply, req, timeout=5)
+    a = call(session, K.qnet_ops("q01"), m.QnetReply,
+             m.QnetRequest(holder="q01", ops=[m.QnetOp(op="measure", handles=mine, bases=["x"])]), timeout=5)
+    b = call(session, K.qnet_ops("q02"), m.QnetReply,
+             m.QnetRequest(holder="q02", ops=[m.QnetOp(op="measure", handles=theirs, bases=["x"])]), timeout=5)
+    assert a.results[0].bits == b.results[0].bits
+
+
+@pytest.mark.parametrize("p", [0.0, 0.25])
+def test_chsh_experiment_gives_2_sqrt2_times_1_minus_p(p: float) -> None:
+    out = subprocess.run([sys.executable, "-m", "qubot_fleet", "experiment", "chsh", "--pairs", "2000",
+                          "--depolarize", str(p), "--seed", "11", "--json"],
+                         capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    want = 2 * math.sqrt(2) * (1 - p)
+    # margin: 4 standard errors of the estimate (sigma ~ 0.06 for 2000 pairs)
+    assert abs(res["s"] - want) < 4 * res["sigma"], res
+    assert res["sigma"] < 0.08
+    if p == 0:
+        assert res["s"] > 2.4  # well above the classical bound 2
