@@ -14,7 +14,7 @@ from qubot_fleet.quantum.gates import Gate, H, MCZ, X
 from qubot_fleet.quantum.grover import optimal_iterations
 from qubot_fleet.quantum.state import StateVector
 
-__all__ = ["Circuit", "grover_circuit", "grover_qasm3", "simulate", "to_qasm3", "MAX_QASM_QUBITS"]
+__all__ = ["Circuit", "grover_iterate", "grover_circuit", "grover_qasm3", "simulate", "to_qasm3", "MAX_QASM_QUBITS"]
 
 Circuit = list[tuple[Gate, tuple[int, ...]]]
 MAX_QASM_QUBITS = 30
@@ -39,6 +39,11 @@ def _diffusion(n: int) -> Circuit:
     ops: Circuit = [(H, (q,)) for q in every] + [(X, (q,)) for q in every]
     ops.append((MCZ(n), every))
     return ops + [(X, (q,)) for q in every] + [(H, (q,)) for q in every]
+
+
+def grover_iterate(n_qubits: int, marked: Sequence[int]) -> Circuit:
+    """One Grover iterate as gates: the phase oracle, then the diffusion."""
+    return _phase_oracle(n_qubits, sorted({int(k) for k in marked})) + _diffusion(n_qubits)
 
 
 def grover_circuit(n_qubits: int, marked: Sequence[int], iterations: int | None = None) -> tuple[Circuit, int]:

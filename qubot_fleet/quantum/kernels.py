@@ -4,9 +4,11 @@ Why shared: a density matrix rho on n qubits, flattened row-major, is a vector o
 "qubits" (rows are the high n, columns the low n), and U rho U^dagger is U on the row
 qubits and conj(U) on the column qubits.  So one kernel over strided views serves both.
 
-Qubit q is bit q of the flat index, i.e. axis n-1-q of the (2,)*n reshape.  Fixing
-the controls to 1 with basic indexing is a view; the 2^t target slices of that view
-(taken as length-1 slices so they stay views) are recombined with the small matrix.
+Qubit q is bit q of the flat index.  The vector is reshaped so that each control and
+target qubit is an axis of length 2 and each run of untouched qubits between them is
+one long axis.  Fixing the controls to 1 with basic indexing is a view; the 2^t
+target slices of that view (length-1 slices, so they stay views) are recombined with
+the small matrix in place.
 """
 
 from __future__ import annotations
@@ -26,14 +28,27 @@ def apply_matrix_inplace(
     ``m`` is (2^t, 2^t), big-endian over ``targets``; ``controls`` must all be |1>.
     Qubits are assumed valid and distinct (callers check).
     """
-    tensor = flat.reshape((2,) * n)
-    base: list[int | slice] = [slice(None)] * n
-    control_axes = {n - 1 - c for c in controls}
-    for a in control_axes:
-        base[a] = 1
+    # Merge runs of untouched qubits into single axes: fewer, longer numpy loops.
+    special = sorted({n - 1 - q for q in (*controls, *targets)})  # axes, most significant first
+    shape: list[int] = []
+    axis_of: dict[int, int] = {}
+    prev = -1
+    for a in special:
+        if a - prev > 1:
+            shape.append(1 << (a - prev - 1))
+        axis_of[a] = len(shape)
+        shape.append(2)
+        prev = a
+    if n - 1 - prev > 0:
+        shape.append(1 << (n - 1 - prev))
+    tensor = flat.reshape(shape)
+    base: list[int | slice] = [slice(None)] * len(shape)
+    for c in controls:
+        base[axis_of[n - 1 - c]] = 1
     view = tensor[tuple(base)]
-    free = [a for a in range(n) if a not in control_axes]
-    t_axes = [free.index(n - 1 - t) for t in targets]
+    control_axes = {axis_of[n - 1 - c] for c in controls}
+    free = [a for a in range(len(shape)) if a not in control_axes]
+    t_axes = [free.index(axis_of[n - 1 - t]) for t in targets]
     k = len(targets)
     dim = 1 << k
     slices = []
@@ -58,13 +73,18 @@ def apply_matrix_inplace(
         if m[1, 0] != 1:
             slices[1] *= m[1, 0]
         return
-    if k == 1:
+    if k == 1:  # one half-size temporary, everything else in place
         s0, s1 = slices
-        t0 = s0.copy()
-        s0 *= m[0, 0]
-        s0 += m[0, 1] * s1
-        s1 *= m[1, 1]
-        s1 += m[1, 0] * t0
+        m00, m01, m10, m11 = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
+        t = np.multiply(s0, m10)
+        if m01 != 0:
+            s0 *= m00 / m01
+            s0 += s1
+            s0 *= m01
+        else:
+            s0 *= m00
+        s1 *= m11
+        s1 += t
         return
     old = [s.copy() for s in slices]
     for r in range(dim):
