@@ -1,0 +1,182 @@
+"""The MQCU and the robot body: the paper's Fig. 1 wired together.
+
+    information acquisition      MQCU (QCUs + quantum bus)          controller/actuator
+    SquidSensor, Hall sensor -> sensing QCU --bus--> communication    decision QCU --CNOTs-->
+                                memory QCU  --bus--> decision QCU      actuator -> World.step
+
+``MQCU`` owns four QCUs, each with its own register sized for its job, and the
+QuantumBus between them.  ``Qubot`` is one robot: a world and its magnetic field, a
+cell, the MQCU, the controller and actuator, the two sensors, and what it has learned.
+It never touches the network; a node drives it (see robot.runtime).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from qubot_fleet.learning.field import MagneticField
+from qubot_fleet.learning.rewards import DEFAULT_REWARDS, Rewards
+from qubot_fleet.learning.world import ACTIONS, Cell, World
+from qubot_fleet.quantum.state import StateVector
+from qubot_fleet.robot.bus import QuantumBus, Transfer
+from qubot_fleet.robot.controller import Actuator, Move, QuantumController
+from qubot_fleet.robot.decision import Decision, DecisionQCU
+from qubot_fleet.robot.qcu import QCU, MemoryQCU
+from qubot_fleet.robot.sensing import SensingQCU
+from qubot_fleet.robot.sensors import QuantumWellHallSensor, SensorSample, SquidSensor
+
+__all__ = ["MQCU", "Qubot", "LearnedPolicy", "planted_field"]
+
+
+class MQCU:
+    """Multi quantum computing units: decision, memory, sensing, communication + bus."""
+
+    def __init__(self, n_states: int, rng: np.random.Generator, n_actions: int = len(ACTIONS), depolarizing: float = 0.0) -> None:
+        streams = rng.spawn(5)
+        self.decision = DecisionQCU(n_actions, streams[0])
+        self.memory = MemoryQCU("memory", n_states, self.decision.n_qubits, streams[1])
+        self.sensing = SensingQCU(streams[2])
+        self.communication = QCU("communication", "communication", 2, streams[3])
+        self.bus = QuantumBus(streams[4], depolarizing=depolarizing)
+
+    @property
+    def qcus(self) -> dict[str, object]:
+        return {"decision": self.decision, "memory": self.memory, "sensing": self.sensing, "communication": self.communication}
+
+    def recall_policy(self, state: int) -> Transfer:
+        """Prepare the stored register of ``state`` and move it into the decision QCU (bus)."""
+        mem = self.memory.prepare(state)
+        qs = list(range(self.decision.n_qubits))
+        self.decision.reset()
+        _, new_dec, report = self.bus.teleport(mem, qs, self.decision.register, qs)
+        self.decision.register = new_dec
+        return report
+
+    def report_flag(self, flag: bool) -> tuple[int, Transfer]:
+        """Sensing QCU: encode a detection, QND-read it, send the qubit to communication."""
+        self.sensing.encode(flag)
+        bit = self.sensing.qnd_readout()
+        again = self.sensing.qnd_readout()  # repeatable: a QND readout does not disturb Z
+        if again != bit:
+            raise RuntimeError("QND readout was not repeatable")
+        self.communication.reset()
+        new_s, new_c, report = self.bus.teleport(self.sensing.register, [0], self.communication.register, [0])
+        self.sensing.register, self.communication.register = new_s, new_c
+        return bit, report
+
+    def stats(self) -> dict[str, object]:
+        return {
+            "oracle_queries": self.decision.oracle_queries,
+            "decisions": self.decision.decisions,
+            "qnd_readouts": self.sensing.readouts,
+            "bus": self.bus.stats(),
+        }
+
+
+@dataclass
+class LearnedPolicy:
+    """What a ``learn`` task leaves behind for later navigation."""
+
+    algorithm: str
+    goal: Cell
+    values: np.ndarray  # (rows, cols)
+    table: np.ndarray  # (rows, cols, A)
+    amplitudes: np.ndarray | None  # (rows, cols, A) for the QRL rules
+    gamma: float = 0.99
+
+
+def planted_field(world: World, anomalies: int, seed: int) -> MagneticField:
+    """The default background plus ``anomalies`` seeded dipoles (none: a clean site)."""
+    if anomalies == 0:
+        return MagneticField()
+    return MagneticField.planted(world, np.random.default_rng([int(seed), 0x5EED]), count=int(anomalies))
+
+
+@dataclass
+class Qubot:
+    """One quantum robot in a world; every random draw comes from ``seed``."""
+
+    world: World
+    cell: Cell
+    seed: int = 0
+    field: MagneticField = field(default_factory=MagneticField)
+    depolarizing: float = 0.0
+    rewards: Rewards = DEFAULT_REWARDS
+
+    def __post_init__(self) -> None:
+        self.cell = (int(self.cell[0]), int(self.cell[1]))
+        if not self.world.is_free(self.cell):
+            raise ValueError(f"start cell {self.cell} is blocked or off the {self.world.rows}x{self.world.cols} grid")
+        root = np.random.default_rng(self.seed)
+        streams = root.spawn(5)
+        self.mqcu = MQCU(self.world.n_states, streams[0], depolarizing=self.depolarizing)
+        self.actuator = Actuator(self.mqcu.decision.n_qubits, streams[1])
+        self.controller = QuantumController(self.mqcu.decision, self.actuator)
+        self.sensors = {"squid": SquidSensor(streams[2]), "hall": QuantumWellHallSensor(streams[3])}
+        self.task_rng = streams[4]
+        self.learned: dict[Cell, LearnedPolicy] = {}
+
+    # -- acting -------------------------------------------------------------------
+    def action_costs(self, cost_to_go: np.ndarray, cell: Cell | None = None) -> np.ndarray:
+        """One step plus the cost-to-go of the cell each action leads to."""
+        cell = self.cell if cell is None else cell
+        return np.array([1.0 + float(cost_to_go[self.world.step(cell, a)]) for a in range(len(ACTIONS))])
+
+    def plan_step(self, costs: np.ndarray) -> tuple[Move, Decision]:
+        """Decide by Durr-Hoyer over ``costs``, drive the controller, move the actuator."""
+        decision = self.mqcu.decision.decide(costs)
+        move = self.controller.act(self.world, self.cell)
+        self.cell = move.after
+        return move, decision
+
+    def policy_step(self, state_cell: Cell | None = None) -> tuple[Move, Transfer]:
+        """Act from the stored QRL register: bus it to the decision QCU, let it collapse."""
+        cell = self.cell if state_cell is None else state_cell
+        transfer = self.mqcu.recall_policy(self.world.index(cell))
+        move = self.controller.act(self.world, cell)
+        return move, transfer
+
+    def read(self, sensor: str) -> SensorSample:
+        if sensor not in self.sensors:
+            raise ValueError(f"unknown sensor {sensor!r}; this qubot has {sorted(self.sensors)}")
+        return self.sensors[sensor].read(self.field, self.cell)
+
+    # -- learned values -------------------------------------------------------------
+    def remember(self, policy: LearnedPolicy) -> None:
+        """Keep a learn task's values (navigate uses them) and its amplitudes (memory QCU)."""
+        self.learned[policy.goal] = policy
+        if policy.amplitudes is not None:
+            self.store_amplitudes(policy.amplitudes)
+
+    def store_amplitudes(self, amplitudes: np.ndarray) -> None:
+        self.mqcu.memory.store(np.asarray(amplitudes).reshape(self.world.n_states, -1))
+
+    def learned_costs(self, goal: Cell) -> np.ndarray | None:
+        """Per-cell cost-to-go from learned values, if they lead from here to ``goal``.
+
+        cost-to-go(s') = -(reward + gamma V(s')) minus the step already counted, so
+        action_costs picks the action with the best one-step Bellman lookahead.  The
+        values are checked by one classical greedy rollout first: values that loop
+        (not yet converged) are not used.
+        """
+        pol = self.learned.get(tuple(goal))
+        if pol is None:
+            return None
+        ctg = -(pol.gamma * pol.values)
+        ctg[tuple(goal)] = -self.rewards.goal - 1.0  # entering the goal: r = +goal, terminal
+        ctg = np.where(self.world.blocked, np.inf, ctg)
+        cell, seen = self.cell, {self.cell}
+        while cell != tuple(goal):
+            costs = self.action_costs(ctg, cell)
+            cell = self.world.step(cell, int(np.argmin(costs)))
+            if cell in seen:
+                return None
+            seen.add(cell)
+        return ctg
+
+
+def register_fidelity(a: StateVector, b: StateVector) -> float:
+    """|<a|b>|^2 for two registers of the same size (reports and tests)."""
+    return float(abs(np.vdot(a.amplitudes, b.amplitudes)) ** 2)

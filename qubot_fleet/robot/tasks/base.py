@@ -1,0 +1,141 @@
+"""The executor interface every task kind implements (see the package docstring)."""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+from qubot_fleet.learning.world import Cell
+from qubot_fleet.robot.mqcu import Qubot
+from qubot_fleet.robot.sensors import SensorSample
+
+__all__ = ["Decline", "Estimate", "Outgoing", "Incoming", "TaskContext", "Step", "Executor", "Responder"]
+
+
+class Decline(Exception):
+    """Raised by ``Executor.estimate`` when this qubot cannot do the task; the text is the reason."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Where the task starts (None: right here) and its work after getting there, in ticks."""
+
+    start: Cell | None
+    work: float
+
+
+@dataclass(frozen=True)
+class Outgoing:
+    """A message for another qubot: published by the node on qcomm/<me>/<to>/<channel>."""
+
+    to: str
+    channel: str
+    session: str
+    body: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Incoming:
+    """A message from another qubot, as the node received it on qcomm/<from>/<me>/<channel>."""
+
+    sender: str
+    channel: str
+    session: str
+    seq: int
+    body: dict[str, Any]
+    mac: str | None = None
+
+
+@dataclass
+class TaskContext:
+    """What an executor may touch: the robot and three queues the node empties or fills.
+
+    outbox:   append Outgoing; the node publishes them after the tick, in order.
+    inbox:    the node appends Incoming whose session is in the executor's ``sessions``
+              (before the tick); the executor pops them.
+    readings: append SensorSample; the node publishes them as SensorReadings.
+    """
+
+    qubot_id: str
+    robot: Qubot
+    task_id: str
+    attempt: int
+    outbox: list[Outgoing] = field(default_factory=list)
+    inbox: deque[Incoming] = field(default_factory=deque)
+    readings: list[SensorSample] = field(default_factory=list)
+
+
+@dataclass
+class Step:
+    """What one tick produced: nothing yet, progress, or the end (result or error)."""
+
+    done: bool = False
+    result: dict[str, Any] | None = None
+    error: str | None = None
+    progress: dict[str, Any] | None = None
+
+    @classmethod
+    def complete(cls, result: dict[str, Any]) -> "Step":
+        return cls(done=True, result=result)
+
+    @classmethod
+    def fail(cls, error: str) -> "Step":
+        return cls(done=True, error=error)
+
+
+class Executor:
+    """One running task.  Subclasses set ``kind`` and implement estimate/tick.
+
+    Lifecycle, all on the node's tick thread: ``__init__`` (at assignment: validate and
+    raise ValueError for params this qubot cannot use), ``start()`` (first tick, after
+    the "started" event), then ``tick()`` once per tick until it returns a done Step,
+    or ``cancel()`` (after which tick is never called again).  ``tick`` must return
+    quickly (well under one tick period); long computation belongs on a thread the
+    executor owns and polls.
+    """
+
+    kind: ClassVar[str] = ""
+
+    def __init__(self, ctx: TaskContext, params: dict[str, Any]) -> None:
+        self.ctx = ctx
+        self.params = params
+
+    @classmethod
+    def estimate(cls, robot: Qubot, params: dict[str, Any]) -> Estimate:
+        """Cost basis for a bid; raise Decline(reason) when this qubot cannot do it."""
+        raise NotImplementedError
+
+    @property
+    def sessions(self) -> set[str]:
+        """Protocol sessions whose incoming messages this executor wants (default: its task id)."""
+        return {self.ctx.task_id}
+
+    @property
+    def goal(self) -> Cell | None:
+        """The cell this task is heading for, for QubotState.goal (None if none)."""
+        return None
+
+    def start(self) -> None:
+        """Called once, on the first tick."""
+
+    def tick(self) -> Step:
+        raise NotImplementedError
+
+    def cancel(self) -> None:
+        """Stop work now (threads included); no more ticks follow."""
+
+
+class Responder:
+    """Answers messages that belong to no running task (the peer side of a protocol).
+
+    Registered in ``RESPONDERS`` by channel prefix (e.g. "bb84."); ``handle`` runs on
+    the tick thread and may append to ``outbox``.  It must not move the robot.
+    """
+
+    def __init__(self, qubot_id: str, robot: Qubot) -> None:
+        self.qubot_id = qubot_id
+        self.robot = robot
+
+    def handle(self, message: Incoming, outbox: list[Outgoing]) -> None:
+        raise NotImplementedError

@@ -1,0 +1,90 @@
+"""`navigate`: go to a goal cell, one cell per tick, deciding every move quantumly.
+
+At each cell the decision QCU runs Durr-Hoyer minimum finding over the four action
+costs (one step + cost-to-go of the cell the action leads to), the controller CNOTs
+the decision into the actuator, the actuator measures and moves.  The cost-to-go is
+the BFS distance on the map, or, when a ``learn`` task for this goal has left values
+that lead here, the learned values (``Qubot.learned_costs``).  The result reports the
+oracle queries spent, the quantity the paper's Table 1 counts.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from qubot_fleet.learning.world import Cell
+from qubot_fleet.robot.mqcu import Qubot
+from qubot_fleet.robot.tasks.base import Decline, Estimate, Executor, Step, TaskContext
+from qubot_fleet.robot.tasks.common import as_cell, check_reachable
+
+__all__ = ["Navigate"]
+
+PROGRESS_EVERY = 5  # cells between progress events
+
+
+class Navigate(Executor):
+    kind = "navigate"
+
+    def __init__(self, ctx: TaskContext, params: dict[str, Any]) -> None:
+        super().__init__(ctx, params)
+        self._goal = as_cell(params.get("goal"), "params.goal")
+        world = ctx.robot.world
+        check_reachable(world, ctx.robot.cell, self._goal, "goal")
+        self.moves = 0
+        self.blocked = 0
+        self.oracle_queries = 0
+        self.max_moves = 4 * world.n_states  # a bound no working route exceeds
+        self.cost_to_go: np.ndarray | None = None
+        self.values_from = "map"
+
+    @classmethod
+    def estimate(cls, robot: Qubot, params: dict[str, Any]) -> Estimate:
+        try:
+            goal = as_cell(params.get("goal"), "params.goal")
+            d = check_reachable(robot.world, robot.cell, goal, "goal")
+        except ValueError as exc:
+            raise Decline(str(exc)) from None
+        return Estimate(start=None, work=d)
+
+    @property
+    def goal(self) -> Cell | None:
+        return self._goal
+
+    def start(self) -> None:
+        robot = self.ctx.robot
+        learned = robot.learned_costs(self._goal)
+        if learned is not None:
+            self.cost_to_go, self.values_from = learned, "learned"
+        else:
+            self.cost_to_go = robot.world.distances_to(self._goal)
+
+    def _result(self) -> dict[str, Any]:
+        robot = self.ctx.robot
+        return {
+            "cell": list(robot.cell),
+            "moves": self.moves,
+            "blocked_moves": self.blocked,
+            "oracle_queries": self.oracle_queries,
+            "oracle_queries_per_move": self.oracle_queries / self.moves if self.moves else 0.0,
+            "classical_queries": 4 * self.moves,
+            "values": self.values_from,
+        }
+
+    def tick(self) -> Step:
+        robot = self.ctx.robot
+        if robot.cell == self._goal:
+            return Step.complete(self._result())
+        if self.moves >= self.max_moves:
+            return Step.fail(f"no arrival at {list(self._goal)} after {self.moves} moves")
+        assert self.cost_to_go is not None
+        move, decision = robot.plan_step(robot.action_costs(self.cost_to_go))
+        self.moves += 1
+        self.blocked += 0 if move.moved else 1
+        self.oracle_queries += decision.oracle_queries
+        if robot.cell == self._goal:
+            return Step.complete(self._result())
+        if self.moves % PROGRESS_EVERY == 0:
+            return Step(progress={"cell": list(robot.cell), "moves": self.moves, "oracle_queries": self.oracle_queries})
+        return Step()
