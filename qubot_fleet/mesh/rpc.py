@@ -89,6 +89,7 @@ class QueryServer:
         import zenoh
 
         self.key = key
+        self._concrete = "*" not in key and "$" not in key
         self._handler = handler
         self._model = request_model
         self._rejections = rejections
@@ -111,7 +112,11 @@ class QueryServer:
         raw = b""
         try:
             raw = to_bytes(query.payload)
-            if "*" in key or "$" in key:
+            if ("*" in key or "$" in key) and self._concrete:
+                # A wildcard query (e.g. the mainframe's bid call on qubot/*/bid) reaches a
+                # concrete queryable only when it matches it: answer on the concrete key.
+                key = self.key
+            elif "*" in key or "$" in key:
                 raise RequestError("bad-key", f"query a concrete key, not {key!r}")
             body = decode(raw, self._model) if self._model is not None else None
             params = dict(iter(query.parameters)) if query.parameters else {}
