@@ -1,0 +1,214 @@
+"""The qubot process: a `robot.QubotRuntime` on the mesh.
+
+Why so thin: every rule of the task protocol is in `robot.runtime` (testable without a
+network); this module only moves messages.  One tick thread runs the robot at
+`--rate`: deliver qcomm messages, tick the runtime, publish its events, sensor
+readings and outgoing qcomm messages, then the QubotState.  `seq` of the state counts
+up from 0 with no gaps: it is assigned only here, once per tick, whatever happens on
+the query threads.  The `bid` and `assign` queryables run on mesh.rpc.QueryServer
+worker threads; bad input there is refused with `reply_err`, logged and counted, and
+never touches the tick thread.
+
+Shutdown (SIGINT/SIGTERM): the current tick finishes, a last state with status
+`offline` goes out, the queryables and the liveliness token are undeclared, the
+session closes, exit code 0.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from qubot_fleet import messages as m
+from qubot_fleet.learning.world import Cell, load_world
+from qubot_fleet.mesh.codec import DecodeError, decode
+from qubot_fleet.mesh.keys import BadKey, Keys, parse_key
+from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
+from qubot_fleet.mesh.session import MeshOptions, describe, open_session
+from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
+from qubot_fleet.robot.mqcu import Qubot, planted_field
+from qubot_fleet.robot.runtime import EventOut, QubotRuntime
+from qubot_fleet.robot.sensors import SensorSample
+from qubot_fleet.robot.tasks.base import Incoming, Outgoing
+
+log = logging.getLogger("qubot_fleet.qubot")
+
+__all__ = ["QubotConfig", "QubotNode", "run_qubot", "pinned_to"]
+
+
+@dataclass
+class QubotConfig:
+    qubot_id: str
+    fleet: str = "default"
+    world: str = "rooms_with_corridor"
+    start: Cell | None = None
+    rate_hz: float = 10.0
+    seed: int = 0
+    anomalies: int = 0
+    depolarizing: float = 0.0
+
+
+def pinned_to(record: m.TaskRecord) -> str | None:
+    """The qubot a task is pinned to: the mainframe keeps the request's pin in the first
+    history entry (state queued), since TaskRecord has no field of its own for it."""
+    first = record.history[0] if record.history else None
+    return first.qubot if first is not None and first.state == "queued" else None
+
+
+class QubotNode:
+    """The wires around one runtime; `run` blocks until the stop flag is set."""
+
+    def __init__(self, config: QubotConfig) -> None:
+        self.config = config
+        self.keys = Keys(config.fleet)
+        self.keys.qubot_token(config.qubot_id)  # validates the id
+        world = load_world(config.world)
+        start = world.start if config.start is None else config.start
+        field = planted_field(world, config.anomalies, config.seed)
+        self.robot = Qubot(world, start, seed=config.seed, field=field, depolarizing=config.depolarizing)
+        self.runtime = QubotRuntime(config.qubot_id, self.robot)
+        self.rejections = Rejections(log)
+        self.state_seq = 0
+        self.event_seq = 0
+        self.reading_seq = 0
+        self.qcomm_seq = 0
+        self._inbox: queue.Queue[Any] = queue.Queue(maxsize=10_000)
+
+    # -- query handlers (QueryServer worker threads) -----------------------------------------
+    def handle_bid(self, req: Request[m.TaskRecord]) -> m.Bid:
+        record = req.body
+        assert record is not None
+        answer = self.runtime.bid(record.task_id, record.kind, record.params, pinned_to(record))
+        return m.Bid(task_id=record.task_id, qubot=self.config.qubot_id, cost=answer.cost,
+                     declined=answer.declined, reason=answer.reason)
+
+    def handle_assign(self, req: Request[m.Assignment]) -> m.Ack:
+        a = req.body
+        assert a is not None
+        task = a.task
+        if a.op == "cancel":
+            ack = self.runtime.cancel(task.task_id, a.attempt)
+        else:
+            try:
+                params = m.validate_params(task.kind, task.params).model_dump(mode="json")
+            except ValueError as exc:
+                raise RequestError("bad-params", str(exc)) from None
+            ack = self.runtime.assign(task.task_id, task.kind, params, a.attempt, pinned_to(task))
+        log.info("assign %s %s attempt %d: %s%s", a.op, task.task_id, a.attempt,
+                 "accepted" if ack.accepted else f"refused ({ack.reason})", " (duplicate)" if ack.duplicate else "")
+        return m.Ack(task_id=task.task_id, qubot=self.config.qubot_id, attempt=a.attempt,
+                     accepted=ack.accepted, duplicate=ack.duplicate, reason=ack.reason)
+
+    def on_qcomm(self, sample: Any) -> None:
+        """Zenoh callback: only hand the sample over (never block or decode here)."""
+        try:
+            self._inbox.put_nowait((str(sample.key_expr), sample.payload.to_bytes()))
+        except queue.Full:
+            self.rejections.add("inbox-full", str(sample.key_expr), "qcomm inbox full; message dropped")
+
+    # -- the tick thread -------------------------------------------------------------------------
+    def _deliver_inbox(self) -> None:
+        while True:
+            try:
+                key, raw = self._inbox.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                parsed = parse_key(key)
+                msg = decode(raw, m.QcommMessage)
+            except (BadKey, DecodeError) as exc:
+                self.rejections.add(getattr(exc, "reason", "bad-key"), key, str(exc))
+                continue
+            if msg.receiver != self.config.qubot_id or msg.sender != parsed.sender:
+                self.rejections.add("qcomm-mismatch", key, f"sender/receiver {msg.sender}->{msg.receiver} disagree with the key")
+                continue
+            self.runtime.deliver(Incoming(msg.sender, parsed.channel or msg.channel, msg.session, msg.seq, msg.body, msg.mac))
+
+    def _publish_event(self, session: Any, ev: EventOut) -> None:
+        publish(session, self.keys.qubot_event(self.config.qubot_id), m.TaskEvent(
+            task_id=ev.task_id, qubot=self.config.qubot_id, attempt=ev.attempt, event=ev.event,  # type: ignore[arg-type]
+            seq=self.event_seq, stamp_ns=m.now_ns(), cell=ev.cell, detail=ev.detail, result=ev.result, error=ev.error))
+        self.event_seq += 1
+        if ev.event in ("completed", "failed", "canceled"):
+            log.info("task %s attempt %d %s%s", ev.task_id, ev.attempt, ev.event, f": {ev.error}" if ev.error else "")
+
+    def _publish_reading(self, session: Any, s: SensorSample, task_id: str | None) -> None:
+        publish(session, self.keys.qubot_sensor(self.config.qubot_id, s.sensor), m.SensorReading(
+            qubot=self.config.qubot_id, sensor=s.sensor, seq=self.reading_seq, stamp_ns=m.now_ns(),  # type: ignore[arg-type]
+            cell=s.cell, value=s.value, unit=s.unit, field_t=s.field_t, noise_t=s.noise_t, task_id=task_id))
+        self.reading_seq += 1
+
+    def _publish_outgoing(self, session: Any, o: Outgoing) -> None:
+        try:
+            key = self.keys.qcomm(self.config.qubot_id, o.to, o.channel)
+        except BadKey as exc:
+            log.warning("executor message not sent: %s", exc)
+            return
+        publish(session, key, m.QcommMessage(sender=self.config.qubot_id, receiver=o.to, channel=o.channel,
+                                             session=o.session, seq=self.qcomm_seq, stamp_ns=m.now_ns(), body=o.body))
+        self.qcomm_seq += 1
+
+    def _publish_state(self, session: Any, status: str | None = None) -> None:
+        snap = self.runtime.snapshot()
+        publish(session, self.keys.qubot_state(self.config.qubot_id), m.QubotState(
+            id=self.config.qubot_id, seq=self.state_seq, stamp_ns=m.now_ns(), cell=snap.cell,
+            status=status or snap.status, task_id=snap.task_id, world=self.robot.world.name,  # type: ignore[arg-type]
+            goal=snap.goal, kinds=self.runtime.kinds))
+        self.state_seq += 1
+
+    def tick(self, session: Any) -> None:
+        self._deliver_inbox()
+        task_id = self.runtime.snapshot().task_id
+        out = self.runtime.tick()
+        for ev in self.runtime.drain_events():
+            self._publish_event(session, ev)
+        for s in out.readings:
+            self._publish_reading(session, s, task_id)
+        for o in out.outbox:
+            self._publish_outgoing(session, o)
+        self._publish_state(session)
+
+    def run(self, mesh: MeshOptions, stop: StopFlag) -> int:
+        cfg = self.config
+        period = 1.0 / cfg.rate_hz
+        with open_session(mesh) as session:
+            token = session.liveliness().declare_token(self.keys.qubot_token(cfg.qubot_id))
+            servers = [
+                QueryServer(session, self.keys.qubot_bid(cfg.qubot_id), self.handle_bid, m.TaskRecord,
+                            self.rejections, name=f"{cfg.qubot_id} bid"),
+                QueryServer(session, self.keys.qubot_assign(cfg.qubot_id), self.handle_assign, m.Assignment,
+                            self.rejections, name=f"{cfg.qubot_id} assign"),
+            ]
+            sub = session.declare_subscriber(self.keys.qcomm_to(cfg.qubot_id), self.on_qcomm)
+            log.info("qubot %s at cell %s on %s, %g Hz, seed %d (%s)", cfg.qubot_id, list(self.robot.cell),
+                     self.robot.world.name, cfg.rate_hz, cfg.seed, describe(mesh))
+            print(f"qubot {cfg.qubot_id} ready", flush=True)
+            next_t = time.monotonic()
+            try:
+                while not stop.is_set():
+                    self.tick(session)
+                    next_t = max(next_t + period, time.monotonic() - period)
+                    stop.wait(max(0.0, next_t - time.monotonic()))
+            finally:
+                self.runtime.shutdown()
+                for ev in self.runtime.drain_events():
+                    self._publish_event(session, ev)
+                self._publish_state(session, status="offline")
+                for server in servers:
+                    server.close()
+                sub.undeclare()
+                token.undeclare()
+        log.info("qubot %s stopped on %s after %d ticks; rejected %s; tasks %s", cfg.qubot_id,
+                 stop.signal_name or "request", self.state_seq, self.rejections.snapshot() or "none", self.runtime.counts)
+        return 0
+
+
+def run_qubot(config: QubotConfig, mesh: MeshOptions, stop: StopFlag) -> int:
+    init_zenoh_logging()
+    node = QubotNode(config)
+    return node.run(mesh, stop)
+
+
