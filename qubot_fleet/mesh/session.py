@@ -27,6 +27,7 @@ class MeshOptions:
     connect: list[str] = field(default_factory=list)
     listen: list[str] = field(default_factory=list)
     config_file: str | None = None
+    mode_given: bool = True  # False when `mode` is only the command's default
 
 
 def add_mesh_arguments(parser: argparse.ArgumentParser, default_mode: str = "peer") -> None:
@@ -48,6 +49,7 @@ def options_from_args(args: argparse.Namespace) -> MeshOptions:
         connect=list(args.connect or []),
         listen=list(args.listen or []),
         config_file=args.config,
+        mode_given=args.mode is not None,
     )
 
 
@@ -74,6 +76,11 @@ def build_config(opts: MeshOptions) -> Any:
         conf = zenoh.Config()
         from_file = False
     mode = opts.mode or "peer"
+    if from_file and not getattr(opts, "mode_given", True) and mode != "router":
+        # The file's own mode wins over a command's default (a secure config says
+        # `client`: behind an access-controlled router, peers would not be routed).
+        file_mode = json.loads(conf.get_json("mode"))
+        mode = file_mode if file_mode in MODES else mode
 
     def put(key: str, value: Any) -> None:
         conf.insert_json5(key, json.dumps(value))
