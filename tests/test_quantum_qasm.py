@@ -25,6 +25,7 @@ def test_gate_level_grover_equals_dense_path(n: int, marked: list[int]) -> None:
     np.testing.assert_allclose(sv.amplitudes * (-1) ** j, dense.amplitudes(), atol=1e-12)
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # qiskit's own internals, not ours
 @pytest.mark.skipif(not HAVE_QISKIT, reason="qiskit and qiskit-qasm3-import not installed (the 'bench' extra)")
 @pytest.mark.parametrize("n,marked,iterations", [(3, [5], None), (5, [3, 17], None), (6, [0], 2)])
 @pytest.mark.parametrize("flat", [False, True])

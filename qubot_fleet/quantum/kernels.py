@@ -21,12 +21,19 @@ __all__ = ["apply_matrix_inplace"]
 
 
 def apply_matrix_inplace(
-    flat: np.ndarray, n: int, m: np.ndarray, controls: Sequence[int], targets: Sequence[int]
+    flat: np.ndarray,
+    n: int,
+    m: np.ndarray,
+    controls: Sequence[int],
+    targets: Sequence[int],
+    scratch: np.ndarray | None = None,
 ) -> None:
     """flat <- (controlled m on targets) flat, without any 2^n x 2^n matrix.
 
     ``m`` is (2^t, 2^t), big-endian over ``targets``; ``controls`` must all be |1>.
-    Qubits are assumed valid and distinct (callers check).
+    Qubits are assumed valid and distinct (callers check).  ``scratch`` (complex128,
+    at least len(flat)/2 elements) is reused for the one temporary a 1-qubit gate
+    needs: a fresh half-vector per gate costs more in page faults than the arithmetic.
     """
     # Merge runs of untouched qubits into single axes: fewer, longer numpy loops.
     special = sorted({n - 1 - q for q in (*controls, *targets)})  # axes, most significant first
@@ -64,8 +71,14 @@ def apply_matrix_inplace(
             if diag[r] != 1:
                 slices[r] *= diag[r]
         return
+    def temp(like: np.ndarray) -> np.ndarray:
+        if scratch is not None and scratch.size >= like.size:
+            return scratch[: like.size].reshape(like.shape)
+        return np.empty_like(like)
+
     if k == 1 and m[0, 0] == 0 and m[1, 1] == 0:  # X, Y: a swap with phases
-        s0 = slices[0].copy()
+        s0 = temp(slices[0])
+        np.copyto(s0, slices[0])
         slices[0][...] = slices[1]
         slices[1][...] = s0
         if m[0, 1] != 1:
@@ -76,7 +89,7 @@ def apply_matrix_inplace(
     if k == 1:  # one half-size temporary, everything else in place
         s0, s1 = slices
         m00, m01, m10, m11 = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
-        t = np.multiply(s0, m10)
+        t = np.multiply(s0, m10, out=temp(s0))
         if m01 != 0:
             s0 *= m00 / m01
             s0 += s1

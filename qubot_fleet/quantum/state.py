@@ -30,12 +30,13 @@ _MAX_REDUCED_QUBITS = 12
 class StateVector:
     """A pure state of ``n_qubits`` qubits, mutated in place by ``apply``/``measure``."""
 
-    __slots__ = ("_n", "_psi")
+    __slots__ = ("_n", "_psi", "_scratch")
 
     def __init__(self, n_qubits: int, amplitudes: np.ndarray | None = None) -> None:
         if int(n_qubits) != n_qubits or not 0 <= n_qubits <= MAX_DENSE_QUBITS:
             raise ValueError(f"n_qubits must be an integer in [0, {MAX_DENSE_QUBITS}], got {n_qubits!r}")
         self._n = int(n_qubits)
+        self._scratch: np.ndarray | None = None  # half-size temporary, allocated on first use
         dim = 1 << self._n
         if amplitudes is None:
             self._psi = np.zeros(dim, dtype=np.complex128)
@@ -256,7 +257,9 @@ class StateVector:
         tensor[tuple(idx)] = keep / math.sqrt(prob)
 
     def _apply_matrix(self, m: np.ndarray, controls: Sequence[int], targets: Sequence[int]) -> None:
-        apply_matrix_inplace(self._psi, self._n, m, controls, targets)
+        if self._scratch is None and not np.array_equal(m, np.diag(np.diag(m))):
+            self._scratch = np.empty(max(1, self._psi.size // 2), dtype=np.complex128)
+        apply_matrix_inplace(self._psi, self._n, m, controls, targets, self._scratch)
 
 
 def fidelity(a: StateVector | np.ndarray, b: StateVector | np.ndarray) -> float:

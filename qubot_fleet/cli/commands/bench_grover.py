@@ -26,8 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="register sizes (default 16 20 24)")
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats per measurement, best kept (default 5)")
     parser.add_argument("--no-external", action="store_true", help="skip qiskit-aer and qulacs even if installed")
-    parser.add_argument("--gate-level-max", type=int, default=24,
-                        help="largest register for our own gate-level run (default 24)")
+    parser.add_argument("--gate-level-max", type=int, default=20,
+                        help="largest register for our own gate-level run (default 20; slow beyond)")
 
 
 def _best(fn: Callable[[], None], repeats: int) -> float:
@@ -76,13 +76,20 @@ def _aer_per_iteration(n: int, marked: int) -> float | None:
         return qc
 
     sim.run(transpile(circuit(1), sim)).result()  # warm-up: library and thread-pool start
+    # t(1 + extra) - t(1) cancels set-up, the H layer and the state read-out; enough
+    # extra iterations that the difference is well above timer and scheduling noise
+    extra = max(1, min(64, 1 << max(0, 22 - n)))
+    runs = 1 if n >= 24 else 2
     times = []
-    for j in (1, 2):  # the difference cancels set-up, H layer and state read-out
+    for j in (1, 1 + extra):
         tqc = transpile(circuit(j), sim)
-        t = time.perf_counter()
-        sim.run(tqc).result()
-        times.append(time.perf_counter() - t)
-    return max(times[1] - times[0], 1e-9)
+        best = math.inf
+        for _ in range(runs):
+            t = time.perf_counter()
+            sim.run(tqc).result()
+            best = min(best, time.perf_counter() - t)
+        times.append(best)
+    return max(times[1] - times[0], 1e-9) / extra
 
 
 def _qulacs_per_iteration(n: int, marked: int, repeats: int) -> float | None:
