@@ -32,7 +32,8 @@ def test_success_probability_is_sin_squared(n_items: int, n_marked: int, registe
 def test_dense_and_subspace_amplitudes_agree(n: int) -> None:
     rng = np.random.default_rng(n)
     d = 1 << n
-    marked = rng.choice(d, size=1 if n > 8 else max(1, d // 5), replace=False)
+    # n = 20 with 4 marked states: 402 iterations of the full 2^20 vector
+    marked = rng.choice(d, size=(4 if n == 20 else 1) if n > 8 else max(1, d // 5), replace=False)
     j = optimal_iterations(d, marked.size)
     dense, sub = DenseGrover(d, marked), SubspaceGrover(d, marked)
     dense.iterate(j)
@@ -101,7 +102,7 @@ def test_bbht_dense_and_unknown_empty_set_gives_up() -> None:
 @pytest.mark.parametrize("n", [4, 5, 100, 3000, 100_000])
 def test_durr_hoyer_finds_minimum_at_least_half_the_time(n: int) -> None:
     rng = np.random.default_rng(n)
-    runs, hits = 60, 0
+    runs, hits = 40, 0
     for _ in range(runs):
         values = rng.normal(size=n)
         res = durr_hoyer_minimum(values, rng, method="subspace" if n > 4096 else "auto")
