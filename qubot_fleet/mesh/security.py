@@ -274,6 +274,7 @@ def router_config(
     tls: bool = True,
     usrpwd: bool = True,
     acl: bool = True,
+    cli_can_watch: bool = True,
 ) -> dict[str, Any]:
     """A host's router: mTLS listener, the fleet's password dictionary, access control.
 
@@ -311,7 +312,8 @@ def router_config(
             raise SecurityError(f"missing {users} (make it with `qubot-fleet deploy certs`)")
         conf["transport"]["auth"]["usrpwd"] = {**_usrpwd(folder, name), "dictionary_file": str(users.resolve())}
     if acl:
-        conf["access_control"] = access_control(fleet, qubots, routers=[name, *routers], by_cert=tls, by_user=usrpwd)
+        conf["access_control"] = access_control(fleet, qubots, routers=[name, *routers], by_cert=tls,
+                                                by_user=usrpwd, cli_can_watch=cli_can_watch)
     return conf
 
 
