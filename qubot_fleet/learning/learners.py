@@ -90,13 +90,22 @@ def parse_algorithm(name: str, exploration: str | None = None) -> tuple[str, str
 
 
 class SeedStreams:
-    """One numpy Generator per seed; draws only for the seeds asked about."""
+    """One numpy Generator per seed; draws only for the seeds asked about.
+
+    Uniforms are drawn from each Generator in blocks and handed out in order, so a
+    seed's stream depends only on how many numbers that seed consumed (never on the
+    other seeds in the batch), while a step costs one vectorised gather.
+    """
+
+    BLOCK = 4096
 
     def __init__(self, seeds: Sequence[int]) -> None:
         self.seeds = [int(s) for s in seeds]
         if not self.seeds:
             raise ValueError("need at least one seed")
         self._gens = [np.random.default_rng(s) for s in self.seeds]
+        self._buf = np.stack([g.random(self.BLOCK) for g in self._gens])
+        self._pos = np.zeros(len(self._gens), dtype=np.int64)
 
     def __len__(self) -> int:
         return len(self._gens)
@@ -105,7 +114,17 @@ class SeedStreams:
         """(len(idx), k) uniforms in [0, 1), row i from seed idx[i]'s own stream."""
         if len(idx) == 0:
             return np.empty((0, k))
-        return np.stack([self._gens[i].random(k) for i in idx])
+        if k > self.BLOCK:
+            raise ValueError(f"at most {self.BLOCK} uniforms per call, asked for {k}")
+        short = idx[self._pos[idx] + k > self.BLOCK]
+        for i in short:  # refill: keep the unread tail, append fresh numbers
+            tail = self._buf[i, self._pos[i]:]
+            self._buf[i] = np.concatenate([tail, self._gens[i].random(self.BLOCK - tail.size)])
+            self._pos[i] = 0
+        cols = self._pos[idx, None] + np.arange(k)
+        out = self._buf[idx[:, None], cols]
+        self._pos[idx] += k
+        return out
 
 
 def _sample(p: np.ndarray, u: np.ndarray) -> np.ndarray:

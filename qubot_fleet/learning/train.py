@@ -1,0 +1,233 @@
+"""Run learning tasks: episodes on a world for a batch of seeds, curves and greedy checks.
+
+Why the greedy check after every episode: "converged" in the issue means the greedy
+policy reaches the optimum and keeps it, which the behaviour curve alone cannot show
+(QRL's behaviour policy stays stochastic while its amplitudes are not yet certain).
+
+An episode starts at ``start`` and ends on entering ``goal`` or after ``max_steps``
+moves (then it counts max_steps).  Steps per episode (moves, blocked ones included)
+is the paper's Fig. 4 quantity; its optimum on the shipped map is 24 moves (the paper's
+"25 steps" counts the 25 cells of that route, see the map's header).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from qubot_fleet.learning.learners import Learner, make_learner
+from qubot_fleet.learning.rewards import DEFAULT_REWARDS, Rewards
+from qubot_fleet.learning.world import Cell, World
+
+__all__ = [
+    "DEFAULT_MAX_STEPS",
+    "BatchResult",
+    "TrainResult",
+    "converged_episode",
+    "greedy_path",
+    "greedy_lengths",
+    "train",
+    "train_batch",
+]
+
+DEFAULT_MAX_STEPS = 1000
+
+
+@dataclass
+class TrainResult:
+    """One seed's learning task, as the robot reports it.
+
+    curve: moves per episode.  greedy_path_length: moves of the final greedy policy
+    from start to goal, None if it does not reach the goal.  values: (rows, cols) V(s)
+    (max_a Q for the baselines).  table: (rows, cols, A) |C_a|^2 for QRL, Q for the
+    baselines; amplitudes: (rows, cols, A) C_a for the QRL rules, else None.
+    converged_episode: episodes after which the greedy policy reached the optimum and
+    kept it to the end (1-based), None if it never settled.
+    """
+
+    algorithm: str
+    alpha: float
+    seed: int
+    curve: list[int]
+    greedy_path_length: int | None
+    optimum: int
+    values: np.ndarray
+    table: np.ndarray
+    amplitudes: np.ndarray | None
+    converged_episode: int | None
+    greedy_curve: list[int | None] = field(default_factory=list)
+
+    def greedy_actions(self) -> np.ndarray:
+        """(rows, cols) greedy action index per cell (first action on ties)."""
+        return np.argmax(self.table, axis=2)
+
+
+@dataclass
+class BatchResult:
+    """A batch of seeds: steps (B, E), greedy (B, E) with -1 where greedy fails."""
+
+    algorithm: str
+    alpha: float
+    seeds: list[int]
+    steps: np.ndarray
+    greedy: np.ndarray
+    optimum: int
+    values: np.ndarray  # (B, rows, cols)
+    table: np.ndarray  # (B, rows, cols, A)
+    amplitudes: np.ndarray | None
+    hyper: dict[str, float]
+
+    @property
+    def episodes(self) -> int:
+        return int(self.steps.shape[1])
+
+    def converged(self) -> list[int | None]:
+        return [converged_episode(g, self.optimum) for g in self.greedy]
+
+    def seed_result(self, i: int) -> TrainResult:
+        g = self.greedy[i]
+        return TrainResult(
+            algorithm=self.algorithm, alpha=self.alpha, seed=self.seeds[i],
+            curve=[int(x) for x in self.steps[i]],
+            greedy_path_length=None if g[-1] < 0 else int(g[-1]),
+            optimum=self.optimum, values=self.values[i], table=self.table[i],
+            amplitudes=None if self.amplitudes is None else self.amplitudes[i],
+            converged_episode=converged_episode(g, self.optimum),
+            greedy_curve=[None if x < 0 else int(x) for x in g],
+        )
+
+
+def converged_episode(greedy: np.ndarray, optimum: int) -> int | None:
+    """1-based episode from which the greedy length equals the optimum to the end."""
+    ok = np.asarray(greedy) == optimum
+    if ok.size == 0 or not ok[-1]:
+        return None
+    bad = np.nonzero(~ok)[0]
+    return 1 if bad.size == 0 else int(bad[-1]) + 2
+
+
+def greedy_lengths(world: World, policy: np.ndarray, start: int, goal: int, cap: int | None = None) -> np.ndarray:
+    """Moves the greedy policy of each seed takes from start to goal; -1 if it never arrives.
+
+    policy: (B, S) action per state.  A deterministic policy that has not arrived after
+    visiting every state once (cap = number of states) is in a loop.
+    """
+    cap = world.n_states if cap is None else int(cap)
+    n = policy.shape[0]
+    pos = np.full(n, start, dtype=np.int64)
+    length = np.full(n, -1, dtype=np.int64)
+    rows = np.arange(n)
+    if start == goal:
+        return np.zeros(n, dtype=np.int64)
+    for t in range(1, cap + 1):
+        live = length < 0
+        if not live.any():
+            break
+        pos = np.where(live, world.transitions[pos, policy[rows, pos]], pos)
+        length[live & (pos == goal)] = t
+    return length
+
+
+def greedy_path(world: World, table: np.ndarray, start: Cell | None = None, goal: Cell | None = None) -> list[Cell] | None:
+    """Cells visited by the greedy policy of one (rows, cols, A) table; None if it loops."""
+    start = world.start if start is None else start
+    goal = world.goal if goal is None else goal
+    policy = np.argmax(np.asarray(table).reshape(world.n_states, -1), axis=1)
+    s, g = world.index(start), world.index(goal)
+    path, seen = [world.cell(s)], {s}
+    while s != g:
+        s = int(world.transitions[s, policy[s]])
+        if s in seen:
+            return None
+        seen.add(s)
+        path.append(world.cell(s))
+    return path
+
+
+def _run_episode(world: World, learner: Learner, start: int, goal: int, rewards: Rewards, max_steps: int) -> np.ndarray:
+    n = learner.n_seeds
+    pos = np.full(n, start, dtype=np.int64)
+    steps = np.zeros(n, dtype=np.int64)
+    idx = np.arange(n)
+    learner.begin_episode(idx)
+    for _ in range(max_steps):
+        if idx.size == 0:
+            break
+        s = pos[idx]
+        a = learner.act(idx, s)
+        s2 = world.transitions[s, a]
+        moved = world.moved[s, a]
+        done = s2 == goal
+        r = np.where(done, rewards.goal, np.where(moved, rewards.step, rewards.blocked))
+        learner.update(idx, s, a, r, s2, done)
+        steps[idx] += 1
+        pos[idx] = s2
+        idx = idx[~done]
+    return steps
+
+
+def train_batch(
+    world: World,
+    algorithm: str,
+    episodes: int,
+    alpha: float,
+    seeds: Sequence[int],
+    start: Cell | None = None,
+    goal: Cell | None = None,
+    rewards: Rewards = DEFAULT_REWARDS,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    exploration: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    **hyper: float,
+) -> BatchResult:
+    """Train one learner per seed, all seeds in one numpy pass; see module docstring."""
+    if int(episodes) != episodes or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if int(max_steps) != max_steps or max_steps < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    start = world.start if start is None else start
+    goal = world.goal if goal is None else goal
+    for label, cell in (("start", start), ("goal", goal)):
+        if not world.is_free(tuple(cell)):
+            raise ValueError(f"{label} {tuple(cell)} is blocked or off the {world.rows}x{world.cols} grid")
+    s0, g0 = world.index(start), world.index(goal)
+    optimum = world.optimal_moves(start, goal)  # raises if goal is unreachable
+    learner = make_learner(algorithm, world.n_states, 4, list(seeds), alpha, exploration, **hyper)
+    n = learner.n_seeds
+    steps = np.zeros((n, episodes), dtype=np.int64)
+    greedy = np.zeros((n, episodes), dtype=np.int64)
+    for e in range(episodes):
+        steps[:, e] = _run_episode(world, learner, s0, g0, rewards, max_steps)
+        greedy[:, e] = greedy_lengths(world, learner.greedy(), s0, g0)
+        if progress is not None:
+            progress(e + 1, episodes)
+    shape = (n, world.rows, world.cols)
+    amps = learner.amplitudes() if hasattr(learner, "amplitudes") else None
+    return BatchResult(
+        algorithm=learner.name, alpha=float(alpha), seeds=list(learner.rng.seeds),
+        steps=steps, greedy=greedy, optimum=optimum,
+        values=learner.values().reshape(shape),
+        table=learner.table().reshape(shape + (4,)),
+        amplitudes=None if amps is None else amps.reshape(shape + (4,)),
+        hyper={k: float(getattr(learner, k)) for k in ("gamma", "lam", "k", "epsilon", "tau") if hasattr(learner, k)},
+    )
+
+
+def train(
+    world: World,
+    algorithm: str,
+    episodes: int,
+    alpha: float,
+    seed: int = 0,
+    start: Cell | None = None,
+    goal: Cell | None = None,
+    **kwargs,
+) -> TrainResult:
+    """One learning task for one seed (what a qubot runs for a ``learn`` task).
+
+    Same run as seed ``seed`` inside any ``train_batch`` with the same settings.
+    kwargs: rewards, max_steps, exploration, progress, and hyperparameters.
+    """
+    return train_batch(world, algorithm, episodes, alpha, [seed], start, goal, **kwargs).seed_result(0)
