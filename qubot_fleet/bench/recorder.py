@@ -1,0 +1,192 @@
+"""Recorder throughput: the highest rate each sink takes without loss, ramped until it loses.
+
+Sinks are real processes on a real router (`bench.sink`): a bare zenoh subscriber that
+counts (the yardstick) and the recorder as `qubot-fleet record` runs it. The load is a
+`bench.publisher` process sending QubotState JSON for K stand-in qubots. A step at rate
+R passes when, `grace` seconds after the publisher finished, the sink has *written*
+everything sent (so a recorder that queues faster than it writes fails too: that rate
+is not sustained). The bare `mcap` Writer yardstick runs in this process, no mesh.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from qubot_fleet.bench.procs import Proc, Procs
+
+PUBLISHER = "qubot_fleet.bench.publisher"
+SINK = "qubot_fleet.bench.sink"
+
+
+@dataclass
+class Step:
+    target: float
+    sent: int
+    achieved: float  # what the publisher reached, messages/s
+    written: int
+    sink_cpu_us: float  # sink CPU (all its threads) per message sent, microseconds
+
+    @property
+    def lost(self) -> int:
+        return max(0, self.sent - self.written)
+
+
+@dataclass
+class Ramp:
+    mode: str
+    steps: list[Step] = field(default_factory=list)
+
+    def best(self) -> Step | None:
+        ok = [s for s in self.steps if s.lost == 0]
+        return max(ok, key=lambda s: s.achieved) if ok else None
+
+    @property
+    def max_rate(self) -> float:
+        b = self.best()
+        return b.achieved if b else 0.0
+
+    @property
+    def publisher_limited(self) -> bool:
+        """True when no step lost anything: the load generator, not the sink, ran out."""
+        return all(s.lost == 0 for s in self.steps)
+
+
+class _Sink:
+    def __init__(self, procs: Procs, mode: str, fleet: str, endpoint: str, out: Path) -> None:
+        self.proc = procs.add(Proc.module(f"sink-{mode}", SINK, "--mode", mode, "--fleet", fleet,
+                                          "-e", endpoint, "--out", str(out), "--every", "0.1"))
+        self.proc.wait_for("sink ready", timeout=30)
+
+    def counts(self) -> dict:
+        return self.proc.last_json("sink-report ") or {"written": 0, "received": 0, "cpu": 0.0, "t": time.monotonic()}
+
+    def stop(self) -> None:
+        self.proc.stop(grace=20.0)
+
+
+def run_step(procs: Procs, sink: _Sink, fleet: str, endpoint: str, rate: float, seconds: float,
+             qubots: int, grace: float) -> Step:
+    before = sink.counts()
+    pub = procs.add(Proc.module("publisher", PUBLISHER, "--fleet", fleet, "-e", endpoint, "--qubots", str(qubots),
+                                "--rate", f"{rate:g}", "--seconds", f"{seconds:g}"))
+    try:
+        done = pub.wait_json("publisher done ", timeout=seconds + 40)
+    finally:
+        pub.stop()
+        procs.children.remove(pub)
+    if "error" in done:
+        raise RuntimeError(f"publisher: {done['error']}")
+    deadline = time.monotonic() + grace
+    after = sink.counts()
+    while time.monotonic() < deadline:  # done early when everything is written
+        time.sleep(0.05)
+        after = sink.counts()
+        if after["written"] - before["written"] >= done["sent"]:
+            break
+    sent = int(done["sent"])
+    return Step(target=rate, sent=sent, achieved=float(done["rate"]),
+                written=int(after["written"] - before["written"]),
+                sink_cpu_us=(after["cpu"] - before["cpu"]) / max(sent, 1) * 1e6)
+
+
+def ramp(procs: Procs, mode: str, endpoint: str, start: float, factor: float, max_rate: float, seconds: float,
+         qubots: int, grace: float, refine: int, workdir: Path,
+         on_step: Callable[[str, Step], None] | None = None) -> Ramp:
+    """Rates start, start*factor, ... until a step loses (or the publisher cannot keep up),
+    then `refine` bisection steps between the last good and the first bad rate."""
+    result = Ramp(mode)
+    fleet = f"bench{os.getpid()}{mode}"
+    n_files = [0]
+
+    def new_sink() -> _Sink:
+        n_files[0] += 1
+        return _Sink(procs, mode, fleet, endpoint, workdir / f"{mode}_{n_files[0]}.mcap")
+
+    sink = new_sink()
+    good, bad = None, None
+    rate = start
+    try:
+        while rate <= max_rate:
+            step = run_step(procs, sink, fleet, endpoint, rate, seconds, qubots, grace)
+            result.steps.append(step)
+            if on_step:
+                on_step(mode, step)
+            if step.lost:
+                bad = rate
+                break
+            good = rate
+            if step.achieved < 0.9 * rate:  # the publisher is the limit now; more asks nothing new
+                break
+            rate *= factor
+        for _ in range(refine if (good and bad) else 0):
+            sink.stop()
+            procs.children.remove(sink.proc)
+            sink = new_sink()  # a fresh sink: no backlog from the failed step
+            mid = (good + bad) / 2  # type: ignore[operator]
+            step = run_step(procs, sink, fleet, endpoint, mid, seconds, qubots, grace)
+            result.steps.append(step)
+            if on_step:
+                on_step(mode, step)
+            if step.lost:
+                bad = mid
+            else:
+                good = mid
+    finally:
+        sink.stop()
+        if sink.proc in procs.children:
+            procs.children.remove(sink.proc)
+    return result
+
+
+def mcap_writer_rate(messages: int, qubots: int = 8) -> float:
+    """Messages/s of a bare mcap Writer (zstd chunks of 1 MiB, as the recorder) writing
+    the same QubotState payloads on one channel per qubot."""
+    from mcap.writer import CompressionType, Writer
+
+    from qubot_fleet.bench.publisher import template
+    from qubot_fleet.messages import now_ns
+
+    parts = [template(f"b{i + 1:02d}") for i in range(qubots)]
+    with tempfile.TemporaryDirectory() as tmp:
+        with open(Path(tmp) / "bare.mcap", "wb") as fh:
+            w = Writer(fh, chunk_size=1 << 20, compression=CompressionType.ZSTD)
+            w.start(profile="", library="bench")
+            sid = w.register_schema("qubot_fleet.QubotState", "jsonschema", b"{}")
+            cids = [w.register_channel(f"qf/b/qubot/b{i + 1:02d}/state", "json", sid) for i in range(qubots)]
+            t0 = time.perf_counter()
+            for n in range(messages):
+                i = n % qubots
+                head, middle, tail = parts[i]
+                stamp = now_ns()
+                data = head + str(n // qubots).encode() + middle + str(stamp).encode() + tail
+                w.add_message(cids[i], log_time=time.time_ns(), data=data, publish_time=stamp, sequence=n // qubots)
+            w.finish()
+            return messages / (time.perf_counter() - t0)
+
+
+def recorder_call_rate(messages: int, qubots: int = 8) -> float:
+    """Messages/s of `Recorder.record_sample` called in a loop: the recorder's own ceiling,
+    no mesh, no threads (a diagnostic between the mcap Writer and the recorder process)."""
+    from qubot_fleet.bench.publisher import template
+    from qubot_fleet.mesh.keys import Keys
+    from qubot_fleet.messages import now_ns
+    from qubot_fleet.nodes.recorder import Recorder
+
+    keys = Keys("bench")
+    parts = [(keys.qubot_state(f"b{i + 1:02d}"), template(f"b{i + 1:02d}")) for i in range(qubots)]
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = Recorder(str(Path(tmp) / "calls.mcap"), "bench", {})
+        try:
+            t0 = time.perf_counter()
+            for n in range(messages):
+                key, (head, middle, tail) = parts[n % qubots]
+                rec.record_sample(key, head + str(n // qubots).encode() + middle + str(now_ns()).encode() + tail,
+                                  time.time_ns())
+            return messages / (time.perf_counter() - t0)
+        finally:
+            rec.close()
