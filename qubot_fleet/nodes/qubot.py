@@ -148,7 +148,8 @@ class QubotNode:
             log.warning("executor message not sent: %s", exc)
             return
         publish(session, key, m.QcommMessage(sender=self.config.qubot_id, receiver=o.to, channel=o.channel,
-                                             session=o.session, seq=self.qcomm_seq, stamp_ns=m.now_ns(), body=o.body))
+                                             session=o.session, seq=self.qcomm_seq, stamp_ns=m.now_ns(), body=o.body,
+                                             mac=getattr(o, "mac", None)))
         self.qcomm_seq += 1
 
     def _publish_state(self, session: Any, status: str | None = None) -> None:
@@ -160,15 +161,19 @@ class QubotNode:
         self.state_seq += 1
 
     def tick(self, session: Any) -> None:
-        self._deliver_inbox()
-        task_id = self.runtime.snapshot().task_id
-        out = self.runtime.tick()
-        for ev in self.runtime.drain_events():
-            self._publish_event(session, ev)
-        for s in out.readings:
-            self._publish_reading(session, s, task_id)
-        for o in out.outbox:
-            self._publish_outgoing(session, o)
+        """One tick; whatever goes wrong in it, the state message still goes out."""
+        try:
+            self._deliver_inbox()
+            task_id = self.runtime.snapshot().task_id
+            out = self.runtime.tick()
+            for ev in self.runtime.drain_events():
+                self._publish_event(session, ev)
+            for s in out.readings:
+                self._publish_reading(session, s, task_id)
+            for o in out.outbox:
+                self._publish_outgoing(session, o)
+        except Exception:  # a bug here must not stop the robot or gap the state stream
+            log.exception("tick %d failed", self.state_seq)
         self._publish_state(session)
 
     def run(self, mesh: MeshOptions, stop: StopFlag) -> int:

@@ -38,6 +38,7 @@ from qubot_fleet.robot.qcu import RegisterError, drop_measured, join, qubits_sta
 __all__ = ["QuantumBus", "Transfer"]
 
 _PAULIS = (None, X, Y, Z)
+_PAULI_MATRICES = (np.eye(2, dtype=np.complex128), X.matrix, Y.matrix, Z.matrix)
 
 
 @dataclass(frozen=True)
@@ -103,19 +104,21 @@ class QuantumBus:
     def expected_fidelity_of(self, amplitudes: np.ndarray) -> float:
         """Exact expected fidelity for a k-qubit pure state sent qubit by qubit."""
         psi = np.asarray(amplitudes, dtype=np.complex128).reshape(-1)
+        psi = psi / np.linalg.norm(psi)
         k = int(psi.size).bit_length() - 1
         p = self.depolarizing
-        probs = {None: 1.0 - 0.75 * p, X: p / 4, Y: p / 4, Z: p / 4}
+        if p == 0.0:
+            return 1.0
+        weights = (1.0 - 0.75 * p, p / 4, p / 4, p / 4)
+        tensor = psi.reshape((2,) * k)
         total = 0.0
-        for combo in itertools.product(_PAULIS, repeat=k):
-            weight = float(np.prod([probs[g] for g in combo]))
-            if weight == 0.0:
-                continue
-            sv = StateVector(k, psi)
+        for combo in itertools.product(range(4), repeat=k):
+            phi = tensor
             for q, g in enumerate(combo):
-                if g is not None:
-                    sv.apply(g, q)
-            total += weight * abs(np.vdot(psi / np.linalg.norm(psi), sv.amplitudes)) ** 2
+                if g:
+                    axis = k - 1 - q  # qubit q is axis k-1-q (little-endian, as in StateVector)
+                    phi = np.moveaxis(np.tensordot(_PAULI_MATRICES[g], phi, axes=([1], [axis])), 0, axis)
+            total += float(np.prod([weights[g] for g in combo])) * abs(np.vdot(tensor, phi)) ** 2
         return float(total)
 
     # -- moving qubits ----------------------------------------------------------------
