@@ -100,8 +100,8 @@ def test_navigate_bid_assign_complete(procs, router, session) -> None:
     bids = [r for r in rpc.query(session, KEYS.all_bids, m.Bid, rec, timeout=2) if r.ok]
     assert [b.value.qubot for b in bids] == ["q01"]
     assert bids[0].value.cost == pytest.approx(24.0)  # route 0 + 24 moves of work
-    declined = rpc.call(session, KEYS.qubot_bid("q01"), m.Bid, record("k1", "qkd", {"peer": "q02"}))
-    assert declined.declined and "qkd" in (declined.reason or "")
+    declined = rpc.call(session, KEYS.qubot_bid("q01"), m.Bid, record("k1", "navigate", {"goal": [1, 1]}))
+    assert declined.declined and declined.cost is None and "blocked" in (declined.reason or "")
 
     ack = rpc.call(session, KEYS.qubot_assign("q01"), m.Ack, m.Assignment(task=rec, attempt=1))
     assert ack.accepted and not ack.duplicate
