@@ -94,6 +94,8 @@ class Recorder:
         self._topics: set[str] = set()
         self._paths: list[str] = []
         self._started_ns = time.time_ns()
+        self._last_log_ns = 0
+        self._fresh = True
         self._file = self._open(0, self._started_ns)
         self._stop = threading.Event()
         self._flusher = threading.Thread(target=self._flush_loop, name="recorder-flush", daemon=True)
@@ -111,10 +113,7 @@ class Recorder:
             f.add_attachment(f"world/{name}.txt", "text/plain", self._world.text.encode("utf-8"), log_ns)
         self._scene.reset()
         self._file = f
-        walls = self._scene.walls_due(log_ns)
-        if walls is not None:
-            self._derived(ch.scene_channel(), walls, log_ns)
-        self._log(log_ns, LOG_INFO, f"recording fleet {self.fleet} to {path.name}", "recorder")
+        self._fresh = True  # the map and a log line go in with the file's first message
         return f
 
     def _file_metadata(self, index: int) -> dict[str, str]:
@@ -168,12 +167,24 @@ class Recorder:
         if self._counts["errors"] <= 5:
             log.error("recorder %s failed (%s): %s", what, type(exc).__name__, exc)
 
+    def _start_file(self, log_ns: int) -> None:
+        """The derived opening of a file, stamped with its first message's time (the
+        recording's own clock, never the recorder's), so a file's span is its messages'."""
+        self._fresh = False
+        walls = self._scene.walls_due(log_ns)
+        if walls is not None:
+            self._derived(ch.scene_channel(), walls, log_ns)
+        self._log(log_ns, LOG_INFO, f"recording fleet {self.fleet} to {self._file.path.name}", "recorder")
+
     def _write(self, spec: ch.ChannelSpec, data: bytes, log_ns: int, publish_ns: int, seq: int, *, derived: bool = False) -> None:
         if self._closed:
             return
         try:
             if not derived:
                 self._maybe_roll(log_ns)
+                if self._fresh:
+                    self._start_file(log_ns)
+                self._last_log_ns = max(self._last_log_ns, log_ns)
             self._file.add(spec, data, log_ns, publish_ns, seq, primary=not derived)
         except (OSError, ValueError) as exc:
             self._error(f"write to {spec.topic}", exc)
@@ -307,7 +318,8 @@ class Recorder:
         with self._lock:
             if self._closed:
                 return
-            self._log(time.time_ns(), LOG_INFO, "recording finished", "recorder")
+            if self._file.messages:
+                self._log(self._last_log_ns, LOG_INFO, "recording finished", "recorder")
             self._closed = True
         self._stop.set()
         if self._flusher is not threading.current_thread():

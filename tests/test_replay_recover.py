@@ -1,0 +1,94 @@
+"""`replay recover`: cut files, a killed recorder, and a reader of another make checking ours."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from collections import Counter
+from pathlib import Path
+
+import small_mcap
+from mcap.reader import make_reader
+
+from qubot_fleet import messages as m
+from qubot_fleet.cli import main
+from qubot_fleet.mesh.codec import encode
+from qubot_fleet.nodes.recorder import Recorder
+from test_recorder_process import FLEET, pub_counts, start_pub
+
+KEY = "qf/default/qubot/q01/state"
+T0 = 1_800_000_000_000_000_000
+
+
+def _counts_mcap(path: Path) -> Counter[str]:
+    with open(path, "rb") as f:
+        return Counter(ch.topic for _s, ch, _m in make_reader(f).iter_messages())
+
+
+def _counts_small(path: Path) -> Counter[str]:
+    with open(path, "rb") as f:
+        return Counter(ch.topic for _s, ch, _m in small_mcap.read_message(f))
+
+
+def test_cut_mid_chunk_recovers_every_flushed_message(tmp_path: Path, capsys) -> None:
+    full = tmp_path / "full.mcap"
+    rec = Recorder(str(full), "default", {}, chunk_size=4096)
+    for i in range(400):
+        rec.record_sample(KEY, encode(m.QubotState(id="q01", seq=i, stamp_ns=T0 + i, cell=(1, 1), status="idle")),
+                          T0 + i * 1000)
+    rec.close()
+    data = full.read_bytes()
+    with open(full, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    assert len(chunks) >= 5
+    for victim in (chunks[2], chunks[len(chunks) // 2], chunks[-1]):
+        cut = tmp_path / f"cut-{victim.chunk_start_offset}.mcap"
+        cut.write_bytes(data[: victim.chunk_start_offset + victim.chunk_length // 2])  # mid-chunk
+        # every message in the chunks before the cut had been flushed: all of those come back
+        expect = sum(1 for s in range(400) if T0 + s * 1000 < victim.message_start_time)
+        out = tmp_path / f"fixed-{victim.chunk_start_offset}.mcap"
+        code = main(["replay", "recover", str(cut), str(out)])
+        report = capsys.readouterr().out
+        assert code == 1 and "LOST DATA" in report  # the cut chunk is gone, and it says so
+        with open(out, "rb") as f:
+            reader = make_reader(f)
+            assert reader.get_summary() is not None  # a valid, finished file
+            seqs = [msg.sequence for _s, ch, msg in reader.iter_messages() if ch.topic == KEY]
+        assert seqs == list(range(len(seqs))) and len(seqs) >= expect  # a gapless prefix, none missing
+        assert f"recovered {sum(_counts_mcap(out).values())} messages" in report
+        assert _counts_small(out) == _counts_mcap(out)
+
+    code = main(["replay", "recover", str(full), str(tmp_path / "same.mcap")])
+    assert code == 0 and "nothing lost" in capsys.readouterr().out
+    assert _counts_mcap(tmp_path / "same.mcap") == _counts_mcap(full)
+
+
+def test_killed_recorder_loses_nothing_older_than_a_second(procs, router, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "killed.mcap"
+    rec = procs.start("record", "--fleet", FLEET, "--out", str(out), *router.mesh_args, name="record")
+    rec.wait_for("recorder ready")
+    pub = start_pub(router, n_qubots=2, n_states=20, rate=40.0)
+    sent = pub_counts(pub)
+    time.sleep(1.2)  # past the recorder's flush interval (at most 1 s)
+    rec.signal(signal.SIGKILL)
+    rec.proc.wait(10)
+    assert "recorder finished" not in rec.output()
+    with open(out, "rb") as f:
+        assert f.read()[-8:] != b"\x89MCAP0\r\n"  # really unfinished: no footer
+
+    code = main(["replay", "info", str(out)])
+    assert code == 0 and "unfinished" in capsys.readouterr().out
+    fixed = tmp_path / "fixed.mcap"
+    code = main(["replay", "recover", str(out), str(fixed)])
+    report = capsys.readouterr().out
+    assert code == 0 and "nothing lost" in report, report
+    got = _counts_mcap(fixed)
+    for key, n in sent.items():
+        assert got[key] >= n - (1 if key == f"qf/{FLEET}/qubot/q01/state" else 0), key  # one raw went beside it
+    assert got[f"qf/{FLEET}/qubot/q01/state/undecodable"] == 1
+    with open(fixed, "rb") as f:
+        seqs = [json.loads(msg.data)["seq"] for _s, ch, msg in make_reader(f).iter_messages()
+                if ch.topic == f"qf/{FLEET}/qubot/q02/state"]
+    assert seqs == list(range(20))
+    assert _counts_small(fixed) == got
