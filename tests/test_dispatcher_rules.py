@@ -87,7 +87,7 @@ def test_lowest_cost_wins_and_ties_go_to_lowest_id() -> None:
     h = Harness()
     h.appear("q03", "q01", "q02")
     rec, _ = h.submit(req("r1"))
-    assert len(h.auctions) == 1 and h.auctions[0].qubot is None
+    assert len(h.auctions) == 1 and h.auctions[0].qubots == ("q01", "q02", "q03")
     h.bids({"q03": 2.0, "q02": 2.0, "q01": 7.5})
     assert h.d.get(rec.task_id).state == "assigned" and h.d.get(rec.task_id).qubot == "q02"
     assert h.d.get(rec.task_id).attempts == 1
@@ -140,7 +140,7 @@ def test_pinned_task_waits_for_its_qubot_and_does_not_block_others() -> None:
     assert [a.task.task_id for a in h.auctions] == [free.task_id]
     h.bids({"q01": 1.0})
     h.appear("q02")
-    assert h.auctions[-1].task.task_id == pinned.task_id and h.auctions[-1].qubot == "q02"
+    assert h.auctions[-1].task.task_id == pinned.task_id and h.auctions[-1].qubots == ("q02",)
     h.bids({"q02": 3.0, "q01": 0.5})  # a bid from another qubot never wins a pinned task
     assert h.d.get(pinned.task_id).qubot == "q02"
 

@@ -21,12 +21,16 @@ class PublishRecord:
 
 @dataclass(frozen=True)
 class QueryBids:
-    """Run a sealed-bid auction: query bids (all qubots, or only `qubot` when pinned) for
-    `window_s` seconds, then feed every Bid back with `Dispatcher.bids_collected(auction, ...)`."""
+    """Run a sealed-bid auction: query `qubot/<id>/bid` of each of `qubots` (the free alive
+    ones, or the pinned one) at once, take what arrives within `window_s` seconds, then feed
+    every Bid back with `Dispatcher.bids_collected(auction, ...)`.
+
+    Concrete keys, not `qubot/*/bid`: the contract's query servers refuse wildcard queries,
+    and the dispatcher knows who is alive anyway."""
 
     auction: int
     task: TaskRecord
-    qubot: str | None
+    qubots: tuple[str, ...]
     window_s: float
 
 

@@ -10,8 +10,9 @@ Rules (the issue's, in the order a task meets them):
 - Queued tasks are served by priority (higher first), then first come first served.
   One auction runs at a time; a task no qubot takes right now waits `rebid_s` and the
   next eligible task is tried, so a pinned or unplaceable task never blocks the queue.
-- Sealed-bid auction: bids arriving within the window; the lowest cost wins, ties go to
-  the lowest qubot id. Qubots this dispatcher knows to hold a task are skipped.
+- Sealed-bid auction: every free alive qubot is asked at once (its own `bid` key); bids
+  arriving within the window count; the lowest cost wins, ties go to the lowest qubot
+  id. Qubots this dispatcher knows to hold a task are not asked.
 - The award makes the record `assigned` with `attempts` + 1 (so `attempts` is the number
   of the current attempt, and the Assignment's `attempt`) and sends the Assignment,
   retried every `assign_retry_s` until an Ack comes (the qubot makes repeats idempotent).
@@ -198,9 +199,11 @@ class Dispatcher:
         held |= {s.qubot for s in self._sends.values()}
         return held
 
+    def _free(self) -> set[str]:
+        return {q for q, v in self.qubots.items() if v.alive} - self._busy()
+
     def _eligible(self, now: int) -> TaskRecord | None:
-        alive = {q for q, v in self.qubots.items() if v.alive}
-        free = alive - self._busy()
+        free = self._free()
         if not free:
             return None
         queued = [r for r in self.tasks.values() if r.state == "queued"]
@@ -417,7 +420,9 @@ class Dispatcher:
                 self._auction = _Auction(self._auctions, rec.task_id)
                 snapshot = rec.model_copy(deep=True)
                 snapshot.history = []
-                actions.append(QueryBids(self._auctions, snapshot, self.pinned(rec), self.config.bid_window_s))
+                pin = self.pinned(rec)
+                targets = (pin,) if pin is not None else tuple(sorted(self._free()))
+                actions.append(QueryBids(self._auctions, snapshot, targets, self.config.bid_window_s))
         return actions
 
     # ---- transitions ----------------------------------------------------------------

@@ -1,0 +1,29 @@
+"""`qubot-fleet task cancel ID`: withdraw a task in any state that is not final."""
+
+from __future__ import annotations
+
+import argparse
+
+COMMAND = ("task", "cancel")
+HELP = "cancel a task (a qubot running it is told to stop)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from qubot_fleet.cli.client import add_client_arguments
+
+    parser.add_argument("task_id", metavar="ID", help="task id, e.g. t0001")
+    add_client_arguments(parser, json_help="print the TaskRecord as one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    from qubot_fleet.cli.client import FleetClient, print_json, record_line
+
+    with FleetClient(args) as client:
+        rec = client.cancel(args.task_id)
+    if args.json:
+        print_json(rec)
+    elif rec.state == "canceled":
+        print(record_line(rec))
+    else:
+        print(f"{rec.task_id} was already {rec.state}; nothing to cancel")
+    return 0

@@ -1,0 +1,37 @@
+"""`qubot-fleet task list`: the mainframe's tasks as a table (or one JSON TaskList)."""
+
+from __future__ import annotations
+
+import argparse
+
+COMMAND = ("task", "list")
+HELP = "list the mainframe's tasks, optionally only those in one state"
+
+STATES = ("queued", "assigned", "underway", "completed", "failed", "canceled")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from qubot_fleet.cli.client import add_client_arguments
+
+    parser.add_argument("--state", choices=STATES, default=None, help="only tasks in this state")
+    add_client_arguments(parser, json_help="print one JSON TaskList object")
+
+
+def run(args: argparse.Namespace) -> int:
+    from qubot_fleet.cli.client import FleetClient, ago, print_json, short, table
+
+    with FleetClient(args) as client:
+        listing = client.list(args.state)
+    if args.json:
+        print_json(listing)
+        return 0
+    rows = [
+        [r.task_id, r.state, r.kind, r.qubot or "-", str(r.priority), str(r.attempts), ago(r.updated_ns),
+         short(r.params, 36), short(r.error or r.result, 48)]
+        for r in listing.tasks
+    ]
+    if not rows:
+        print(f"no tasks{f' in state {args.state}' if args.state else ''}")
+        return 0
+    print(table(["TASK", "STATE", "KIND", "QUBOT", "PRIO", "ATT", "UPDATED", "PARAMS", "RESULT/ERROR"], rows))
+    return 0
