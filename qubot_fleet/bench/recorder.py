@@ -190,3 +190,19 @@ def recorder_call_rate(messages: int, qubots: int = 8) -> float:
             return messages / (time.perf_counter() - t0)
         finally:
             rec.close()
+
+
+def bare_receive_rate(seconds: float = 2.0, qubots: int = 8) -> tuple[float, float]:
+    """(received/s, sent/s) of a bare zenoh subscriber process flooded by a publisher process
+    on a router of their own: what this machine's mesh carries into one Python process."""
+    with Procs() as procs:
+        endpoint = procs.router()
+        fleet = f"bench{os.getpid()}flood"
+        with tempfile.TemporaryDirectory() as tmp:
+            sink = _Sink(procs, "bare", fleet, endpoint, Path(tmp) / "unused.mcap")
+            try:
+                step = run_step(procs, sink, fleet, endpoint, 0.0, seconds, qubots, grace=0.5)
+            finally:
+                sink.stop()
+    duration = step.sent / step.achieved if step.achieved > 0 else seconds
+    return step.written / duration, step.achieved

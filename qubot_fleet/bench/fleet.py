@@ -1,0 +1,158 @@
+"""Fleet scale: N real qubot processes at R Hz, recorded by a real `qubot-fleet record`.
+
+Why the standalone recorder and not the mainframe's: its CPU is then the recorder's
+alone. The processes come from the launcher (`Fleet`, `plan_processes`), so the bench
+runs the qubots exactly as `qubot-fleet launch` does. After the run the qubots stop
+first (each logs how many states it published: "after N ticks"), then the recorder
+finishes its file, and the file is read back: per qubot, published vs recorded, and the
+publish-to-record latency (MCAP log_time, stamped on arrival, minus publish_time, the
+qubot's own stamp).
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from qubot_fleet.bench.measure import CpuMeter, percentile, rss_bytes
+from qubot_fleet.nodes.fleet_plan import FleetPlan, plan_processes
+from qubot_fleet.nodes.launcher import Fleet, ProcessSpec, free_port
+
+_TICKS = re.compile(rb"qubot (\S+) stopped .* after (\d+) ticks")
+
+
+@dataclass
+class QubotFigures:
+    qubot: str
+    published: int | None  # from the qubot's own log line; None if it did not say
+    recorded: int  # distinct seqs in the recording
+    first_seq: int | None
+    gaps: int  # seqs missing between the first and the last recorded one (loss while running)
+    rate_hz: float  # recorded states per second of its own clock
+    rss_max: int
+
+    @property
+    def lost(self) -> int | None:
+        return None if self.published is None else max(0, self.published - self.recorded)
+
+
+@dataclass
+class FleetRun:
+    qubots: int
+    rate: float
+    seconds: float
+    start_seconds: float  # launch to every qubot ready
+    figures: list[QubotFigures] = field(default_factory=list)
+    latencies_ms: list[float] = field(default_factory=list)
+    recorder_cpu: float = 0.0  # cores, during the steady window
+    qubots_cpu: float = 0.0  # cores, all qubot processes together
+    router_cpu: float = 0.0
+    recorder_rss: int = 0
+
+    @property
+    def published(self) -> int:
+        return sum(f.published or 0 for f in self.figures)
+
+    @property
+    def recorded(self) -> int:
+        return sum(f.recorded for f in self.figures)
+
+    @property
+    def lost(self) -> int:
+        return sum(f.lost or 0 for f in self.figures)
+
+    @property
+    def gaps(self) -> int:
+        return sum(f.gaps for f in self.figures)
+
+    @property
+    def unknown(self) -> int:
+        return sum(1 for f in self.figures if f.published is None)
+
+
+def read_states(path: Path, fleet: str) -> dict[str, list[tuple[int, int, int]]]:
+    """(seq, publish_ns, log_ns) per qubot id, from the `qf/<fleet>/qubot/<id>/state` channels."""
+    from mcap.reader import make_reader
+
+    prefix = f"qf/{fleet}/qubot/"
+    out: dict[str, list[tuple[int, int, int]]] = {}
+    with open(path, "rb") as fh:
+        for _schema, channel, message in make_reader(fh).iter_messages():
+            topic = channel.topic
+            if topic.startswith(prefix) and topic.endswith("/state"):
+                qid = topic[len(prefix):-len("/state")]
+                out.setdefault(qid, []).append((message.sequence, message.publish_time, message.log_time))
+    return out
+
+
+def run_fleet(n: int, rate: float, seconds: float, run_dir: Path, world_name: str = "rooms_with_corridor",
+              seed: int = 0, ready_timeout: float = 300.0, progress: Callable[[str], None] | None = None) -> FleetRun:
+    from qubot_fleet.learning.world import load_world
+
+    say = progress or (lambda _t: None)
+    fleet_name = f"bench{n}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    plan = FleetPlan(fleet=fleet_name, qubots=n, world=world_name, rate=rate, endpoint=endpoint, qnet=False, seed=seed)
+    qubot_specs = [s for s in plan_processes(plan, load_world(world_name)) if s.name not in ("router", "mainframe", "qnet")]
+    record = run_dir / f"fleet{n}.mcap"
+    specs = [
+        ProcessSpec("router", ["router", "-l", endpoint], ready="router ready", critical=True),
+        ProcessSpec("recorder", ["record", "--fleet", fleet_name, "--out", str(record), "-e", endpoint],
+                    ready="recorder ready", critical=True),
+        *qubot_specs,
+    ]
+    names = [s.name for s in qubot_specs]
+    result = FleetRun(qubots=n, rate=rate, seconds=seconds, start_seconds=0.0)
+    rss: dict[str, int] = {q: 0 for q in names}
+    with Fleet(specs, run_dir / f"logs{n}", restart="never", grace=20.0) as fl:
+        fl.start(["router", "recorder"])
+        t0 = time.monotonic()
+        say(f"{n} qubots: starting")
+        fl.start_all_then_wait(names, ready_timeout=ready_timeout)
+        result.start_seconds = time.monotonic() - t0
+        say(f"{n} qubots: all ready after {result.start_seconds:.1f} s; measuring {seconds:g} s")
+        pids = {q: fl.child(q).pid for q in names}
+        rec_meter = CpuMeter(fl.child("recorder").pid or 0)
+        router_meter = CpuMeter(fl.child("router").pid or 0)
+        q_meters = [CpuMeter(pid or 0) for pid in pids.values()]
+        for meter in (rec_meter, router_meter, *q_meters):
+            meter.start()
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            for q, pid in pids.items():
+                rss[q] = max(rss[q], rss_bytes(pid or 0))
+            result.recorder_rss = max(result.recorder_rss, rss_bytes(fl.child("recorder").pid or 0))
+            say(f"{n} qubots: {end - time.monotonic():4.0f} s left, recorder "
+                f"{result.recorder_rss / 2**20:.0f} MB, qubot RSS max {max(rss.values()) / 2**20:.0f} MB")
+            time.sleep(min(1.0, max(0.0, end - time.monotonic())))
+        result.recorder_cpu = rec_meter.stop()
+        result.router_cpu = router_meter.stop()
+        result.qubots_cpu = sum(m.stop() for m in q_meters)
+        say(f"{n} qubots: stopping")
+        fl.stop(order=[*names, "recorder", "router"])
+        logs = {q: fl.child(q).log_path.read_bytes() if fl.child(q).log_path.exists() else b"" for q in names}
+    published: dict[str, int] = {}
+    for text in logs.values():
+        for match in _TICKS.finditer(text):
+            published[match.group(1).decode()] = int(match.group(2))
+    say(f"{n} qubots: reading {record.name}")
+    states = read_states(record, fleet_name)
+    for q in names:
+        rows = states.get(q, [])
+        seqs = {s for s, _p, _l in rows}
+        stamps = sorted(p for _s, p, _l in rows)
+        span_s = (stamps[-1] - stamps[0]) / 1e9 if len(stamps) > 1 else 0.0
+        result.figures.append(QubotFigures(
+            qubot=q, published=published.get(q), recorded=len(seqs), first_seq=min(seqs) if seqs else None,
+            gaps=(max(seqs) - min(seqs) + 1 - len(seqs)) if seqs else 0,
+            rate_hz=(len(stamps) - 1) / span_s if span_s > 0 else float("nan"), rss_max=rss[q]))
+        result.latencies_ms.extend((l - p) / 1e6 for _s, p, l in rows)
+    return result
+
+
+def latency(run: FleetRun, q: float) -> float:
+    return percentile(run.latencies_ms, q)

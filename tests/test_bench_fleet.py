@@ -1,0 +1,35 @@
+"""`bench fleet` runs once with two real qubot processes, a real recorder and router.
+
+Asserts only that it ran and printed its structure (yardstick, the fleet table, the
+per-qubot rows, the goal lines); no timing or loss assertions.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+
+@pytest.mark.timeout(150)
+def test_bench_fleet_smoke(tmp_path) -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "qubot_fleet", "bench", "fleet", "--qubots", "2", "--seconds", "1",
+         "--yardstick-seconds", "0.3", "--run-dir", str(tmp_path)],
+        capture_output=True, text=True, timeout=140,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "yardstick: bare zenoh subscriber" in out.stdout
+    assert "x bare" in out.stdout and "p99 ms" in out.stdout
+    assert "| q01 " in out.stdout and "| q02 " in out.stdout
+    assert "goal 2 qubots at 10 Hz" in out.stdout
+    assert "bench fleet:" in out.stderr  # progress lines
+    assert (tmp_path / "fleet2.mcap").stat().st_size > 0
+
+
+def test_bench_fleet_rejects_bad_size() -> None:
+    out = subprocess.run([sys.executable, "-m", "qubot_fleet", "bench", "fleet", "--qubots", "0"],
+                         capture_output=True, text=True, timeout=30)
+    assert out.returncode == 2
+    assert "--qubots" in out.stderr
