@@ -48,6 +48,8 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
     for flag, value in (("--split-size", args.split_size), ("--split-duration", args.split_duration)):
         if value is not None and value <= 0:
             raise CliError(f"{flag} must be > 0, got {value}")
+    if args.split_size is not None and args.split_size < 4096:
+        raise CliError(f"--split-size must be at least 4096 bytes, got {args.split_size}")
     db = Path(args.db)
     if not db.parent.is_dir():
         raise CliError(f"--db: folder {db.parent} does not exist")

@@ -265,8 +265,7 @@ class Dispatcher:
         target = qubot or rec.qubot
         assert target is not None
         snapshot = rec.model_copy(deep=True)
-        if op == "run":
-            snapshot.history = []  # the qubot needs the task, not its past
+        snapshot.history = snapshot.history[:1]  # the qubot needs the task (and its pin), not its past
         assignment = Assignment(task=snapshot, attempt=max(rec.attempts, 1), op=op, stamp_ns=now)  # type: ignore[arg-type]
         self._sends[(rec.task_id, assignment.attempt, op)] = _Send(target, assignment, next_ns=now, deadline_ns=deadline)
 
@@ -419,7 +418,7 @@ class Dispatcher:
                 self._auctions += 1
                 self._auction = _Auction(self._auctions, rec.task_id)
                 snapshot = rec.model_copy(deep=True)
-                snapshot.history = []
+                snapshot.history = snapshot.history[:1]  # keeps the pin (see `pinned`)
                 pin = self.pinned(rec)
                 targets = (pin,) if pin is not None else tuple(sorted(self._free()))
                 actions.append(QueryBids(self._auctions, snapshot, targets, self.config.bid_window_s))
