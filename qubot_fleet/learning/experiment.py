@@ -14,7 +14,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from qubot_fleet.learning.learners import parse_algorithm
-from qubot_fleet.learning.train import BatchResult, train_batch
+from qubot_fleet.learning.train import BatchResult, train_sweep
 from qubot_fleet.learning.world import World
 
 __all__ = [
@@ -61,35 +61,41 @@ class Summary:
         return self.converged / self.seeds
 
 
-def plan(algorithms: Sequence[str], alphas: Sequence[float], sweep_baselines: bool = False) -> list[tuple[str, float]]:
-    """(algorithm, alpha) runs: QRL rules at every alpha, baselines at their tuned alpha."""
+def plan(algorithms: Sequence[str], alphas: Sequence[float], sweep_baselines: bool = False) -> list[tuple[str, list[float]]]:
+    """(algorithm, alphas) runs: QRL rules at every alpha, baselines at their tuned alpha."""
     runs = []
     for name in algorithms:
         base, explore = parse_algorithm(name)
         label = base if explore in (None, "epsilon") else f"{base}-{explore}"
         if base.startswith("qrl") or sweep_baselines:
-            runs.extend((label, float(a)) for a in alphas)
+            runs.append((label, [float(a) for a in alphas]))
         else:
-            runs.append((label, TUNED_BASELINES[label]))
+            runs.append((label, [TUNED_BASELINES[label]]))
     return runs
 
 
 def run_experiment(
     world: World,
-    runs: Sequence[tuple[str, float]],
+    runs: Sequence[tuple[str, Sequence[float]]],
     seeds: Sequence[int],
     episodes: int,
-    progress: Callable[[int, int, str, float, int, int], None] | None = None,
+    progress: Callable[[int, int, str, int, int], None] | None = None,
+    hyper: dict[str, dict[str, float]] | None = None,
     **train_kwargs,
 ) -> list[BatchResult]:
-    """Train every (algorithm, alpha) run on the same seeds; progress(i, n, alg, alpha, ep, E)."""
-    results = []
-    for i, (alg, alpha) in enumerate(runs):
+    """Train every run on the same seeds, all alphas of a run as one numpy batch.
+
+    progress(i, n, algorithm, episodes finished, episodes total) per run i of n;
+    hyper maps an algorithm name to extra hyperparameters for it.
+    """
+    results: list[BatchResult] = []
+    for i, (alg, alphas) in enumerate(runs):
         cb = None
         if progress is not None:
-            def cb(ep: int, total: int, _i=i, _alg=alg, _alpha=alpha) -> None:
-                progress(_i + 1, len(runs), _alg, _alpha, ep, total)
-        results.append(train_batch(world, alg, episodes, alpha, seeds, progress=cb, **train_kwargs))
+            def cb(done: int, total: int, _i=i, _alg=alg) -> None:
+                progress(_i + 1, len(runs), _alg, done, total)
+        extra = (hyper or {}).get(alg, {})
+        results.extend(train_sweep(world, alg, episodes, alphas, seeds, progress=cb, **train_kwargs, **extra))
     return results
 
 

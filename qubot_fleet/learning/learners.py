@@ -121,10 +121,9 @@ class SeedStreams:
             tail = self._buf[i, self._pos[i]:]
             self._buf[i] = np.concatenate([tail, self._gens[i].random(self.BLOCK - tail.size)])
             self._pos[i] = 0
-        cols = self._pos[idx, None] + np.arange(k)
-        out = self._buf[idx[:, None], cols]
+        flat = (idx * self.BLOCK + self._pos[idx])[:, None] + np.arange(k)
         self._pos[idx] += k
-        return out
+        return np.take(self._buf, flat)
 
 
 def _sample(p: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -145,16 +144,21 @@ class Learner:
 
     name = "learner"
 
-    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float, gamma: float) -> None:
-        if not 0.0 < alpha <= 1.0:
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float | Sequence[float], gamma: float) -> None:
+        self.rng = SeedStreams(seeds)
+        self.n_seeds = len(self.rng)
+        try:
+            # One stepsize per row, so a whole alpha sweep can run as one batch.
+            alphas = np.broadcast_to(np.asarray(alpha, dtype=float), (self.n_seeds,)).copy()
+        except ValueError:
+            raise ValueError(f"alpha must be one number or one per seed ({self.n_seeds}), got {alpha!r}") from None
+        if not np.all((alphas > 0.0) & (alphas <= 1.0)):
             raise ValueError(f"alpha must be in (0, 1], got {alpha!r}")
         if not 0.0 <= gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
-        self.rng = SeedStreams(seeds)
-        self.n_seeds = len(self.rng)
         self.n_states = int(n_states)
         self.n_actions = int(n_actions)
-        self.alpha = float(alpha)
+        self.alpha = alphas
         self.gamma = float(gamma)
 
     def begin_episode(self, idx: np.ndarray) -> None:
@@ -172,22 +176,26 @@ class Learner:
     def values(self) -> np.ndarray:
         raise NotImplementedError
 
-    def greedy(self) -> np.ndarray:
-        """Greedy action per state (first action on ties): (B, S)."""
-        return np.argmax(self.table(), axis=2)
+    def _scores(self, rows: np.ndarray | slice) -> np.ndarray:
+        """Per-action numbers whose argmax is the greedy action, for some rows: (n, S, A)."""
+        return self.table()[rows]
+
+    def greedy(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """Greedy action per state (first action on ties): (B, S), or (len(rows), S)."""
+        return np.argmax(self._scores(slice(None) if rows is None else rows), axis=2)
 
 
 class _ValueLearner(Learner):
     """The TD(0) state-value part shared by both QRL rules."""
 
-    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float, gamma: float) -> None:
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float | Sequence[float], gamma: float) -> None:
         super().__init__(n_states, n_actions, seeds, alpha, gamma)
         self.V = np.zeros((self.n_seeds, self.n_states))
 
     def _td_update(self, idx: np.ndarray, s: np.ndarray, r: np.ndarray, s2: np.ndarray, done: np.ndarray) -> np.ndarray:
         """V(s) <- V(s) + alpha (r + gamma V(s') - V(s)); returns r + V(s') for the action rule."""
         v_next = np.where(done, 0.0, self.V[idx, s2])
-        self.V[idx, s] += self.alpha * (r + self.gamma * v_next - self.V[idx, s])
+        self.V[idx, s] += self.alpha[idx] * (r + self.gamma * v_next - self.V[idx, s])
         # The pseudocode updates V(s) first, so a blocked move (s' = s) sees the new V.
         return r + np.where(done, 0.0, self.V[idx, s2])
 
@@ -200,7 +208,7 @@ class QRL(_ValueLearner):
 
     name = "qrl"
 
-    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float, gamma: float = 0.99, lam: float = 0.05) -> None:
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float | Sequence[float], gamma: float = 0.99, lam: float = 0.05) -> None:
         super().__init__(n_states, n_actions, seeds, alpha, gamma)
         if not np.isfinite(lam) or lam <= 0:
             raise ValueError(f"lam (lambda) must be > 0, got {lam!r}")
@@ -219,14 +227,15 @@ class QRL(_ValueLearner):
         target = self._td_update(idx, s, r, s2, done)
         row = self.log_amp[idx, s]  # (n, A) copy
         row[np.arange(len(idx)), a] += self.lam * target
-        # Renormalise sum |C_a|^2 = 1 in log space (log-sum-exp with the max taken out).
-        two = 2.0 * row
-        top = two.max(axis=1, keepdims=True)
-        row -= 0.5 * (top + np.log(np.exp(two - top).sum(axis=1, keepdims=True)))
+        # Renormalise sum |C_a|^2 = 1 in log space (a stable log-sum-exp).
+        row -= 0.5 * np.logaddexp.reduce(2.0 * row, axis=1)[:, None]
         self.log_amp[idx, s] = row
 
     def table(self) -> np.ndarray:
         return np.exp(2.0 * self.log_amp)
+
+    def _scores(self, rows: np.ndarray | slice) -> np.ndarray:
+        return self.log_amp[rows]
 
     def amplitudes(self) -> np.ndarray:
         """C_a (real, positive): (B, S, A)."""
@@ -238,7 +247,7 @@ class QRLGrover(_ValueLearner):
 
     name = "qrl-grover"
 
-    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float, gamma: float = 0.99, k: float = 0.05) -> None:
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float | Sequence[float], gamma: float = 0.99, k: float = 0.05) -> None:
         super().__init__(n_states, n_actions, seeds, alpha, gamma)
         if not np.isfinite(k) or k <= 0:
             raise ValueError(f"k must be > 0, got {k!r}")
@@ -262,6 +271,9 @@ class QRLGrover(_ValueLearner):
     def table(self) -> np.ndarray:
         return self.amp**2
 
+    def _scores(self, rows: np.ndarray | slice) -> np.ndarray:
+        return np.abs(self.amp[rows])
+
     def amplitudes(self) -> np.ndarray:
         return self.amp.copy()
 
@@ -269,7 +281,7 @@ class QRLGrover(_ValueLearner):
 class _QTable(Learner):
     """Q table with epsilon-greedy or softmax exploration."""
 
-    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float, gamma: float = 0.99,
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float | Sequence[float], gamma: float = 0.99,
                  exploration: str = "epsilon", epsilon: float = 0.1, tau: float = 2.0) -> None:
         super().__init__(n_states, n_actions, seeds, alpha, gamma)
         if exploration not in EXPLORATIONS:
@@ -303,6 +315,9 @@ class _QTable(Learner):
     def table(self) -> np.ndarray:
         return self.Q.copy()
 
+    def _scores(self, rows: np.ndarray | slice) -> np.ndarray:
+        return self.Q[rows]
+
 
 class QLearning(_QTable):
     """Off-policy TD control: Q(s,a) += alpha (r + gamma max_a' Q(s',a') - Q(s,a))."""
@@ -311,7 +326,7 @@ class QLearning(_QTable):
 
     def update(self, idx, s, a, r, s2, done) -> None:
         nxt = np.where(done, 0.0, self.Q[idx, s2].max(axis=1))
-        self.Q[idx, s, a] += self.alpha * (r + self.gamma * nxt - self.Q[idx, s, a])
+        self.Q[idx, s, a] += self.alpha[idx] * (r + self.gamma * nxt - self.Q[idx, s, a])
 
 
 class Sarsa(_QTable):
@@ -339,11 +354,11 @@ class Sarsa(_QTable):
         if np.any(live):
             a2[live] = super().act(idx[live], s2[live])
         nxt = np.where(done, 0.0, self.Q[idx, s2, a2])
-        self.Q[idx, s, a] += self.alpha * (r + self.gamma * nxt - self.Q[idx, s, a])
+        self.Q[idx, s, a] += self.alpha[idx] * (r + self.gamma * nxt - self.Q[idx, s, a])
         self._pending[idx] = np.where(done, -1, a2)
 
 
-def make_learner(algorithm: str, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float,
+def make_learner(algorithm: str, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float | Sequence[float],
                  exploration: str | None = None, **hyper: float) -> Learner:
     """Build a learner by name (``qrl``, ``qrl-grover``, ``q-learning[-softmax]``, ``sarsa[-softmax]``).
 

@@ -30,6 +30,7 @@ __all__ = [
     "greedy_lengths",
     "train",
     "train_batch",
+    "train_sweep",
 ]
 
 DEFAULT_MAX_STEPS = 1000
@@ -108,26 +109,34 @@ def converged_episode(greedy: np.ndarray, optimum: int) -> int | None:
     return 1 if bad.size == 0 else int(bad[-1]) + 2
 
 
-def greedy_lengths(world: World, policy: np.ndarray, start: int, goal: int, cap: int | None = None) -> np.ndarray:
-    """Moves the greedy policy of each seed takes from start to goal; -1 if it never arrives.
+def greedy_lengths(world: World, policy: np.ndarray, start: int, goal: int) -> np.ndarray:
+    """Moves the greedy policy of each row takes from start to goal; -1 if it never arrives.
 
-    policy: (B, S) action per state.  A deterministic policy that has not arrived after
-    visiting every state once (cap = number of states) is in a loop.
+    policy: (n, S) action per state.  Why binary lifting: a deterministic policy either
+    reaches the goal within S - 1 moves or loops forever, so we compose the policy's
+    next-state map with itself log2(S) times (the goal made absorbing) and read the
+    hitting time off bit by bit: a dozen numpy gathers instead of S rollout steps.
     """
-    cap = world.n_states if cap is None else int(cap)
-    n = policy.shape[0]
-    pos = np.full(n, start, dtype=np.int64)
-    length = np.full(n, -1, dtype=np.int64)
-    rows = np.arange(n)
+    policy = np.asarray(policy)
+    n, n_states = policy.shape
     if start == goal:
         return np.zeros(n, dtype=np.int64)
-    for t in range(1, cap + 1):
-        live = length < 0
-        if not live.any():
-            break
-        pos = np.where(live, world.transitions[pos, policy[rows, pos]], pos)
-        length[live & (pos == goal)] = t
-    return length
+    nxt = world.transitions[np.arange(n_states)[None, :], policy]
+    nxt[:, goal] = goal
+    jumps = [nxt]
+    for _ in range(1, max(1, n_states.bit_length())):
+        prev = jumps[-1]
+        jumps.append(np.take_along_axis(prev, prev, axis=1))
+    rows = np.arange(n)
+    pos = np.full(n, start, dtype=np.int64)
+    length = np.zeros(n, dtype=np.int64)
+    for k in range(len(jumps) - 1, -1, -1):
+        cand = jumps[k][rows, pos]
+        short = cand != goal
+        pos = np.where(short, cand, pos)
+        length += short.astype(np.int64) << k
+    arrived = nxt[rows, pos] == goal
+    return np.where(arrived, length + 1, -1)
 
 
 def greedy_path(world: World, table: np.ndarray, start: Cell | None = None, goal: Cell | None = None) -> list[Cell] | None:
@@ -146,33 +155,54 @@ def greedy_path(world: World, table: np.ndarray, start: Cell | None = None, goal
     return path
 
 
-def _run_episode(world: World, learner: Learner, start: int, goal: int, rewards: Rewards, max_steps: int) -> np.ndarray:
+def _run(world: World, learner: Learner, episodes: int, start: int, goal: int, rewards: Rewards,
+         max_steps: int, progress: Callable[[int, int], None] | None) -> tuple[np.ndarray, np.ndarray]:
+    """Every row runs its own episodes back to back; returns steps and greedy lengths (B, E).
+
+    Why rows do not wait for each other: a row that finishes an episode starts its next
+    one at once, so the loop runs max over rows of total moves, not the sum over
+    episodes of the slowest row.  Each row draws only from its own stream, so the
+    result is the same as running it alone.
+    """
     n = learner.n_seeds
+    steps = np.zeros((n, episodes), dtype=np.int64)
+    greedy = np.zeros((n, episodes), dtype=np.int64)
+    ep = np.zeros(n, dtype=np.int64)
+    moves = np.zeros(n, dtype=np.int64)
     pos = np.full(n, start, dtype=np.int64)
-    steps = np.zeros(n, dtype=np.int64)
     idx = np.arange(n)
     learner.begin_episode(idx)
-    for _ in range(max_steps):
-        if idx.size == 0:
-            break
+    finished = 0
+    while idx.size:
         s = pos[idx]
         a = learner.act(idx, s)
         s2 = world.transitions[s, a]
-        moved = world.moved[s, a]
         done = s2 == goal
-        r = np.where(done, rewards.goal, np.where(moved, rewards.step, rewards.blocked))
+        r = np.where(done, rewards.goal, np.where(world.moved[s, a], rewards.step, rewards.blocked))
         learner.update(idx, s, a, r, s2, done)
-        steps[idx] += 1
+        moves[idx] += 1
         pos[idx] = s2
-        idx = idx[~done]
-    return steps
+        ended = done | (moves[idx] >= max_steps)
+        if ended.any():
+            rows = idx[ended]
+            steps[rows, ep[rows]] = moves[rows]
+            greedy[rows, ep[rows]] = greedy_lengths(world, learner.greedy(rows), start, goal)
+            ep[rows] += 1
+            moves[rows] = 0
+            pos[rows] = start
+            learner.begin_episode(rows)
+            idx = idx[ep[idx] < episodes]
+            finished += rows.size
+            if progress is not None:
+                progress(finished, n * episodes)
+    return steps, greedy
 
 
-def train_batch(
+def train_sweep(
     world: World,
     algorithm: str,
     episodes: int,
-    alpha: float,
+    alphas: Sequence[float],
     seeds: Sequence[int],
     start: Cell | None = None,
     goal: Cell | None = None,
@@ -181,12 +211,19 @@ def train_batch(
     exploration: str | None = None,
     progress: Callable[[int, int], None] | None = None,
     **hyper: float,
-) -> BatchResult:
-    """Train one learner per seed, all seeds in one numpy pass; see module docstring."""
+) -> list[BatchResult]:
+    """Every (alpha, seed) pair as one numpy batch; one BatchResult per alpha.
+
+    progress(episodes finished over all rows, total) is called as rows finish episodes.
+    """
     if int(episodes) != episodes or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     if int(max_steps) != max_steps or max_steps < 1:
         raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    alphas = [float(a) for a in alphas]
+    seeds = [int(x) for x in seeds]
+    if not alphas or not seeds:
+        raise ValueError("need at least one alpha and one seed")
     start = world.start if start is None else start
     goal = world.goal if goal is None else goal
     for label, cell in (("start", start), ("goal", goal)):
@@ -194,25 +231,29 @@ def train_batch(
             raise ValueError(f"{label} {tuple(cell)} is blocked or off the {world.rows}x{world.cols} grid")
     s0, g0 = world.index(start), world.index(goal)
     optimum = world.optimal_moves(start, goal)  # raises if goal is unreachable
-    learner = make_learner(algorithm, world.n_states, 4, list(seeds), alpha, exploration, **hyper)
-    n = learner.n_seeds
-    steps = np.zeros((n, episodes), dtype=np.int64)
-    greedy = np.zeros((n, episodes), dtype=np.int64)
-    for e in range(episodes):
-        steps[:, e] = _run_episode(world, learner, s0, g0, rewards, max_steps)
-        greedy[:, e] = greedy_lengths(world, learner.greedy(), s0, g0)
-        if progress is not None:
-            progress(e + 1, episodes)
-    shape = (n, world.rows, world.cols)
-    amps = learner.amplitudes() if hasattr(learner, "amplitudes") else None
-    return BatchResult(
-        algorithm=learner.name, alpha=float(alpha), seeds=list(learner.rng.seeds),
-        steps=steps, greedy=greedy, optimum=optimum,
-        values=learner.values().reshape(shape),
-        table=learner.table().reshape(shape + (4,)),
-        amplitudes=None if amps is None else amps.reshape(shape + (4,)),
-        hyper={k: float(getattr(learner, k)) for k in ("gamma", "lam", "k", "epsilon", "tau") if hasattr(learner, k)},
-    )
+    row_alpha = np.repeat(alphas, len(seeds))
+    learner = make_learner(algorithm, world.n_states, 4, seeds * len(alphas), row_alpha, exploration, **hyper)
+    steps, greedy = _run(world, learner, int(episodes), s0, g0, rewards, int(max_steps), progress)
+    shape = (learner.n_seeds, world.rows, world.cols)
+    values = learner.values().reshape(shape)
+    table = learner.table().reshape(shape + (4,))
+    amps = learner.amplitudes().reshape(shape + (4,)) if hasattr(learner, "amplitudes") else None
+    hyper_out = {k: float(getattr(learner, k)) for k in ("gamma", "lam", "k", "epsilon", "tau") if hasattr(learner, k)}
+    out = []
+    for j, alpha in enumerate(alphas):
+        sl = slice(j * len(seeds), (j + 1) * len(seeds))
+        out.append(BatchResult(
+            algorithm=learner.name, alpha=alpha, seeds=list(seeds), steps=steps[sl], greedy=greedy[sl],
+            optimum=optimum, values=values[sl], table=table[sl],
+            amplitudes=None if amps is None else amps[sl], hyper=hyper_out,
+        ))
+    return out
+
+
+def train_batch(world: World, algorithm: str, episodes: int, alpha: float, seeds: Sequence[int],
+                start: Cell | None = None, goal: Cell | None = None, **kwargs) -> BatchResult:
+    """One alpha, many seeds in one numpy pass (see train_sweep for kwargs)."""
+    return train_sweep(world, algorithm, episodes, [alpha], seeds, start, goal, **kwargs)[0]
 
 
 def train(

@@ -35,19 +35,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _progress_printer():
+    """A live line on a tty; otherwise a line every few seconds (and at each run's end)."""
     tty = sys.stderr.isatty()
     state = {"last": 0.0}
 
-    def show(i: int, n: int, alg: str, alpha: float, ep: int, total: int) -> None:
+    def show(i: int, n: int, alg: str, done: int, total: int) -> None:
         now = time.monotonic()
-        line = f"[{i}/{n}] {alg} alpha={alpha:g}: episode {ep}/{total}"
+        if done != total and now - state["last"] < (0.2 if tty else 5.0):
+            return
+        state["last"] = now
+        line = f"[{i}/{n}] {alg}: {done}/{total} episodes (all alphas x seeds)"
         if tty:
-            sys.stderr.write("\r" + line.ljust(60) + ("\n" if ep == total and i == n else ""))
-            sys.stderr.flush()
-        elif ep == total or now - state["last"] > 5.0:
-            state["last"] = now
+            sys.stderr.write("\r" + line.ljust(70) + ("\n" if done == total else ""))
+        else:
             sys.stderr.write(line + "\n")
-            sys.stderr.flush()
+        sys.stderr.flush()
 
     return show
 
@@ -91,25 +93,17 @@ def run(args: argparse.Namespace) -> int:
         except ImportError:
             raise CliError("--plot needs matplotlib: pip install 'qubot-fleet[plot]'") from None
 
-    results = []
-    seeds = list(range(args.seeds))
-    show = _progress_printer()
+    hyper: dict[str, dict[str, float]] = {}
+    if args.lam is not None:
+        hyper["qrl"] = {"lam": args.lam}
+    if args.k is not None:
+        hyper["qrl-grover"] = {"k": args.k}
     started = time.monotonic()
-    for i, (alg, alpha) in enumerate(runs):
-        hyper = {}
-        if alg == "qrl" and args.lam is not None:
-            hyper["lam"] = args.lam
-        if alg == "qrl-grover" and args.k is not None:
-            hyper["k"] = args.k
-        try:
-            one = run_experiment(
-                world, [(alg, alpha)], seeds, args.episodes,
-                progress=lambda _i, _n, a_, al_, ep, tot, i=i: show(i + 1, len(runs), a_, al_, ep, tot),
-                **kwargs, **hyper,
-            )
-        except ValueError as exc:
-            raise CliError(str(exc)) from None
-        results.extend(one)
+    try:
+        results = run_experiment(world, runs, list(range(args.seeds)), args.episodes,
+                                 progress=_progress_printer(), hyper=hyper, **kwargs)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     elapsed = time.monotonic() - started
 
     print(f"world {world.name} ({world.rows}x{world.cols}), start {world.start}, goal {world.goal}, "
