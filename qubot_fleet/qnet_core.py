@@ -10,7 +10,7 @@ Two services:
   sender to a receiver.  Each qubit is lost with probability `loss`, depolarized with
   probability `depolarize` (the unravelled channel of `quantum.density`), and, on the
   one link named by `eavesdrop`, intercepted and resent by Eve in a random Z/X basis
-  (`quantum.protocols.bb84_intercept_resend`).
+  (`quantum.protocols.bb84_intercept_resend`, applied to a batch at once).
 * Entanglement source and qubit store: `pair` makes Bell pairs |Phi+> (a Werner state
   when `depolarize` > 0, so S = 2 sqrt 2 (1 - p) and teleportation fidelity 1 - p/2),
   and hands each holder opaque handles.  The joint density matrix stays here; a holder
@@ -30,11 +30,14 @@ from typing import Any, Sequence
 import numpy as np
 
 from qubot_fleet.quantum import gates as g
-from qubot_fleet.quantum.density import DensityMatrix, depolarize_state
-from qubot_fleet.quantum.protocols import bb84_intercept_resend, bell_pair
-from qubot_fleet.quantum.state import StateVector, fidelity
+from qubot_fleet.quantum.density import DensityMatrix
+from qubot_fleet.quantum.protocols import bell_pair
+from qubot_fleet.quantum.state import fidelity
 
-__all__ = ["QnetError", "QuantumNetwork", "LOCAL_GATES", "MAX_SYSTEM_QUBITS", "amps_from_pairs", "amps_to_pairs"]
+__all__ = [
+    "QnetError", "QuantumNetwork", "LOCAL_GATES", "MAX_SYSTEM_QUBITS", "amps_from_pairs", "amps_to_pairs",
+    "bb84_states", "measure_bb84", "depolarize_batch",
+]
 
 MAX_SYSTEM_QUBITS = 6  # a joint system above this is refused: protocols need 2-3 qubits
 DEFAULT_QUOTA = 200_000  # live qubits one holder may keep
@@ -68,6 +71,51 @@ def amps_from_pairs(state: Sequence[Sequence[float]]) -> np.ndarray:
 
 def amps_to_pairs(a: np.ndarray) -> list[list[float]]:
     return [[round(float(x.real), 15), round(float(x.imag), 15)] for x in np.asarray(a).reshape(-1)]
+
+
+# -- batches of single qubits ----------------------------------------------------------
+# Why batches: a BB84 run is thousands of independent single qubits, and one StateVector
+# per qubit costs far more in Python overhead than the physics.  These apply the same
+# operations (eigenstates from `protocols.bb84_prepare`, Born-rule projective
+# measurement, Pauli unravelling of the depolarizing channel) to an (N, 2) array.
+
+def bb84_states() -> np.ndarray:
+    """(bit, basis) -> amplitudes, from `protocols.bb84_prepare`: shape (2, 2, 2)."""
+    from qubot_fleet.quantum.protocols import bb84_prepare
+
+    out = np.zeros((2, 2, 2), dtype=np.complex128)
+    for bit in (0, 1):
+        for basis in (0, 1):
+            out[bit, basis] = bb84_prepare(bit, basis).amplitudes
+    return out
+
+
+_BB84 = bb84_states()
+
+
+def measure_bb84(amps: np.ndarray, bases: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Projective measurement of each qubit in basis 0 (Z) or 1 (X): the outcome bits.
+
+    P(bit 0) = |<e0|psi>|^2 with e0 the basis's bit-0 eigenstate (Born rule).
+    """
+    amps = np.asarray(amps, dtype=np.complex128).reshape(-1, 2)
+    e0 = _BB84[0, np.asarray(bases, dtype=np.int64)]
+    norm = np.sum(np.abs(amps) ** 2, axis=1)
+    p0 = np.abs(np.sum(e0.conj() * amps, axis=1)) ** 2 / norm
+    return (rng.random(amps.shape[0]) >= p0).astype(np.int64)
+
+
+_PAULIS = np.stack([g.I.matrix, g.X.matrix, g.Y.matrix, g.Z.matrix])
+
+
+def depolarize_batch(amps: np.ndarray, p: float, rng: np.random.Generator) -> tuple[np.ndarray, int]:
+    """With probability p apply a uniformly random Pauli (identity included) to each qubit,
+    the unravelling `quantum.density.depolarize_state` uses; returns (amps, how many hit)."""
+    amps = np.array(amps, dtype=np.complex128).reshape(-1, 2)
+    hit = rng.random(amps.shape[0]) < p
+    words = rng.integers(4, size=int(hit.sum()))
+    amps[hit] = np.einsum("nij,nj->ni", _PAULIS[words], amps[hit])
+    return amps, int(hit.sum())
 
 
 @dataclass
@@ -129,24 +177,23 @@ class QuantumNetwork:
 
     def transmit(self, sender: str, receiver: str, qubits: Sequence[Sequence[Sequence[float]]]) -> list[list[list[float]] | None]:
         """Carry prepared single qubits over the link; None marks a lost qubit."""
-        eve = self.eve_on(sender, receiver)
-        out: list[list[list[float]] | None] = []
-        for q in qubits:
-            out.append(None if (sv := self._carry(amps_from_pairs(q), eve)) is None else amps_to_pairs(sv.amplitudes))
-        return out
-
-    def _carry(self, amps: np.ndarray, eve: bool) -> StateVector | None:
-        self.counters.transmitted += 1
-        if self.loss and self.rng.random() < self.loss:
-            self.counters.lost += 1
-            return None
-        sv = StateVector(1, amps)
-        if eve:
-            sv = bb84_intercept_resend(sv, self.rng)
-            self.counters.intercepted += 1
-        if self.depolarize and depolarize_state(sv, self.depolarize, [0], self.rng):
-            self.counters.depolarized += 1
-        return sv
+        n = len(qubits)
+        if n == 0:
+            return []
+        amps = np.stack([amps_from_pairs(q) for q in qubits])
+        self.counters.transmitted += n
+        lost = self.rng.random(n) < self.loss if self.loss else np.zeros(n, dtype=bool)
+        self.counters.lost += int(lost.sum())
+        if self.eve_on(sender, receiver):
+            # intercept-resend (protocols.bb84_intercept_resend, batched): Eve measures in a
+            # random basis and sends the eigenstate she saw
+            bases = self.rng.integers(2, size=n)
+            amps = _BB84[measure_bb84(amps, bases, self.rng), bases]
+            self.counters.intercepted += n
+        if self.depolarize:
+            amps, hit = depolarize_batch(amps, self.depolarize, self.rng)
+            self.counters.depolarized += hit
+        return [None if lost[i] else amps_to_pairs(amps[i]) for i in range(n)]
 
     # -- entanglement source and qubit store ----------------------------------------
     def live(self, holder: str | None = None) -> int:

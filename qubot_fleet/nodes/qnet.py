@@ -7,6 +7,8 @@ Why a shell this thin: all the physics is in the pure core; here are only the wi
 - Entanglement source: a queryable on `qnet/ops/<holder>` runs a holder's batch of ops
   (pair, prepare, gate, measure, send, fidelity, release). The key names the holder, so
   the router's access control can bind a holder id to a certificate.
+- The same ops as a QcommMessage on `qcomm/<holder>/qnet/<channel>` (what a robot
+  executor can send through its outbox), answered on `qcomm/qnet/<holder>/<reply>`.
 - Heartbeat `qnet/state` at 1 Hz and a liveliness token `qnet`.
 One lock serialises the two worker threads' use of the core.
 """
@@ -16,6 +18,7 @@ from __future__ import annotations
 import logging
 import queue
 import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
@@ -50,6 +53,9 @@ class QnetService:
         self.core = QuantumNetwork(np.random.default_rng(config.seed), config.loss, config.depolarize, config.eavesdrop)
         self.lock = threading.Lock()
         self.rejections = Rejections(log)
+        # answers to qcomm ops by (holder, session, ref): a retransmitted request gets the
+        # same answer instead of running twice (ops such as pair or measure are not idempotent)
+        self.answered: OrderedDict[tuple[str, str, str], dict[str, Any]] = OrderedDict()
 
     def handle_ops(self, req: Request[m.QnetRequest]) -> m.QnetReply:
         body = req.body
@@ -83,10 +89,57 @@ class QnetService:
             reason = getattr(exc, "reason", "bad-key")
             self.rejections.add(reason, key, str(exc))
             return None
-        body = {k: v for k, v in msg.body.items() if k != "qubits"}
+        body = {k: v for k, v in msg.body.items() if k not in ("qubits", "deliver")}
         body["qubits"] = out
-        fwd = msg.model_copy(update={"channel": QUANTUM_RX, "body": body, "stamp_ns": m.now_ns()})
-        return self.keys.qcomm(msg.sender, msg.receiver, QUANTUM_RX), fwd
+        deliver = msg.body.get("deliver") or QUANTUM_RX
+        if not isinstance(deliver, str) or not (deliver == QUANTUM_RX or deliver.endswith("." + QUANTUM_RX)):
+            self.rejections.add("bad-deliver", key, f"deliver channel must be {QUANTUM_RX} or end in .{QUANTUM_RX}")
+            return None
+        fwd = msg.model_copy(update={"channel": deliver, "body": body, "stamp_ns": m.now_ns()})
+        try:
+            return self.keys.qcomm(msg.sender, msg.receiver, deliver), fwd
+        except BadKey as exc:
+            self.rejections.add("bad-deliver", key, str(exc))
+            return None
+
+    def ops_message(self, key: str, payload: bytes) -> tuple[str, m.QcommMessage] | None:
+        """A holder's ops as a QcommMessage to `qnet` (how robot executors reach qnet: they
+        only exchange messages); the answer goes back on `qcomm/qnet/<holder>/<reply>`
+        with the same session, body `{ref, results}` or `{ref, error, detail}`."""
+        try:
+            parsed = parse_key(key)
+            msg = decode(payload, m.QcommMessage)
+            if msg.sender != parsed.sender:
+                raise DecodeError("addr-mismatch", f"key says {parsed.sender}, message says {msg.sender}")
+            reply_channel = str(msg.body.get("reply") or "qnet.reply")
+            reply_key = self.keys.qcomm("qnet", msg.sender, reply_channel)
+            ops = [m.QnetOp.model_validate(op).model_dump(mode="json") for op in msg.body.get("ops") or []]
+            if not ops:
+                raise DecodeError("bad-ops", "body.ops must be a non-empty list of QnetOp")
+        except (DecodeError, BadKey, ValueError) as exc:
+            self.rejections.add(getattr(exc, "reason", "bad-ops"), key, str(exc)[:300])
+            return None
+        ref = msg.body.get("ref")
+        memo = (msg.sender, msg.session, str(ref)) if ref is not None else None
+        with self.lock:
+            cached = self.answered.get(memo) if memo else None
+            if cached is not None:
+                body = cached
+            else:
+                body = {"ref": ref}
+                try:
+                    body["results"] = [m.QnetOpResult.model_validate(r).model_dump(mode="json")
+                                       for r in self.core.run_ops(msg.sender, ops)]
+                except QnetError as exc:
+                    self.rejections.add(exc.reason, key, exc.detail)
+                    body.update(error=exc.reason, detail=exc.detail)
+                if memo:
+                    self.answered[memo] = body
+                    while len(self.answered) > 10_000:
+                        self.answered.popitem(last=False)
+        out = m.QcommMessage(sender="qnet", receiver=msg.sender, channel=reply_channel, session=msg.session,
+                             seq=msg.seq, stamp_ns=m.now_ns(), body=body)
+        return reply_key, out
 
     def state(self, seq: int) -> m.QnetState:
         with self.lock:
@@ -117,13 +170,15 @@ def run_qnet(config: QnetConfig, mesh: MeshOptions, stop: StopFlag) -> int:
     with open_session(mesh) as session:
         def relay_worker() -> None:
             while (item := samples.get()) is not None:
-                out = service.relay(*item)
+                key = item[0]
+                out = service.ops_message(*item) if key.split("/")[4] == "qnet" else service.relay(*item)
                 if out is not None:
                     session.put(out[0], encode(out[1]), encoding=ENCODING)
 
         worker = threading.Thread(target=relay_worker, name="qnet relay", daemon=True)
         worker.start()
         sub = session.declare_subscriber(keys.all_quantum_tx, on_sample)
+        sub_ops = session.declare_subscriber(keys.qcomm_to("qnet"), on_sample)
         server = QueryServer(session, keys.all_qnet_ops, service.handle_ops, m.QnetRequest, service.rejections)
         token = session.liveliness().declare_token(keys.qnet_token)
         eve = ",".join(config.eavesdrop) if config.eavesdrop else "none"
@@ -140,6 +195,7 @@ def run_qnet(config: QnetConfig, mesh: MeshOptions, stop: StopFlag) -> int:
             samples.put(None)
             worker.join(timeout=2)
             sub.undeclare()
+            sub_ops.undeclare()
             server.close()
             token.undeclare()
     _ = zenoh

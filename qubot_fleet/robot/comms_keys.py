@@ -9,8 +9,9 @@ messages.
 - Error correction: the BBBSS parity-bisection method (Bennett, Bessette, Brassard,
   Salvail, Smolin 1992, the direct predecessor of Cascade): in each of `EC_PASSES`
   passes both sides permute the key with a shared seed, compare the parities of blocks
-  (first block size ~0.73/QBER, doubling each pass), and in every block whose parities
-  differ find one error by binary search on sub-block parities (BINARY).  Every parity
+  (first block size k1 ~ 0.73/QBER, then 2 k1), and in every block whose parities
+  differ find one error by binary search on sub-block parities (BINARY); more passes
+  follow until three in a row find no error (at most 24).  Every parity
   disclosed is counted as leaked.  A final SHA-256 comparison of the corrected keys
   catches the rare leftover error (then the key is discarded).
 - Privacy amplification: a Toeplitz matrix over GF(2) (a 2-universal hash family)
@@ -135,21 +136,21 @@ def keystore(robot: Any) -> KeyStore:
     return store
 
 
-def _canonical(sender: str, receiver: str, channel: str, session: str, seq: int, body: dict[str, Any]) -> bytes:
-    return json.dumps([sender, receiver, channel, session, int(seq), body], sort_keys=True,
-                      separators=(",", ":")).encode()
+def _canonical(sender: str, receiver: str, channel: str, session: str, body: dict[str, Any]) -> bytes:
+    return json.dumps([sender, receiver, channel, session, body], sort_keys=True, separators=(",", ":")).encode()
 
 
-def mac_of(key: bytes, sender: str, receiver: str, channel: str, session: str, seq: int, body: dict[str, Any]) -> str:
-    return hmac.new(key, _canonical(sender, receiver, channel, session, seq, body), hashlib.sha256).hexdigest()
+def mac_of(key: bytes, sender: str, receiver: str, channel: str, session: str, body: dict[str, Any]) -> str:
+    return hmac.new(key, _canonical(sender, receiver, channel, session, body), hashlib.sha256).hexdigest()
 
 
-def verify_mac(store: KeyStore, me: str, sender: str, channel: str, session: str, seq: int,
+def verify_mac(store: KeyStore, me: str, sender: str, channel: str, session: str,
                body: dict[str, Any], mac: str | None) -> bool:
     """True when `mac` is the HMAC under the key shared with `sender`; else counted and logged.
 
-    The MAC covers `seq` as the body carries it (`body["auth_seq"]`), because the node
-    assigns the wire seq after the executor computed the MAC.
+    The MAC covers addresses, channel, session and body, not the wire `seq` (the node
+    numbers messages after the executor wrote them); a protocol that must refuse
+    replays puts its own counter in the body.
     """
     entry = store.get(sender)
     if entry is None:
@@ -158,7 +159,7 @@ def verify_mac(store: KeyStore, me: str, sender: str, channel: str, session: str
     if not mac:
         store.reject("unauthenticated", sender, channel)
         return False
-    want = mac_of(entry[1], sender, me, channel, session, seq, body)
+    want = mac_of(entry[1], sender, me, channel, session, body)
     if not hmac.compare_digest(want, str(mac)):
         store.reject("bad-mac", sender, channel)
         return False

@@ -57,6 +57,8 @@ from qubot_fleet.robot.tasks.base import (
 from qubot_fleet.robot.tasks.learn import Learn
 from qubot_fleet.robot.tasks.navigate import Navigate
 from qubot_fleet.robot.tasks.survey import Survey
+from qubot_fleet.robot.tasks.comms_qkd import Bb84Responder, Qkd
+from qubot_fleet.robot.tasks.comms_teleport import Teleport, TeleportResponder
 
 __all__ = [
     "EXECUTORS",
@@ -75,7 +77,9 @@ EXECUTORS: dict[str, type[Executor]] = {
     "navigate": Navigate,
     "learn": Learn,
     "survey": Survey,
+    "qkd": Qkd,
+    "teleport": Teleport,
 }
 
 # channel prefix -> Responder class, for messages that belong to no running task
-RESPONDERS: dict[str, type[Responder]] = {}
+RESPONDERS: dict[str, type[Responder]] = {"bb84.": Bb84Responder, "tele.": TeleportResponder}

@@ -33,6 +33,7 @@ class Outgoing:
     channel: str
     session: str
     body: dict[str, Any]
+    mac: str | None = None  # hex HMAC-SHA256 for QcommMessage.mac (robot.comms_keys)
 
 
 @dataclass(frozen=True)
