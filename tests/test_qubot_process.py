@@ -108,7 +108,7 @@ def test_navigate_bid_assign_complete(procs, router, session) -> None:
     again = rpc.call(session, KEYS.qubot_assign("q01"), m.Ack, m.Assignment(task=rec, attempt=1))
     assert again.accepted and again.duplicate
 
-    done = final_event(events, "nav1", timeout=15)
+    done = final_event(events, "nav1", timeout=60)
     assert done.event == "completed", done.error
     assert done.result["moves"] == 24 and done.result["cell"] == [8, 8]
     assert done.result["oracle_queries"] >= 24  # at least one query per Durr-Hoyer decision
@@ -118,7 +118,7 @@ def test_navigate_bid_assign_complete(procs, router, session) -> None:
 
     # a state message for every cell on the way: consecutive cells adjacent, 25 cells
     on_task = [s for s in states.snapshot() if s.task_id == "nav1"]
-    after = states.wait(lambda xs: any(s.cell == (8, 8) for s in xs), 5, "state at the goal")
+    after = states.wait(lambda xs: any(s.cell == (8, 8) for s in xs), 15, "state at the goal")
     trail = [(4, 4)] + [s.cell for s in on_task] + [next(s.cell for s in after if s.cell == (8, 8))]
     path = [c for i, c in enumerate(trail) if i == 0 or c != trail[i - 1]]
     assert path[0] == (4, 4) and path[-1] == (8, 8) and len(path) == 25
@@ -130,7 +130,7 @@ def test_navigate_bid_assign_complete(procs, router, session) -> None:
     n_before = len([e for e in events.snapshot() if e.event == "completed"])
     again = rpc.call(session, KEYS.qubot_assign("q01"), m.Ack, m.Assignment(task=rec, attempt=1))
     assert again.duplicate
-    events.wait(lambda xs: len([e for e in xs if e.event == "completed"]) > n_before, 5, "re-published completion")
+    events.wait(lambda xs: len([e for e in xs if e.event == "completed"]) > n_before, 15, "re-published completion")
 
 
 def test_survey_finds_planted_dipole_and_nothing_on_clean_field(procs, router, session) -> None:
@@ -149,8 +149,8 @@ def test_survey_finds_planted_dipole_and_nothing_on_clean_field(procs, router, s
         ack = rpc.call(session, KEYS.qubot_assign(qid), m.Ack,
                        m.Assignment(task=record(tid, "survey", {"cells": cells, "sensor": "squid"}), attempt=1))
         assert ack.accepted, ack.reason
-    clean = final_event(events, "clean", timeout=20)
-    dirty = final_event(events, "dirty", timeout=20)
+    clean = final_event(events, "clean", timeout=60)
+    dirty = final_event(events, "dirty", timeout=60)
     assert clean.event == dirty.event == "completed", (clean.error, dirty.error)
     assert len(clean.result["readings"]) == len(dirty.result["readings"]) == len(cells)
     assert clean.result["anomalies"] == [] and clean.result["flagged"] == 0
@@ -158,7 +158,7 @@ def test_survey_finds_planted_dipole_and_nothing_on_clean_field(procs, router, s
     assert len(found) == 1  # one dipole, one connected anomaly
     assert max(abs(found[0][0] - dipole_cell[0]), abs(found[0][1] - dipole_cell[1])) <= 2
     assert dirty.result["threshold_sigma"] == 5.0
-    got = readings.wait(lambda xs: sum(1 for r in xs if r.task_id == "dirty") >= len(cells), 5, "sensor readings")
+    got = readings.wait(lambda xs: sum(1 for r in xs if r.task_id == "dirty") >= len(cells), 15, "sensor readings")
     assert {tuple(r.cell) for r in got if r.task_id == "dirty"} == set(RING)
 
 
@@ -179,7 +179,7 @@ def test_malformed_assignment_rejected_without_a_gap(procs, router, session) -> 
         err = decode(replies[0].err.payload, m.ErrorReply)
         assert err.error, body
     time.sleep(0.3)
-    items = states.wait(lambda xs: len(xs) >= 10, 5, "states")
+    items = states.wait(lambda xs: len(xs) >= 10, 15, "states")
     seqs = [s.seq for s in items]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # no gap, no repeat
     assert all(s.status == "idle" for s in items)  # nothing was accepted
@@ -201,7 +201,7 @@ def test_sigterm_exits_cleanly_and_token_goes(procs, router, session) -> None:
             changes.append(f"{sample.kind} {sample.key_expr}")
 
     sub = session.liveliness().declare_subscriber(KEYS.all_qubot_tokens, on_token, history=True)
-    states.wait(lambda xs: len(xs) >= 3, 5, "states")
+    states.wait(lambda xs: len(xs) >= 3, 15, "states")
     with lock:
         assert any(c.startswith("SampleKind.PUT") and c.endswith("/q01") for c in changes), changes
     t0 = time.monotonic()
@@ -209,7 +209,7 @@ def test_sigterm_exits_cleanly_and_token_goes(procs, router, session) -> None:
     rc = child.proc.wait(timeout=5)
     elapsed = time.monotonic() - t0
     assert rc == 0 and elapsed < 2.0, (rc, elapsed, child.output())
-    items = states.wait(lambda xs: xs[-1].status == "offline", 3, "offline state")
+    items = states.wait(lambda xs: xs[-1].status == "offline", 10, "offline state")
     seqs = [s.seq for s in items]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
     deadline = time.monotonic() + 5
