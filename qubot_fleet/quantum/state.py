@@ -68,7 +68,10 @@ class StateVector:
         return cls(n_qubits, rng.normal(size=dim) + 1j * rng.normal(size=dim))
 
     def copy(self) -> "StateVector":
-        return StateVector(self._n, self._psi)
+        """A bit-exact copy (no renormalisation)."""
+        sv = StateVector.__new__(StateVector)
+        sv._n, sv._psi, sv._scratch = self._n, self._psi.copy(), None
+        return sv
 
     def tensor(self, other: "StateVector") -> "StateVector":
         """self (x) other, with ``other``'s qubits as the low qubits 0..m-1."""
