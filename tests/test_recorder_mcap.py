@@ -42,8 +42,10 @@ def test_layout_schemas_stamps_and_attachments(tmp_path: Path) -> None:
     path = tmp_path / "a.mcap"
     rec = Recorder(str(path), "default", {"config.db": "fleet.db"}, world=world)
     t = 1_700_000_000_000_000_000
-    for i in range(20):
-        rec.record_sample(KEY, encode(_state(i, t + i)), t + 1000 + i)
+    for i in range(20):  # moving: every state is drawn
+        rec.record_sample(KEY, encode(_state(i, t + i, (4, 4 + i % 2))), t + 1000 + i)
+    for i in range(20, 30):  # standing still for 0.9 s: drawn once, not ten times
+        rec.record_sample(KEY, encode(_state(i, t + i, (5, 5))), t + (i - 19) * 100_000_000)
     rec.record_sample(KEY, b"\xff not json", t + 5000)
     task = m.TaskRecord(task_id="t-1", request_id="r", kind="navigate", params={"goal": [8, 8]},
                         state="queued", created_ns=t, updated_ns=t + 7)
@@ -56,7 +58,7 @@ def test_layout_schemas_stamps_and_attachments(tmp_path: Path) -> None:
     rec.close()
     rec.close()  # idempotent
     assert stats["undecodable"] == 2  # the raw state and the empty submit request
-    assert stats["messages"] == 20 + 1 + 1 + 1 + 4
+    assert stats["messages"] == 30 + 1 + 1 + 1 + 4
 
     info, msgs = _read(path)
     summary = info["summary"]
@@ -76,9 +78,9 @@ def test_layout_schemas_stamps_and_attachments(tmp_path: Path) -> None:
     assert summary.schemas[topics["/foxglove/log"].schema_id].name == "foxglove.Log"
 
     states = [msg for topic, _, msg in msgs if topic == KEY]
-    assert [s.sequence for s in states] == list(range(20))
-    assert [s.publish_time for s in states] == [t + i for i in range(20)]  # the message's own stamp
-    assert [s.log_time for s in states] == [t + 1000 + i for i in range(20)]  # when it was received
+    assert [s.sequence for s in states] == list(range(30))
+    assert [s.publish_time for s in states] == [t + i for i in range(30)]  # the message's own stamp
+    assert [s.log_time for s in states[:20]] == [t + 1000 + i for i in range(20)]  # when it was received
     task_msg = next(msg for topic, _, msg in msgs if topic == "qf/default/task/t-1")
     assert task_msg.publish_time == t + 7  # TaskRecord has no stamp_ns: updated_ns
 
@@ -91,7 +93,8 @@ def test_layout_schemas_stamps_and_attachments(tmp_path: Path) -> None:
     walls = [e for s in scenes for e in s["entities"] if e["id"] == "map"]
     assert walls and len(walls[0]["cubes"]) == int(world.blocked.sum()) + 2  # walls + floor + goal
     spheres = [e for s in scenes for e in s["entities"] if e["id"] == "qubot/q01"]
-    assert len(spheres) == 20 and spheres[0]["spheres"][0]["pose"]["position"] == {"x": 4.0, "y": -4.0, "z": 0.45}
+    assert len(spheres) == 21 and spheres[0]["spheres"][0]["pose"]["position"] == {"x": 4.0, "y": -4.0, "z": 0.45}
+    assert spheres[1]["spheres"][0]["pose"]["position"]["x"] == 5.0
     logs = [json.loads(msg.data) for topic, _, msg in msgs if topic == "/foxglove/log"]
     assert any("undecodable" in entry["message"] for entry in logs)
     assert all(set(entry) == {"timestamp", "level", "message", "name", "file", "line"} for entry in logs)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import signal
 import sys
+import threading
+import time
 from collections import Counter
 from pathlib import Path
 
@@ -89,3 +91,75 @@ def test_record_a_fleet_every_seq_every_schema(procs, router, tmp_path: Path) ->
         for _schema, channel, _message in small_mcap.read_message(f):
             theirs[channel.topic] += 1
     assert dict(theirs) == ours
+
+
+def test_record_real_qubots_navigating(procs, router, session, tmp_path: Path, capsys) -> None:
+    """Two real `qubot-fleet qubot` processes; one is assigned a navigate task by hand."""
+    from qubot_fleet import messages as m
+    from qubot_fleet.cli import main
+    from qubot_fleet.mesh import rpc
+    from qubot_fleet.mesh.keys import Keys
+
+    keys = Keys("real")
+    out = tmp_path / "real.mcap"
+    rec = procs.start("record", "--fleet", "real", "--out", str(out), *router.mesh_args, name="record")
+    rec.wait_for("recorder ready")
+    bots = {q: procs.start("qubot", "--id", q, "--fleet", "real", "--start", "4,4", "--rate", "20", "--seed", str(i),
+                           *router.mesh_args, name=q) for i, q in enumerate(("q01", "q02"))}
+    for q, child in bots.items():
+        child.wait_for(f"qubot {q} ready")
+    done = threading.Event()
+    watch = session.declare_subscriber(keys.qubot_event("q01"),
+                                       lambda s: b'"completed"' in s.payload.to_bytes() and done.set())
+    now = m.now_ns()
+    task = m.TaskRecord(task_id="nav1", request_id="r-nav1", kind="navigate", params={"goal": [8, 8]},
+                        state="queued", created_ns=now, updated_ns=now)
+    deadline = time.monotonic() + 10
+    while True:  # until q01's queryable is reachable from here
+        try:
+            ack = rpc.call(session, keys.qubot_assign("q01"), m.Ack, m.Assignment(task=task, attempt=1), timeout=1.0)
+            break
+        except Exception:
+            if time.monotonic() > deadline:
+                raise
+    assert ack.accepted
+    assert done.wait(20), "q01 did not complete the navigate task"
+    watch.undeclare()
+    time.sleep(0.3)
+    for child in bots.values():
+        child.signal(signal.SIGTERM)
+    for child in bots.values():
+        child.proc.wait(10)
+    time.sleep(0.5)
+    rec.signal(signal.SIGTERM)  # SIGTERM finishes the file as SIGINT does
+    rec.wait_for("recorder finished", timeout=15)
+    assert rec.proc.wait(10) == 0
+
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        by_topic: dict[str, list] = {}
+        for schema, channel, message in reader.iter_messages():
+            by_topic.setdefault(channel.topic, []).append((schema, channel, message))
+    for q in bots:
+        seqs = [json.loads(msg.data)["seq"] for _, _, msg in by_topic[f"qf/real/qubot/{q}/state"]]
+        assert len(seqs) >= 20 and seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # no gap
+    cells = {tuple(json.loads(msg.data)["cell"]) for _, _, msg in by_topic["qf/real/qubot/q01/state"]}
+    assert (8, 8) in cells and len(cells) >= 25  # it walked the 24 moves to the goal
+    events = [json.loads(msg.data)["event"] for _, _, msg in by_topic["qf/real/qubot/q01/event"]]
+    assert events[0] == "accepted" and events[-1] == "completed"
+    for topic, items in by_topic.items():
+        if items[0][1].metadata.get("role") == "sample":
+            assert items[0][0] is not None and items[0][0].encoding == "jsonschema", topic
+    live = Counter((c["key"], c["kind"]) for c in (json.loads(msg.data) for _, _, msg in by_topic["qf/real/liveliness"]))
+    for q in bots:
+        assert live[(f"qf/real/qubot/{q}", "put")] == 1 and live[(f"qf/real/qubot/{q}", "delete")] == 1
+    capsys.readouterr()
+    assert main(["replay", "tasks", str(out), "--json"]) == 0
+    lives = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    nav = next(t for t in lives if t["task_id"] == "nav1")
+    assert nav["state"] == "completed" and nav["qubot"] == "q01"
+    theirs: Counter[str] = Counter()
+    with open(out, "rb") as f:
+        for _schema, channel, _message in small_mcap.read_message(f):
+            theirs[channel.topic] += 1
+    assert dict(theirs) == {topic: len(items) for topic, items in by_topic.items()}

@@ -8,12 +8,19 @@ map reads as it does in its text file when viewed from above.
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 from qubot_fleet import messages as m
 
+try:  # optional: an accelerator only, never required
+    import orjson as _orjson
+except ImportError:  # pragma: no cover - depends on the environment
+    _orjson = None
+
 FRAME = "map"
 WALL_REFRESH_NS = 5_000_000_000  # walls re-sent so a seek in Foxglove still shows the map
+QUBOT_REFRESH_NS = 1_000_000_000  # an unchanged qubot is re-drawn at most once a second
 
 LOG_DEBUG, LOG_INFO, LOG_WARNING, LOG_ERROR = 1, 2, 3, 4
 
@@ -77,10 +84,12 @@ class SceneBuilder:
         self._world_tried: set[str] = set()
         self._last_walls_ns: int | None = None
         self._goals: set[str] = set()
+        self._drawn: dict[str, tuple[Any, int]] = {}  # qubot -> (what was drawn, when)
 
     def reset(self) -> None:
-        """A new file starts: the walls are sent again before anything else."""
+        """A new file starts: the walls and every qubot are drawn again in it."""
         self._last_walls_ns = None
+        self._drawn.clear()
 
     def _maybe_load_world(self, name: str | None) -> None:
         if self.world is not None or not name or name in self._world_tried:
@@ -133,6 +142,13 @@ class SceneBuilder:
         walls = self.walls_due(ns)
         if walls is not None:
             out.append(walls)
+        # Drawing costs more than recording: a qubot is re-drawn when it changes, and
+        # otherwise once a second, so a seek in Foxglove finds it within a second.
+        look = (tuple(state.cell), state.status, state.task_id, tuple(state.goal) if state.goal else None)
+        drawn = self._drawn.get(state.id)
+        if drawn is not None and drawn[0] == look and ns - drawn[1] < QUBOT_REFRESH_NS and walls is None:
+            return out
+        self._drawn[state.id] = (look, ns)
         r, c = state.cell
         rgba = _STATUS_COLOURS.get(state.status, _STATUS_COLOURS["offline"])
         label = state.id + (f" [{state.task_id}]" if state.task_id else "")
@@ -160,11 +176,19 @@ class SceneBuilder:
 
     def on_qubot_gone(self, qubot: str, ns: int) -> dict[str, Any]:
         self._goals.discard(f"goal/{qubot}")
+        self._drawn.pop(qubot, None)
         return {
             "deletions": [{"timestamp": stamp(ns), "type": 0, "id": f"qubot/{qubot}"},
                           {"timestamp": stamp(ns), "type": 0, "id": f"goal/{qubot}"}],
             "entities": [],
         }
+
+
+def dumps(obj: Any) -> bytes:
+    """Compact JSON; orjson when it is installed (several times faster), else the stdlib."""
+    if _orjson is not None:
+        return _orjson.dumps(obj)
+    return json.dumps(obj, separators=(",", ":")).encode()
 
 
 def log_record(ns: int, level: int, message: str, name: str) -> dict[str, Any]:
@@ -192,7 +216,5 @@ def describe_record(record: m.TaskRecord) -> tuple[int, str]:
 
 
 def _short(value: Any, limit: int = 160) -> str:
-    import json
-
     text = json.dumps(value, separators=(",", ":"), default=str)
     return text if len(text) <= limit else text[: limit - 3] + "..."

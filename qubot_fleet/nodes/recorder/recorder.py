@@ -10,7 +10,6 @@ from the mesh: an undecodable payload is recorded raw and counted.
 
 from __future__ import annotations
 
-import json
 import logging
 import platform
 import socket
@@ -27,7 +26,7 @@ from qubot_fleet.mesh.codec import DecodeError, decode, decode_object, encode, t
 from qubot_fleet.mesh.keys import check_id
 from qubot_fleet.nodes.recorder import channels as ch
 from qubot_fleet.nodes.recorder.foxglove import (
-    LOG_INFO, LOG_WARNING, SceneBuilder, describe_event, describe_record, log_record,
+    LOG_INFO, LOG_WARNING, SceneBuilder, describe_event, describe_record, dumps, log_record,
 )
 from qubot_fleet.nodes.recorder.mcapfile import McapFile
 
@@ -88,6 +87,7 @@ class Recorder:
         self._lock = threading.RLock()
         self._scene = SceneBuilder(world)
         self._task_states: dict[str, str] = {}
+        self._specs: dict[str, ch.ChannelSpec] = {}
         self._liveliness_seq = 0
         self._closed = False
         self._counts = {"messages": 0, "bytes": 0, "undecodable": 0, "unknown": 0, "derived": 0, "errors": 0}
@@ -197,8 +197,7 @@ class Recorder:
             self._topics.add(spec.topic)
 
     def _derived(self, spec: ch.ChannelSpec, obj: dict[str, Any], log_ns: int) -> None:
-        data = json.dumps(obj, separators=(",", ":")).encode()
-        self._write(spec, data, log_ns, log_ns, 0, derived=True)
+        self._write(spec, dumps(obj), log_ns, log_ns, 0, derived=True)
 
     def _log(self, log_ns: int, level: int, text: str, name: str) -> None:
         self._derived(ch.log_channel(), log_record(log_ns, level, text, name), log_ns)
@@ -218,8 +217,12 @@ class Recorder:
             with self._lock:
                 self._undecodable(key, key, "sample", data, log_time_ns, why)
             return
-        spec = ch.sample_channel(key)
         with self._lock:
+            spec = self._specs.get(key)
+            if spec is None:
+                if len(self._specs) > 10_000:  # bounded, whatever keys a peer invents
+                    self._specs.clear()
+                spec = self._specs[key] = ch.sample_channel(key)
             if spec.model is None:
                 try:
                     decode_object(data)
