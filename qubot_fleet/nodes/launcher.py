@@ -119,7 +119,7 @@ class Fleet:
             start_new_session=True,  # Ctrl-C in the terminal reaches the launcher only
         )
         child.started_at = time.monotonic()
-        log.info("started %s pid %d (log %s)", child.spec.name, child.proc.pid, child.log_path)
+        log.debug("started %s pid %d (log %s)", child.spec.name, child.proc.pid, child.log_path)
 
     def start(self, names: list[str] | None = None, ready_timeout: float = 30.0) -> None:
         """Start children in order, waiting for each one's ready line before the next."""

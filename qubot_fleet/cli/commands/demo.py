@@ -43,6 +43,28 @@ def script(fleet_has_qnet: bool, qubots: list[str]) -> list[dict[str, Any]]:
     return tasks
 
 
+class Progress:
+    """A live line on a terminal; a plain line per change when stderr is a file or pipe."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+        self.tty = sys.stderr.isatty()
+        self.last = -1
+
+    def show(self, done: int, elapsed: float) -> None:
+        line = f"demo: {done}/{self.total} tasks finished, {elapsed:.0f} s"
+        if self.tty:
+            sys.stderr.write(f"\r{line} ")
+        elif done != self.last:
+            sys.stderr.write(line + "\n")
+        self.last = done
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            sys.stderr.write("\n")
+
+
 def _summary_row(rec: Any) -> list[str]:
     res = rec.result or {}
     moves = res.get("moves", res.get("greedy_path_length", ""))
@@ -91,8 +113,8 @@ def run(args: argparse.Namespace) -> int:
     records: dict[str, m.TaskRecord] = {}
     with Fleet(specs, run_dir, restart="never") as fleet:
         try:
-            fleet.start([s.name for s in specs if s.name not in qubots])
-            fleet.start_all_then_wait(qubots)
+            fleet.start(["router"])
+            fleet.start_all_then_wait([s.name for s in specs if s.name != "router"])
         except RuntimeError as exc:
             raise CliError(str(exc).splitlines()[0]) from None
         print(f"demo: fleet up in {time.monotonic() - t0:.1f} s; submitting tasks", flush=True)
@@ -105,18 +127,18 @@ def run(args: argparse.Namespace) -> int:
                     raise CliError(f"submit {spec['kind']} failed: {exc}") from None
                 records[rec.task_id] = rec
             deadline = time.monotonic() + args.timeout
+            progress = Progress(len(records))
             while not stop.is_set() and time.monotonic() < deadline:
                 listing = call(session, keys.mainframe_tasks, m.TaskList, timeout=5)
                 for rec in listing.tasks:
                     if rec.task_id in records:
                         records[rec.task_id] = rec
                 done = sum(r.state in m.FINAL_STATES for r in records.values())
-                sys.stderr.write(f"\rdemo: {done}/{len(records)} tasks finished, {time.monotonic() - t0:.0f} s ")
-                sys.stderr.flush()
+                progress.show(done, time.monotonic() - t0)
                 if done == len(records):
                     break
                 time.sleep(0.5)
-            sys.stderr.write("\n")
+            progress.close()
         print("demo: stopping the fleet (the mainframe finishes the recording)", flush=True)
     rows = [_summary_row(r) for r in sorted(records.values(), key=lambda r: r.created_ns)]
     print(_table(rows))

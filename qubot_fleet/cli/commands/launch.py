@@ -84,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
     qubots = [s.name for s in specs if s.args[0] == "qubot"]
     with Fleet(specs, run_dir, restart=args.restart, max_restarts=args.max_restarts) as fleet:
         try:
-            fleet.start([s.name for s in specs if s.name not in qubots])
-            fleet.start_all_then_wait(qubots)
+            fleet.start(["router"])
+            fleet.start_all_then_wait([s.name for s in specs if s.name != "router"])
         except RuntimeError as exc:
             raise CliError(str(exc).splitlines()[0]) from None
         print(f"fleet {plan.fleet!r} up: router {plan.endpoint}, mainframe, {len(qubots)} qubots")
