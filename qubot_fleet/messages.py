@@ -46,8 +46,8 @@ Cell = Annotated[
 ]
 Nanos = Annotated[int, Field(ge=0, description="nanoseconds since the Unix epoch")]
 
-TaskKind = Literal["navigate", "learn", "survey", "qkd", "teleport"]
-TASK_KINDS: tuple[str, ...] = ("navigate", "learn", "survey", "qkd", "teleport")
+TaskKind = Literal["navigate", "learn", "survey", "qkd", "teleport", "superdense"]
+TASK_KINDS: tuple[str, ...] = ("navigate", "learn", "survey", "qkd", "teleport", "superdense")
 TaskState = Literal["queued", "assigned", "underway", "completed", "failed", "canceled"]
 FINAL_STATES = frozenset({"completed", "failed", "canceled"})
 QubotStatus = Literal["idle", "busy", "offline"]
@@ -99,12 +99,21 @@ class TeleportParams(Message):
         return v
 
 
+class SuperdenseParams(Message):
+    peer: Id
+    messages: list[Annotated[int, Field(ge=0, le=3)]] = Field(
+        default_factory=lambda: [0, 1, 2, 3], min_length=1, max_length=1000,
+        description="2-bit messages (0-3), one qubit sent per message",
+    )
+
+
 PARAMS_BY_KIND: dict[str, type[Message]] = {
     "navigate": NavigateParams,
     "learn": LearnParams,
     "survey": SurveyParams,
     "qkd": QkdParams,
     "teleport": TeleportParams,
+    "superdense": SuperdenseParams,
 }
 
 

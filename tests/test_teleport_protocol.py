@@ -46,3 +46,14 @@ def test_keyed_peers_reject_bad_and_missing_macs_and_accept_good_ones(monkeypatc
     step = h.run("q01", Teleport(h.context("q01", "t9"), {"peer": "q02", "state": [[1, 0], [1, 0]]}))
     assert step.error is None, step.error
     assert step.result["authenticated"] and step.result["reply_authenticated"] and step.result["fidelity"] > 0.999
+
+
+def test_superdense_coding_recovers_every_two_bit_message() -> None:
+    from qubot_fleet.robot.tasks.comms_superdense import Superdense, SuperdenseResponder
+
+    h = Harness(QuantumNetwork(np.random.default_rng(4)), {"dense.": SuperdenseResponder})
+    msgs = [0, 1, 2, 3] * 3
+    step = h.run("q01", Superdense(h.context("q01", "s1"), {"peer": "q02", "messages": msgs}))
+    assert step.error is None, step.error
+    assert step.result["decoded"] == msgs and step.result["all_recovered"]
+    assert h.net.live() == 0

@@ -59,6 +59,7 @@ from qubot_fleet.robot.tasks.navigate import Navigate
 from qubot_fleet.robot.tasks.survey import Survey
 from qubot_fleet.robot.tasks.comms_qkd import Bb84Responder, Qkd
 from qubot_fleet.robot.tasks.comms_teleport import Teleport, TeleportResponder
+from qubot_fleet.robot.tasks.comms_superdense import Superdense, SuperdenseResponder
 
 __all__ = [
     "EXECUTORS",
@@ -79,7 +80,10 @@ EXECUTORS: dict[str, type[Executor]] = {
     "survey": Survey,
     "qkd": Qkd,
     "teleport": Teleport,
+    "superdense": Superdense,
 }
 
 # channel prefix -> Responder class, for messages that belong to no running task
-RESPONDERS: dict[str, type[Responder]] = {"bb84.": Bb84Responder, "tele.": TeleportResponder}
+RESPONDERS: dict[str, type[Responder]] = {
+    "bb84.": Bb84Responder, "tele.": TeleportResponder, "dense.": SuperdenseResponder,
+}
