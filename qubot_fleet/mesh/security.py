@@ -441,11 +441,14 @@ def access_control(
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
+    routers = list(routers)
     for p in fleet_policies(fleet, qubots, routers, cli_can_watch):
         subject: dict[str, Any] = {"id": p.subject}
         if by_cert:
             subject["cert_common_names"] = [p.subject]
-        if by_user:
+        # A router that dialled us logged in with its password, but one we dialled did not:
+        # on our side of that link there is no username, so routers are named by certificate.
+        if by_user and not (by_cert and p.subject in routers):
             subject["usernames"] = [p.subject]
         subjects.append(subject)
         rules += p.rules
