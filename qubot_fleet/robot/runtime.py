@@ -137,6 +137,8 @@ class QubotRuntime:
             est = cls.estimate(self.robot, params)
         except Decline as exc:
             return BidAnswer(None, True, str(exc))
+        except Exception as exc:  # an estimate bug declines the task, never breaks the server
+            return BidAnswer(None, True, f"cannot estimate {kind}: {type(exc).__name__}: {exc}")
         route = 0.0
         if est.start is not None and tuple(est.start) != self.robot.cell:
             route = float(self.robot.world.distances_to(tuple(est.start))[self.robot.cell])
@@ -162,6 +164,9 @@ class QubotRuntime:
             except ValueError as exc:
                 self.counts["refused"] += 1
                 return AckAnswer(False, reason=str(exc))
+            except Exception as exc:  # an executor bug refuses the task, never breaks the server
+                self.counts["refused"] += 1
+                return AckAnswer(False, reason=f"cannot run {kind}: {type(exc).__name__}: {exc}")
             self._current = _Running(task_id, attempt, kind, executor, ctx)
             self._accepted.add(key)
             self.counts["accepted"] += 1
@@ -222,7 +227,10 @@ class QubotRuntime:
                     cur.executor.start()
                 step = cur.executor.tick()
             except Exception as exc:  # an executor bug fails its task, never the qubot
-                cur.executor.cancel()
+                try:
+                    cur.executor.cancel()
+                except Exception:
+                    pass
                 self._current = None
                 self._finish(cur, "failed", error=f"{type(exc).__name__}: {exc}")
                 out.readings, out.outbox = out.readings + cur.ctx.readings, out.outbox + cur.ctx.outbox
