@@ -111,15 +111,15 @@ class FleetClient:
     def get(self, task_id: str) -> Any:
         from qubot_fleet.messages import TaskRecord
 
-        return self.call(self.keys.mainframe_task(self._task_id(task_id)), TaskRecord)
+        return self.call(self.keys.mainframe_task(self.check_task_id(task_id)), TaskRecord)
 
     def cancel(self, task_id: str) -> Any:
         from qubot_fleet.messages import TaskRecord
 
-        return self.call(self.keys.mainframe_cancel(self._task_id(task_id)), TaskRecord)
+        return self.call(self.keys.mainframe_cancel(self.check_task_id(task_id)), TaskRecord)
 
     @staticmethod
-    def _task_id(task_id: str) -> str:
+    def check_task_id(task_id: str) -> str:
         from qubot_fleet.mesh.keys import BadKey, check_id
 
         try:

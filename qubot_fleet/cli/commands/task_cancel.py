@@ -17,13 +17,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli.client import FleetClient, print_json, record_line
+    from qubot_fleet.messages import FINAL_STATES
 
+    FleetClient.check_task_id(args.task_id)  # a bad id is one line before any network
     with FleetClient(args) as client:
-        rec = client.cancel(args.task_id)
+        before = client.get(args.task_id)
+        rec = before if before.state in FINAL_STATES else client.cancel(args.task_id)
     if args.json:
         print_json(rec)
-    elif rec.state == "canceled":
-        print(record_line(rec))
-    else:
+    elif before.state in FINAL_STATES:
         print(f"{rec.task_id} was already {rec.state}; nothing to cancel")
+    else:
+        print(record_line(rec))
     return 0

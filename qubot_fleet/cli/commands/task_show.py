@@ -45,6 +45,7 @@ def describe(rec) -> str:  # rec: TaskRecord
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli.client import FleetClient, print_json
 
+    FleetClient.check_task_id(args.task_id)  # a bad id is one line before any network
     with FleetClient(args) as client:
         rec = client.get(args.task_id)
     print_json(rec) if args.json else print(describe(rec))

@@ -37,6 +37,8 @@ def run(args: argparse.Namespace) -> int:
     from qubot_fleet.messages import TaskEvent, TaskRecord
     from qubot_fleet.nodes.lifecycle import StopFlag
 
+    if args.task_id is not None:
+        FleetClient.check_task_id(args.task_id)  # a bad id is one line before any network
     stop = StopFlag()
     if args.duration is not None and args.duration <= 0:
         raise CliError(f"--duration must be > 0, got {args.duration:g}")

@@ -1,0 +1,47 @@
+"""The task and status commands' failures: one line on stderr, exit code 2, before and
+without a mainframe. (The commands against a running mainframe are in
+test_mainframe_fleet.py, which starts the fleet once.)"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT, Router, free_port
+
+
+def cli(*args: str, timeout: float = 30) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "qubot_fleet", *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=str(ROOT))
+
+
+def one_line_exit_2(out: subprocess.CompletedProcess, *needles: str) -> None:
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert out.stdout == "" and out.stderr.count("\n") == 1, out.stderr
+    for needle in needles:
+        assert needle in out.stderr
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["task", "submit", "navigate", "--goal", "8"], "--goal"),
+    (["task", "submit", "navigate", "--goal", "8,8", "--priority", "12"], "priority"),
+    (["task", "submit", "navigate", "--goal", "8,8", "--qubot", "Q/1"], "qubot"),
+    (["task", "submit", "learn", "--episodes", "0"], "episodes"),
+    (["task", "submit", "teleport", "--peer", "q02", "--state", "0", "0"], "zero vector"),
+    (["task", "list", "--state", "sleeping"], "--state"),
+    (["task", "show", "T/1"], "task id"),
+    (["task", "list", "--fleet", "Bad Fleet"], "fleet"),
+])
+def test_invalid_arguments(argv: list[str], needle: str) -> None:
+    one_line_exit_2(cli(*argv, "-e", f"tcp/127.0.0.1:{free_port()}"), needle)
+
+
+def test_no_router_at_all() -> None:
+    one_line_exit_2(cli("task", "list", "-e", f"tcp/127.0.0.1:{free_port()}"), "cannot join the mesh")
+
+
+def test_no_mainframe_on_the_mesh(router: Router) -> None:
+    for argv in (["task", "submit", "navigate", "--goal", "8,8"], ["task", "list"], ["status"]):
+        one_line_exit_2(cli(*argv, "--timeout", "1", *router.mesh_args), "no mainframe")

@@ -1,0 +1,285 @@
+"""The mainframe with real processes: a router, the mainframe and three real qubots
+(`qubot-fleet qubot`), started once for this module (qubots take seconds to start).
+
+Tests run in file order on the same fleet; each uses its own tasks, and pins tasks to
+qubots where the order of events matters. The last ones stop and restart the mainframe.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import pytest
+
+from conftest import ROOT, Child, Processes, Router, start_router
+from qubot_fleet import messages as m
+from qubot_fleet.mesh import rpc
+from qubot_fleet.mesh.keys import Keys
+
+pytestmark = pytest.mark.slow
+
+KEYS = Keys("default")
+QUBOTS = {"q01": "0,0", "q02": "12,12", "q03": "0,12"}
+CORNERS = [(0, 0), (0, 12), (12, 0), (12, 12)]
+GOALS = [(0, 6), (12, 6), (6, 0), (6, 12), (0, 3), (12, 9), (4, 0), (8, 12), (0, 9), (12, 3)]
+
+
+@dataclass
+class Fleet:
+    procs: Processes
+    router: Router
+    mainframe: Child
+    db: Path
+    record: Path
+    session: Any
+
+    def start_mainframe(self, record: Path) -> Child:
+        child = self.procs.start("mainframe", "--db", str(self.db), "--record", str(record),
+                                 "--map", "rooms_with_corridor", *self.router.mesh_args, name="mainframe")
+        child.wait_for("mainframe ready", timeout=30)
+        self.mainframe = child
+        return child
+
+    def submit(self, goal: tuple[int, int] | None = None, priority: int = 5, qubot: str | None = None,
+               request_id: str | None = None, kind: str = "navigate", params: dict | None = None) -> m.TaskRecord:
+        req = m.TaskRequest(request_id=request_id or uuid.uuid4().hex, kind=kind,
+                            params=params if params is not None else {"goal": list(goal or (0, 0))},
+                            priority=priority, qubot=qubot)
+        return rpc.call(self.session, KEYS.mainframe_submit, m.TaskRecord, req, timeout=5)
+
+    def get(self, task_id: str) -> m.TaskRecord:
+        return rpc.call(self.session, KEYS.mainframe_task(task_id), m.TaskRecord, timeout=5)
+
+    def wait(self, task_id: str, states: set[str], timeout: float = 30) -> m.TaskRecord:
+        deadline = time.monotonic() + timeout
+        while True:
+            rec = self.get(task_id)
+            if rec.state in states:
+                return rec
+            assert time.monotonic() < deadline, f"{task_id} still {rec.state} after {timeout} s: {rec.history}"
+            time.sleep(0.05)
+
+    def qubot_cell(self, qubot: str) -> tuple[int, int]:
+        got: list[m.QubotState] = []
+        sub = self.session.declare_subscriber(KEYS.qubot_state(qubot), lambda s: got.append(
+            m.QubotState.model_validate_json(s.payload.to_bytes())))
+        deadline = time.monotonic() + 5
+        while not got and time.monotonic() < deadline:
+            time.sleep(0.05)
+        sub.undeclare()
+        assert got, f"no state from {qubot}"
+        return tuple(got[-1].cell)  # type: ignore[return-value]
+
+    def far_corner(self, qubot: str) -> tuple[int, int]:
+        r, c = self.qubot_cell(qubot)
+        return max(CORNERS, key=lambda g: abs(g[0] - r) + abs(g[1] - c))
+
+
+def cli(fleet: Fleet, *args: str, timeout: float = 40) -> subprocess.CompletedProcess:
+    t0 = time.monotonic()
+    out = subprocess.run([sys.executable, "-m", "qubot_fleet", *args, *fleet.router.mesh_args],
+                         capture_output=True, text=True, timeout=timeout, cwd=str(ROOT))
+    print(f"cli {' '.join(args)}: {time.monotonic() - t0:.2f} s", file=sys.stderr)
+    return out
+
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Fleet]:
+    from qubot_fleet.mesh.session import MeshOptions, open_session
+
+    procs = Processes()
+    try:
+        router = start_router(procs)
+        folder = tmp_path_factory.mktemp("mainframe")
+        qubots = [procs.start("qubot", "--id", q, "--start", start, "--rate", "10", "--seed", str(i),
+                              *router.mesh_args, name=q) for i, (q, start) in enumerate(QUBOTS.items())]
+        with open_session(MeshOptions(mode="peer", connect=[router.endpoint])) as session:
+            f = Fleet(procs, router, None, folder / "fleet.db", folder / "fleet.mcap", session)  # type: ignore[arg-type]
+            f.start_mainframe(f.record)
+            for q, child in zip(QUBOTS, qubots):
+                child.wait_for(f"qubot {q} ready", timeout=60)
+            deadline = time.monotonic() + 10
+            while True:  # the mainframe has seen every qubot's token
+                states: list[m.MainframeState] = []
+                sub = session.declare_subscriber(KEYS.mainframe_state, lambda s: states.append(
+                    m.MainframeState.model_validate_json(s.payload.to_bytes())))
+                time.sleep(1.1)
+                sub.undeclare()
+                if states and set(states[-1].qubots) == set(QUBOTS):
+                    break
+                assert time.monotonic() < deadline, f"mainframe did not see all qubots: {states[-1:] }"
+            yield f
+    finally:
+        procs.close()
+
+
+def test_ten_navigate_tasks_complete_and_the_ledger_holds_each_once(fleet: Fleet) -> None:
+    recs = [fleet.submit(goal, request_id=f"ten-{i}") for i, goal in enumerate(GOALS)]
+    assert len({r.task_id for r in recs}) == 10
+    finals = [fleet.wait(r.task_id, m.FINAL_STATES, timeout=60) for r in recs]
+    for goal, rec in zip(GOALS, finals):
+        assert rec.state == "completed", rec.history
+        assert tuple(rec.result["cell"]) == goal
+        assert [s.state for s in rec.history] == ["queued", "assigned", "underway", "completed"]
+    assert len({r.qubot for r in finals}) >= 2  # the auction spread the work
+    with sqlite3.connect(f"file:{fleet.db}?mode=ro", uri=True) as db:
+        rows = db.execute("SELECT task_id, request_id, state FROM tasks WHERE request_id LIKE 'ten-%'").fetchall()
+    assert sorted(r[0] for r in rows) == sorted(r.task_id for r in recs)
+    assert len({r[1] for r in rows}) == 10 and {r[2] for r in rows} == {"completed"}
+
+
+def test_repeated_request_id_returns_the_same_task(fleet: Fleet) -> None:
+    first = fleet.submit((0, 4), request_id="same-request", qubot="q99")
+    again = fleet.submit((5, 5), request_id="same-request")
+    assert again.task_id == first.task_id and again.params == {"goal": [0, 4]}
+    listing = rpc.call(fleet.session, KEYS.mainframe_tasks, m.TaskList, timeout=5)
+    assert [t.task_id for t in listing.tasks if t.request_id == "same-request"] == [first.task_id]
+    fleet.session.get(KEYS.mainframe_cancel(first.task_id))
+
+
+def test_priorities_are_honoured(fleet: Fleet) -> None:
+    blocker = fleet.submit(fleet.far_corner("q03"), qubot="q03")
+    fleet.wait(blocker.task_id, {"assigned", "underway"})
+    low = fleet.submit((0, 5), priority=1, qubot="q03")
+    high = fleet.submit((0, 7), priority=9, qubot="q03")
+    mid = fleet.submit((0, 6), priority=5, qubot="q03")
+    assert fleet.get(low.task_id).state == "queued"  # q03 is still busy with the blocker
+    started = {}
+    for rec in (low, high, mid):
+        final = fleet.wait(rec.task_id, m.FINAL_STATES, timeout=40)
+        assert final.state == "completed"
+        started[rec.task_id] = next(s.stamp_ns for s in final.history if s.state == "assigned")
+    assert started[high.task_id] < started[mid.task_id] < started[low.task_id]
+
+
+def test_cancel_a_queued_and_an_underway_task(fleet: Fleet) -> None:
+    queued = fleet.submit((0, 2), qubot="q99")  # no such qubot: it waits
+    canceled = rpc.call(fleet.session, KEYS.mainframe_cancel(queued.task_id), m.TaskRecord, timeout=5)
+    assert canceled.state == "canceled" and [s.state for s in canceled.history] == ["queued", "canceled"]
+
+    events: list[m.TaskEvent] = []
+    sub = fleet.session.declare_subscriber(KEYS.qubot_event("q01"), lambda s: events.append(
+        m.TaskEvent.model_validate_json(s.payload.to_bytes())))
+    goal = fleet.far_corner("q01")
+    busy = fleet.submit(goal, qubot="q01")
+    fleet.wait(busy.task_id, {"underway"})
+    rec = rpc.call(fleet.session, KEYS.mainframe_cancel(busy.task_id), m.TaskRecord, timeout=5)
+    assert rec.state == "canceled"
+    deadline = time.monotonic() + 10
+    while not any(e.task_id == busy.task_id and e.event == "canceled" for e in events):
+        assert time.monotonic() < deadline, f"q01 never reported the cancel: {[e.event for e in events]}"
+        time.sleep(0.05)
+    sub.undeclare()
+    assert not any(e.task_id == busy.task_id and e.event == "completed" for e in events)
+    assert fleet.qubot_cell("q01") != goal
+    assert fleet.get(busy.task_id).state == "canceled"
+    # q01 is free again: a new task for it completes.
+    assert fleet.wait(fleet.submit((6, 0), qubot="q01").task_id, m.FINAL_STATES).state == "completed"
+
+
+def test_cli_submit_wait_list_show_cancel_status(fleet: Fleet) -> None:
+    out = cli(fleet, "task", "submit", "navigate", "--goal", "12,5", "--wait", "--json")
+    assert out.returncode == 0, out.stderr
+    lines = [json.loads(line) for line in out.stdout.splitlines()]
+    final = m.TaskRecord.model_validate(lines[-1])
+    assert final.state == "completed" and final.result["cell"] == [12, 5]
+
+    out = cli(fleet, "task", "list", "--json", "--state", "completed")
+    assert out.returncode == 0, out.stderr
+    listing = m.TaskList.model_validate_json(out.stdout)
+    assert final.task_id in {t.task_id for t in listing.tasks} and {t.state for t in listing.tasks} == {"completed"}
+
+    out = cli(fleet, "task", "show", final.task_id)
+    assert out.returncode == 0 and f"task      {final.task_id}" in out.stdout and "completed" in out.stdout
+    assert "history" in out.stdout and "won by" in out.stdout
+
+    out = cli(fleet, "task", "submit", "navigate", "--goal", "0,1", "--qubot", "q99", "--json")
+    waiting = m.TaskRecord.model_validate_json(out.stdout)
+    out = cli(fleet, "task", "cancel", waiting.task_id, "--json")
+    assert out.returncode == 0 and m.TaskRecord.model_validate_json(out.stdout).state == "canceled"
+    out = cli(fleet, "task", "cancel", waiting.task_id)
+    assert out.returncode == 0 and "already canceled" in out.stdout
+
+    out = cli(fleet, "task", "show", "t9999")
+    assert out.returncode == 2 and out.stderr.count("\n") == 1 and "unknown-task" in out.stderr
+
+    out = cli(fleet, "status", "--json")
+    assert out.returncode == 0, out.stderr
+    snap = json.loads(out.stdout)
+    assert {q["id"] for q in snap["qubots"] if q["alive"]} == set(QUBOTS)
+    assert snap["mainframe"]["tasks"]["completed"] >= 10 and snap["mainframe"]["recorder"]["messages"] > 0
+
+
+def test_bad_input_is_refused_counted_and_does_not_stop_the_mainframe(fleet: Fleet) -> None:
+    replies = rpc.query(fleet.session, KEYS.mainframe_submit, m.TaskRecord, timeout=3)
+    assert replies and replies[0].error is not None and replies[0].error.error == "empty"
+    bad = list(fleet.session.get(KEYS.mainframe_submit, payload=b'{"request_id": "x", "kind": "fly"}', timeout=3))
+    assert bad and bad[0].err is not None
+    replies = rpc.query(fleet.session, KEYS.mainframe_tasks + "?state=sleeping", m.TaskList, timeout=3)
+    assert replies[0].error is not None and replies[0].error.error == "bad-parameter"
+    fleet.session.put(KEYS.qubot_event("q02"), b"not json")
+    time.sleep(1.2)
+    states: list[m.MainframeState] = []
+    sub = fleet.session.declare_subscriber(KEYS.mainframe_state, lambda s: states.append(
+        m.MainframeState.model_validate_json(s.payload.to_bytes())))
+    time.sleep(1.2)
+    sub.undeclare()
+    rejected = states[-1].rejected
+    assert rejected.get("empty", 0) >= 1 and rejected.get("schema", 0) >= 1
+    assert rejected.get("bad-parameter", 0) >= 1 and rejected.get("bad-event", 0) >= 1
+    assert fleet.submit((0, 1), qubot="q99").state == "queued"  # still serving
+
+
+def test_restart_resumes_queued_and_catches_up_with_finished_work(fleet: Fleet) -> None:
+    waiting = fleet.submit((0, 8), qubot="q99")
+    events: list[m.TaskEvent] = []
+    sub = fleet.session.declare_subscriber(KEYS.qubot_event("q02"), lambda s: events.append(
+        m.TaskEvent.model_validate_json(s.payload.to_bytes())))
+    held = fleet.submit(fleet.far_corner("q02"), qubot="q02")
+    fleet.wait(held.task_id, {"underway"})
+    fleet.mainframe.signal(signal.SIGTERM)
+    assert fleet.mainframe.proc.wait(15) == 0
+    deadline = time.monotonic() + 20  # the qubot finishes while no mainframe listens
+    while not any(e.task_id == held.task_id and e.event == "completed" for e in events):
+        assert time.monotonic() < deadline, "q02 did not finish its task"
+        time.sleep(0.05)
+    sub.undeclare()
+    fleet.start_mainframe(fleet.record.with_name("fleet-2.mcap"))
+    assert fleet.wait(held.task_id, {"completed"}, timeout=15).result is not None
+    assert fleet.get(waiting.task_id).state == "queued"
+    fresh = fleet.submit((0, 1), qubot="q99")
+    assert fresh.task_id not in {waiting.task_id, held.task_id}
+    assert int(fresh.task_id[1:]) > int(held.task_id[1:])
+
+
+def test_the_first_recording_is_finished_and_complete(fleet: Fleet) -> None:
+    from mcap.reader import make_reader
+
+    seqs: dict[str, list[int]] = {}
+    channels_without_schema = []
+    with open(fleet.record, "rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert summary is not None  # finished: the summary section was written
+        for channel in summary.channels.values():
+            # Allowed without a schema: payloads that did not decode (the tests sent some), and
+            # the queries on tasks, tasks/<id> and tasks/<id>/cancel, which carry no payload.
+            payloadless = channel.topic.startswith(KEYS.mainframe_tasks) and channel.topic.endswith("/query")
+            if channel.schema_id == 0 and not channel.topic.endswith("/undecodable") and not payloadless:
+                channels_without_schema.append(channel.topic)
+        for _schema, channel, message in reader.iter_messages(topics=[KEYS.qubot_state(q) for q in QUBOTS]):
+            seqs.setdefault(channel.topic, []).append(json.loads(message.data)["seq"])
+    assert not channels_without_schema
+    assert set(seqs) == {KEYS.qubot_state(q) for q in QUBOTS}
+    for topic, got in seqs.items():
+        assert got == list(range(got[0], got[0] + len(got))), f"gap in {topic}"
+        assert len(got) > 50  # 10 Hz over the tests above
