@@ -19,7 +19,6 @@ import numpy as np
 from qubot_fleet.learning.field import MagneticField
 from qubot_fleet.learning.rewards import DEFAULT_REWARDS, Rewards
 from qubot_fleet.learning.world import ACTIONS, Cell, World
-from qubot_fleet.quantum.state import StateVector
 from qubot_fleet.robot.bus import QuantumBus, Transfer
 from qubot_fleet.robot.controller import Actuator, Move, QuantumController
 from qubot_fleet.robot.decision import Decision, DecisionQCU
@@ -176,7 +175,3 @@ class Qubot:
             seen.add(cell)
         return ctg
 
-
-def register_fidelity(a: StateVector, b: StateVector) -> float:
-    """|<a|b>|^2 for two registers of the same size (reports and tests)."""
-    return float(abs(np.vdot(a.amplitudes, b.amplitudes)) ** 2)

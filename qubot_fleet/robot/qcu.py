@@ -22,7 +22,6 @@ from typing import Sequence
 
 import numpy as np
 
-from qubot_fleet.quantum.gates import X
 from qubot_fleet.quantum.state import StateVector
 
 __all__ = [
@@ -191,8 +190,3 @@ def qubits_state(state: StateVector, qubits: Sequence[int]) -> np.ndarray:
         raise RegisterError(f"qubits {qs} are entangled with the rest of their register")
     return u[:, 0]
 
-
-def reset_qubit(state: StateVector, qubit: int, bit: int) -> None:
-    """Flip a qubit known to be |bit> back to |0>."""
-    if bit:
-        state.apply(X, qubit)
