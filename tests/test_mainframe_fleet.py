@@ -8,6 +8,7 @@ qubots where the order of events matters. The last ones stop and restart the mai
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sqlite3
 import subprocess
@@ -41,6 +42,7 @@ class Fleet:
     db: Path
     record: Path
     session: Any
+    qubots: dict[str, Child]
 
     def start_mainframe(self, record: Path) -> Child:
         child = self.procs.start("mainframe", "--db", str(self.db), "--record", str(record),
@@ -103,7 +105,8 @@ def fleet(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Fleet]:
         qubots = [procs.start("qubot", "--id", q, "--start", start, "--rate", "10", "--seed", str(i),
                               *router.mesh_args, name=q) for i, (q, start) in enumerate(QUBOTS.items())]
         with open_session(MeshOptions(mode="peer", connect=[router.endpoint])) as session:
-            f = Fleet(procs, router, None, folder / "fleet.db", folder / "fleet.mcap", session)  # type: ignore[arg-type]
+            f = Fleet(procs, router, None, folder / "fleet.db", folder / "fleet.mcap", session,  # type: ignore[arg-type]
+                      dict(zip(QUBOTS, qubots)))
             f.start_mainframe(f.record)
             for q, child in zip(QUBOTS, qubots):
                 child.wait_for(f"qubot {q} ready", timeout=60)
@@ -283,3 +286,16 @@ def test_the_first_recording_is_finished_and_complete(fleet: Fleet) -> None:
     for topic, got in seqs.items():
         assert got == list(range(got[0], got[0] + len(got))), f"gap in {topic}"
         assert len(got) > 50  # 10 Hz over the tests above
+
+
+def test_a_vanished_qubot_s_task_is_requeued_and_retried(fleet: Fleet) -> None:
+    held = fleet.submit(fleet.far_corner("q03"), qubot="q03")
+    fleet.wait(held.task_id, {"underway"})
+    os.killpg(fleet.qubots["q03"].proc.pid, signal.SIGKILL)  # no goodbye: only the token goes
+    requeued = fleet.wait(held.task_id, {"queued"}, timeout=20)
+    assert requeued.attempts == 1 and "q03 lost" in requeued.history[-1].note
+    child = fleet.procs.start("qubot", "--id", "q03", "--start", "6,12", "--rate", "10", *fleet.router.mesh_args, name="q03b")
+    child.wait_for("qubot q03 ready", timeout=60)
+    final = fleet.wait(held.task_id, m.FINAL_STATES, timeout=30)
+    assert final.state == "completed" and final.attempts == 2
+    assert [s.state for s in final.history] == ["queued", "assigned", "underway", "queued", "assigned", "underway", "completed"]
