@@ -6,7 +6,8 @@ Run as `python -m qubot_fleet.bench.sink --mode bare|recorder --fleet F -e ENDPO
 written (messages the Recorder has written; bare: = received), cpu (seconds so far).
 SIGINT/SIGTERM ends it; the recorder then drains its queue and finishes the file.
 
-`bare` is the cheapest useful subscriber: a callback that counts. `recorder` is exactly
+`echo` answers queries on `qf/F/bench/echo` (a reply in the callback: the cheapest
+queryable). `bare` is the cheapest useful subscriber: a callback that counts. `recorder` is exactly
 what `qubot-fleet record` runs: Recorder + RecordingSubscriber on `qf/F/**`.
 """
 
@@ -38,6 +39,36 @@ class _Bare:
         self._sub.undeclare()
 
 
+class _Echo:
+    """A queryable on `qf/<fleet>/bench/echo` that answers every query with its own payload
+    from a worker thread (never from the zenoh callback, as mesh.rpc.QueryServer does):
+    the floor of a query round trip, the dispatch yardstick."""
+
+    def __init__(self, session, fleet: str) -> None:
+        import zenoh
+
+        self.received = 0
+        self._q = session.declare_queryable(f"qf/{fleet}/bench/echo", zenoh.handlers.FifoChannel(1024))
+        self._worker = threading.Thread(target=self._serve, name="echo", daemon=True)
+        self._worker.start()
+
+    def _serve(self) -> None:
+        try:
+            for query in self._q:
+                self.received += 1
+                payload = query.payload.to_bytes() if query.payload is not None else b""
+                query.reply(query.key_expr, payload)
+                query.drop()  # the final answer goes now, not when the next query replaces this one
+        except Exception:  # the queryable was undeclared
+            return
+
+    def counts(self) -> dict[str, int]:
+        return {"received": self.received, "written": self.received}
+
+    def close(self) -> None:
+        self._q.undeclare()
+
+
 class _Recorded:
     def __init__(self, session, fleet: str, out: str) -> None:
         from qubot_fleet.nodes.recorder import Recorder, RecordingSubscriber
@@ -61,7 +92,7 @@ def _cpu() -> float:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="qubot_fleet.bench.sink")
-    p.add_argument("--mode", choices=("bare", "recorder"), required=True)
+    p.add_argument("--mode", choices=("bare", "recorder", "echo"), required=True)
     p.add_argument("--fleet", required=True)
     p.add_argument("-e", "--connect", action="append", default=[])
     p.add_argument("--out", default=None)
@@ -81,7 +112,12 @@ def main(argv: list[str] | None = None) -> int:
         print("sink-report " + json.dumps(data), flush=True)
 
     with open_session(MeshOptions(mode="peer", connect=args.connect)) as session:
-        sink = _Bare(session, args.fleet) if args.mode == "bare" else _Recorded(session, args.fleet, args.out)
+        if args.mode == "bare":
+            sink = _Bare(session, args.fleet)
+        elif args.mode == "echo":
+            sink = _Echo(session, args.fleet)
+        else:
+            sink = _Recorded(session, args.fleet, args.out)
         print("sink ready", flush=True)
         while not stop.wait(args.every):
             report()

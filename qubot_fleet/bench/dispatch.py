@@ -1,0 +1,209 @@
+"""Dispatch latency: submit-to-assigned and submit-to-completed through the real mainframe.
+
+The fleet is what `qubot-fleet launch` starts (router, mainframe with ledger and
+recording, N qubots; launcher `Fleet` + `plan_processes`). This process, a client,
+submits `navigate` tasks to random free cells in a closed loop: at most `concurrency`
+tasks in flight (default: one per qubot), the next one submitted as one finishes. So
+the latency measured is the mainframe's (auction, assignment, events), not time spent
+queued behind a fleet that is busy by construction. Times are this client's clock:
+before the submit query leaves, and when the task's TaskRecord (published by the
+mainframe on `qf/<fleet>/task/<id>` at every change) arrives in a new state.
+
+The yardstick is a query round trip to a bare queryable process (`bench.sink --mode
+echo`) on the same router, measured in the same run.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from qubot_fleet.bench.measure import CpuMeter, percentile
+from qubot_fleet.bench.procs import Proc
+from qubot_fleet.nodes.fleet_plan import FleetPlan, plan_processes
+from qubot_fleet.nodes.launcher import Fleet, free_port
+
+ASSIGNED = ("assigned", "underway", "completed", "failed", "canceled")
+FINAL = ("completed", "failed", "canceled")
+
+
+@dataclass
+class Task:
+    submitted_ns: int
+    task_id: str = ""
+    assigned_ns: int | None = None
+    final_ns: int | None = None
+    state: str = "queued"
+
+
+@dataclass
+class DispatchRun:
+    qubots: int
+    tasks: int
+    concurrency: int
+    seconds: float = 0.0
+    assigned_ms: list[float] = field(default_factory=list)
+    completed_ms: list[float] = field(default_factory=list)
+    states: dict[str, int] = field(default_factory=dict)
+    timed_out: int = 0
+    echo_ms: list[float] = field(default_factory=list)
+    mainframe_cpu: float = 0.0
+    start_seconds: float = 0.0
+
+    @property
+    def completed(self) -> int:
+        return self.states.get("completed", 0)
+
+    @property
+    def tasks_per_s(self) -> float:
+        return self.completed / self.seconds if self.seconds > 0 else float("nan")
+
+
+def echo_round_trips(session, fleet: str, n: int) -> list[float]:
+    """Milliseconds per query to the echo queryable (first answer), `n` in a row."""
+    import zenoh
+
+    key = f"qf/{fleet}/bench/echo"
+    out = []
+    for i in range(n + 5):
+        t0 = time.perf_counter()
+        replies = list(session.get(key, zenoh.handlers.FifoChannel(4), payload=b"x" * 64, timeout=2.0))
+        dt = (time.perf_counter() - t0) * 1e3
+        if i >= 5 and replies:  # the first few set up routes
+            out.append(dt)
+    return out
+
+
+def run_dispatch(n_qubots: int, n_tasks: int, run_dir: Path, rate: float = 10.0, concurrency: int | None = None,
+                 world_name: str = "rooms_with_corridor", seed: int = 0, task_timeout: float = 60.0,
+                 echo_queries: int = 200, ready_timeout: float = 300.0,
+                 progress: Callable[[str], None] | None = None) -> DispatchRun:
+    from qubot_fleet import messages as m
+    from qubot_fleet.learning.world import load_world
+    from qubot_fleet.mesh import rpc
+    from qubot_fleet.mesh.codec import DecodeError, decode
+    from qubot_fleet.mesh.keys import Keys
+    from qubot_fleet.mesh.session import MeshOptions, open_session
+
+    say = progress or (lambda _t: None)
+    world = load_world(world_name)
+    fleet_name = f"dispatch{n_qubots}"
+    keys = Keys(fleet_name)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    run_tag = f"{os.getpid()}-{time.time_ns() // 1_000_000}"  # a kept run folder never replays old requests
+    plan = FleetPlan(fleet=fleet_name, qubots=n_qubots, world=world_name, rate=rate, endpoint=endpoint,
+                     db=run_dir / f"dispatch-{run_tag}.db", record=run_dir / f"dispatch-{run_tag}.mcap",
+                     qnet=False, seed=seed)
+    specs = plan_processes(plan, world)
+    names = [s.name for s in specs if s.name not in ("router", "mainframe", "qnet")]
+    conc = concurrency or n_qubots
+    result = DispatchRun(qubots=n_qubots, tasks=n_tasks, concurrency=conc)
+    rng = np.random.default_rng(seed)
+    free = list(world.free_cells())
+    goals = [free[int(i)] for i in rng.integers(0, len(free), size=n_tasks)]
+    with Fleet(specs, run_dir / "logs", restart="never", grace=20.0) as fl:
+        fl.start(["router", "mainframe"])
+        t0 = time.monotonic()
+        say(f"starting {n_qubots} qubots")
+        fl.start_all_then_wait(names, ready_timeout=ready_timeout)
+        result.start_seconds = time.monotonic() - t0
+        echo = Proc.module("echo", "qubot_fleet.bench.sink", "--mode", "echo", "--fleet", fleet_name, "-e", endpoint)
+        try:
+            echo.wait_for("sink ready", timeout=30)
+            arrivals: queue.SimpleQueue = queue.SimpleQueue()
+            with open_session(MeshOptions(mode="peer", connect=[endpoint])) as session:
+                # zenoh thread: stamp and hand over, nothing else
+                sub = session.declare_subscriber(
+                    keys.all_tasks, lambda s: arrivals.put((time.time_ns(), s.payload.to_bytes())))
+                live: queue.SimpleQueue = queue.SimpleQueue()
+                states = session.declare_subscriber(keys.mainframe_state, lambda s: live.put(s.payload.to_bytes()))
+                deadline = time.monotonic() + 30
+                while time.monotonic() < deadline:  # the mainframe sees every qubot before the first task
+                    try:
+                        st = decode(live.get(timeout=1.0), m.MainframeState)
+                    except (queue.Empty, DecodeError):
+                        continue
+                    if len(st.qubots) >= n_qubots:
+                        break
+                say("yardstick: echo query round trips")
+                result.echo_ms = echo_round_trips(session, fleet_name, echo_queries)
+                meter = CpuMeter(fl.child("mainframe").pid or 0)
+                meter.start()
+                tasks: dict[str, Task] = {}
+                early: dict[str, list[tuple[int, str]]] = {}
+                in_flight: set[str] = set()
+                submitted = 0
+                t_start = time.monotonic()
+                last_progress = 0.0
+
+                def note(task_id: str, ns: int, state: str) -> None:
+                    t = tasks[task_id]
+                    if t.assigned_ns is None and state in ASSIGNED:
+                        t.assigned_ns = ns
+                    if t.final_ns is None and state in FINAL:
+                        t.final_ns, t.state = ns, state
+                        in_flight.discard(task_id)
+
+                while len(tasks) < n_tasks or in_flight:
+                    while submitted < n_tasks and len(in_flight) < conc:
+                        goal = goals[submitted]
+                        req = m.TaskRequest(request_id=f"bench-{run_tag}-{submitted}", kind="navigate",
+                                            params={"goal": [int(goal[0]), int(goal[1])]})
+                        ns = time.time_ns()
+                        rec = rpc.call(session, keys.mainframe_submit, m.TaskRecord, req, timeout=10.0)
+                        tasks[rec.task_id] = Task(submitted_ns=ns, task_id=rec.task_id)
+                        in_flight.add(rec.task_id)
+                        submitted += 1
+                        for ens, state in early.pop(rec.task_id, []):
+                            note(rec.task_id, ens, state)
+                        note(rec.task_id, time.time_ns(), rec.state)
+                    try:
+                        ns, raw = arrivals.get(timeout=0.05)
+                    except queue.Empty:
+                        ns, raw = 0, b""
+                    if raw:
+                        try:
+                            rec = decode(raw, m.TaskRecord)
+                        except DecodeError:
+                            rec = None
+                        if rec is not None:
+                            if rec.task_id in tasks:
+                                note(rec.task_id, ns, rec.state)
+                            else:
+                                early.setdefault(rec.task_id, []).append((ns, rec.state))
+                    now_ns = time.time_ns()
+                    for tid in list(in_flight):
+                        if now_ns - tasks[tid].submitted_ns > task_timeout * 1e9:
+                            in_flight.discard(tid)
+                            tasks[tid].state = "timeout"
+                    now = time.monotonic()
+                    if now - last_progress > 0.5:
+                        last_progress = now
+                        done = sum(1 for t in tasks.values() if t.final_ns is not None)
+                        say(f"{done}/{n_tasks} tasks done, {len(in_flight)} in flight, {done / (now - t_start):.1f}/s")
+                result.seconds = time.monotonic() - t_start
+                result.mainframe_cpu = meter.stop()
+                sub.undeclare()
+                states.undeclare()
+        finally:
+            echo.stop()
+        for t in tasks.values():
+            result.states[t.state] = result.states.get(t.state, 0) + 1
+            if t.assigned_ns is not None:
+                result.assigned_ms.append((t.assigned_ns - t.submitted_ns) / 1e6)
+            if t.final_ns is not None and t.state == "completed":
+                result.completed_ms.append((t.final_ns - t.submitted_ns) / 1e6)
+        result.timed_out = result.states.get("timeout", 0)
+        say("stopping the fleet")
+        fl.stop(order=[*names, "mainframe", "router"])
+    return result
+
+
+def pct(values: list[float], q: float) -> float:
+    return percentile(values, q)
