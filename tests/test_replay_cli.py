@@ -245,3 +245,24 @@ def test_bad_files_one_line_exit_2(tmp_path, capsys) -> None:
     proc = subprocess.run([sys.executable, "-m", "qubot_fleet", "replay", "info", str(not_mcap)],
                           capture_output=True, text=True, timeout=30)
     assert proc.returncode == 2 and proc.stdout == "" and proc.stderr.count("\n") == 1
+
+
+def test_log_time_order_whatever_the_chunk_order(tmp_path, capsys) -> None:
+    """Chunks written newest first (another writer may): cat still gives log-time order,
+    both through the index (finished file) and through the scanner (summary cut off)."""
+    path = tmp_path / "backwards.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=200)
+        w.start()
+        c = w.register_channel("/n", "json", 0)
+        for i in reversed(range(60)):
+            w.add_message(c, log_time=T0 + i * MS, publish_time=T0, data=json.dumps({"i": i}).encode())
+        w.finish()
+    code, out, _ = cli(capsys, "replay", "cat", "--json", str(path))
+    assert code == 0 and [json.loads(x)["message"]["i"] for x in out.splitlines()] == list(range(60))
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) - 40])  # footer gone: read by scanning
+    code, out, err = cli(capsys, "replay", "cat", "--json", str(cut))
+    assert code == 0 and "note:" in err
+    assert [json.loads(x)["message"]["i"] for x in out.splitlines()] == list(range(60))

@@ -1,7 +1,8 @@
 """`bench replay`: how fast our reader streams a file, against a bare `mcap` reader loop.
 
-Why this baseline: the bare loop (`for _ in make_reader(f).iter_messages()`) is the
-least any reader of the file must do, so the ratio is our reader's own overhead.
+Why this baseline: the bare loop (`for _ in make_reader(f).iter_messages()`, log-time
+order, as ours) is what any reader of the file must at least do, so the ratio says what
+our reader adds or saves. The same loop in file order is shown too, for reference.
 Measured in one run on the same file, best of `repeat` passes each.
 """
 
@@ -34,6 +35,14 @@ def _bare(path: str) -> int:
     return n
 
 
+def _bare_file_order(path: str) -> int:
+    n = 0
+    with open(path, "rb") as f:
+        for _ in make_reader(f).iter_messages(log_time_order=False):
+            n += 1
+    return n
+
+
 def _ours(path: str) -> int:
     n = 0
     with Recording(path) as rec:
@@ -61,6 +70,7 @@ def _scanner(path: str) -> int:
 
 CASES: list[tuple[str, Callable[[str], int]]] = [
     ("bare mcap reader (baseline)", _bare),
+    ("bare mcap reader, file order", _bare_file_order),
     ("qubot-fleet reader", _ours),
     ("qubot-fleet reader + JSON decode", _ours_decoded),
     ("qubot-fleet scanner (unfinished files)", _scanner),

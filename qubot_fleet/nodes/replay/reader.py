@@ -16,15 +16,15 @@ import os
 import re
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, NamedTuple
 
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Message, Metadata, Schema
 
 from qubot_fleet.nodes.recorder.channels import MODELS_BY_SCHEMA
-from qubot_fleet.nodes.replay.scan import MAGIC, Scanner, ScanEnd
+from qubot_fleet.nodes.replay.scan import MAGIC, ChunkStart, Scanner, ScanEnd
 
-REORDER_WINDOW = 4096  # messages held back to put a linear scan into log-time order
+REORDER_WINDOW = 50_000  # most messages held back to put a linear scan into log-time order
 
 
 class ReplayError(ValueError):
@@ -73,9 +73,9 @@ def _channel_info(channel: Channel, schema: Schema | None) -> ChannelInfo:
     )
 
 
-@dataclass(frozen=True)
-class Item:
-    """One message: its channel, times, sequence and bytes; `decoded()` parses JSON on demand."""
+class Item(NamedTuple):
+    """One message: its channel, times, sequence and bytes; `decoded()` parses JSON on demand.
+    (A tuple, not a dataclass: a file is millions of these, and a tuple is built fastest.)"""
 
     channel: ChannelInfo
     log_time: int
@@ -207,8 +207,8 @@ class Recording:
             if hasattr(record, "media_type"):
                 yield record.name, record.media_type, record.log_time, bytes(record.data)  # type: ignore[attr-defined]
 
-    def _scan(self, attachments: bool = False) -> Iterator[Any]:
-        scanner = Scanner(self._f, self.size, attachments=attachments)
+    def _scan(self, attachments: bool = False, chunk_marks: bool = False) -> Iterator[Any]:
+        scanner = Scanner(self._f, self.size, attachments=attachments, chunk_marks=chunk_marks)
         self.scan_end = scanner.end
         return scanner.records()
 
@@ -222,11 +222,21 @@ class Recording:
         *,
         ordered: bool = True,
     ) -> Iterator[Item]:
-        """Messages with start_ns <= log_time < end_ns on channels passing `topics`."""
-        if self.indexed and self._seeking is not None:
+        """Messages with start_ns <= log_time < end_ns on channels passing `topics`.
+
+        A linear scan is the fastest way through a file, and it is exact when the chunks
+        start in time order (what our recorder writes); a finished file whose chunks do not
+        (or a read that starts late, which the index lets us seek to) goes through the
+        `mcap` reader's index instead."""
+        if self.indexed and self._seeking is not None and (start_ns is not None or not self._chunks_in_order()):
             yield from self._indexed_messages(topics, start_ns, end_ns)
             return
         yield from self._scanned_messages(topics, start_ns, end_ns, ordered)
+
+    def _chunks_in_order(self) -> bool:
+        assert self.summary is not None
+        starts = [c.message_start_time for c in sorted(self.summary.chunk_indexes, key=lambda c: c.chunk_start_offset)]
+        return all(a <= b for a, b in zip(starts, starts[1:]))
 
     def _indexed_messages(self, topics: TopicFilter | None, start_ns: int | None, end_ns: int | None) -> Iterator[Item]:
         assert self.summary is not None and self._seeking is not None
@@ -250,12 +260,8 @@ class Recording:
         infos: dict[int, ChannelInfo] = {}
         heap: list[tuple[int, int, Item]] = []
         counter = 0
-        for record in self._scan():
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                infos[record.id] = _channel_info(record, schemas.get(record.schema_id))
-            elif isinstance(record, Message):
+        for record in self._scan(chunk_marks=True):
+            if isinstance(record, Message):
                 info = infos.get(record.channel_id)
                 if info is None:
                     info = ChannelInfo(record.channel_id, f"<channel {record.channel_id}>", "", "", "", {})
@@ -271,6 +277,14 @@ class Recording:
                 counter += 1
                 if len(heap) > REORDER_WINDOW:
                     yield heapq.heappop(heap)[2]
+            elif isinstance(record, ChunkStart):
+                # Nothing after this point is older than the chunk's start (chunks in order).
+                while heap and heap[0][0] <= record.message_start_time:
+                    yield heapq.heappop(heap)[2]
+            elif isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                infos[record.id] = _channel_info(record, schemas.get(record.schema_id))
         while heap:
             yield heapq.heappop(heap)[2]
 

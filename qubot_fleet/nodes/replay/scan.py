@@ -40,6 +40,14 @@ _SKIPPED = {Opcode.MESSAGE_INDEX, Opcode.CHUNK_INDEX, Opcode.ATTACHMENT_INDEX, O
             Opcode.STATISTICS, Opcode.SUMMARY_OFFSET}
 
 
+@dataclass(frozen=True)
+class ChunkStart:
+    """Yielded before a chunk's records: no later message in a time-ordered file is older."""
+
+    message_start_time: int
+    message_end_time: int
+
+
 @dataclass
 class ScanEnd:
     """How the scan ended. `state`: complete (footer and magic), eof (clean record boundary,
@@ -138,7 +146,9 @@ class Scanner:
     """Yields Header, Schema, Channel, Message, Metadata (and Attachment if asked) records
     in file order. After the iteration, `end` says how the file ended."""
 
-    def __init__(self, stream: IO[bytes], size: int, *, attachments: bool = False, validate_crcs: bool = True) -> None:
+    def __init__(self, stream: IO[bytes], size: int, *, attachments: bool = False, validate_crcs: bool = True,
+                 chunk_marks: bool = False) -> None:
+        self._marks = chunk_marks
         self._f = stream
         self._size = size
         self._attachments = attachments
@@ -198,6 +208,8 @@ class Scanner:
                     end.bad_chunks += 1
                     end.notes.append(f"chunk at byte {offset - 9 - length} skipped: {exc}")
                     continue
+                if self._marks:
+                    yield ChunkStart(record.message_start_time, record.message_end_time)  # type: ignore[misc]
                 yield from inner
             elif isinstance(record, Footer):
                 end.state, end.offset = "complete", offset
