@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from conftest import ROOT
+from qubot_fleet.cli import main
 
 zenoh = pytest.importorskip("zenoh")
 pytest.importorskip("cryptography")
@@ -25,9 +26,20 @@ def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "qubot_fleet", *args], capture_output=True, text=True,
-                          cwd=ROOT, timeout=60)
+class _Run:
+    def __init__(self, returncode: int, stdout: str, stderr: str) -> None:
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def _cli(*args: str) -> _Run:
+    """Run a `qubot-fleet` command in this process (these commands open no zenoh session)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(list(args))
+        except SystemExit as exc:
+            rc = int(exc.code or 0)
+    return _Run(rc, out.getvalue(), err.getvalue())
 
 
 def test_certificates_name_their_process_and_chain_to_the_ca(certs: Path) -> None:

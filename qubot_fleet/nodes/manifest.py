@@ -197,7 +197,7 @@ class FleetManifest(_Model):
     def qubot_argv(self, qubot: QubotSpec) -> list[str]:
         """`qubot-fleet qubot ...` arguments for one qubot, without the mesh flags."""
         index = self.qubots.index(qubot)
-        argv = ["qubot", "--id", qubot.id, "--fleet", self.fleet, "--map", qubot.map or self.world,
+        argv = ["qubot", "--id", qubot.id, "--fleet", self.fleet, "--map", self.map_ref(qubot.map or self.world),
                 "--rate", f"{qubot.rate or self.rate:g}",
                 "--seed", str(qubot.seed if qubot.seed is not None else self.seed + index + 1)]
         if qubot.start is not None:
@@ -210,11 +210,18 @@ class FleetManifest(_Model):
         if db is not None:
             argv += ["--db", str(db)]
         if record is not None:
-            argv += ["--record", str(record), "--map", self.world]
+            argv += ["--record", str(record), "--map", self.map_ref(self.world)]
         return argv + list(self.mainframe.args)
 
     def qnet_argv(self) -> list[str]:
         return ["qnet", "--fleet", self.fleet, *self.qnet.args]
+
+    def map_ref(self, ref: str) -> str:
+        """A map as the processes need it: a file beside the manifest becomes an absolute
+        path; anything else (a shipped world's name, an absolute path) is left as it is."""
+        if self.source is not None and not Path(ref).is_absolute() and (self.source.parent / ref).is_file():
+            return str((self.source.parent / ref).resolve())
+        return ref
 
     def resolve(self, path: Path | None) -> Path | None:
         """A path from the manifest, relative to the manifest's own folder."""
