@@ -135,7 +135,7 @@ def test_navigate_bid_assign_complete(procs, router, session) -> None:
 
 def test_survey_finds_planted_dipole_and_nothing_on_clean_field(procs, router, session) -> None:
     start_qubot(procs, router, "q01", "--rate", "50", "--seed", str(ANOMALY_SEED))
-    start_qubot(procs, router, "q02", "--rate", "50", "--seed", str(ANOMALY_SEED), "--anomalies", "1")
+    start_qubot(procs, router, "q02", "--rate", "50", "--seed", str(ANOMALY_SEED), "--anomalies", "1", "--site-seed", str(ANOMALY_SEED))
     events = Watch(session, KEYS.all_events, m.TaskEvent)
     readings = Watch(session, f"{KEYS.base}/qubot/*/sensor/*", m.SensorReading)
     wait_seen(session, "q01")

@@ -21,6 +21,8 @@ class FleetPlan:
     record: Path | None = None
     qnet: bool = True
     seed: int = 0
+    anomalies: int = 0
+    site_seed: int = 0
     extra_mainframe: list[str] = field(default_factory=list)
     qubot_ids: list[str] | None = None
     starts: dict[str, tuple[int, int]] = field(default_factory=dict)
@@ -61,6 +63,7 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
     for i, qid in enumerate(ids):
         r, c = plan.starts.get(qid, default_starts[i])
         args = ["qubot", "--id", qid, "--fleet", plan.fleet, "--map", plan.world,
-                "--start", f"{r},{c}", "--rate", f"{plan.rate:g}", "--seed", str(plan.seed + i + 1), *mesh]
+                "--start", f"{r},{c}", "--rate", f"{plan.rate:g}", "--seed", str(plan.seed + i + 1),
+                "--anomalies", str(plan.anomalies), "--site-seed", str(plan.site_seed), *mesh]
         specs.append(ProcessSpec(qid, args, ready=f"qubot {qid} ready"))
     return specs

@@ -48,6 +48,7 @@ class QubotConfig:
     rate_hz: float = 10.0
     seed: int = 0
     anomalies: int = 0
+    site_seed: int = 0  # the site's field is the same for every qubot on it, whatever its own seed
     depolarizing: float = 0.0
 
 
@@ -67,7 +68,7 @@ class QubotNode:
         self.keys.qubot_token(config.qubot_id)  # validates the id
         world = load_world(config.world)
         start = world.start if config.start is None else config.start
-        field = planted_field(world, config.anomalies, config.seed)
+        field = planted_field(world, config.anomalies, config.site_seed)
         self.robot = Qubot(world, start, seed=config.seed, field=field, depolarizing=config.depolarizing)
         self.runtime = QubotRuntime(config.qubot_id, self.robot)
         self.rejections = Rejections(log)

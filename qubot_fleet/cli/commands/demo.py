@@ -21,7 +21,8 @@ HELP = "launch 4 qubots, run a scripted mix of tasks, print a summary and the re
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_fleet_arguments(parser, qubots=4)
-    parser.set_defaults(port=0)
+    # One planted dipole, under the east corridor (cell 2,12) for site seed 5: the patrol finds it.
+    parser.set_defaults(port=0, anomalies=1, site_seed=5)
     parser.add_argument("--timeout", type=float, default=50.0, help="seconds to wait for the tasks (default 50)")
 
 
@@ -33,8 +34,8 @@ def script(fleet_has_qnet: bool, qubots: list[str]) -> list[dict[str, Any]]:
         {"kind": "navigate", "params": {"goal": [2, 2]}},
         {"kind": "navigate", "params": {"goal": [10, 10]}},
         {"kind": "learn", "params": {"algorithm": "qrl", "episodes": 150, "alpha": 0.05, "seed": 1}},
-        {"kind": "survey", "params": {"cells": [[r, c] for r in (7, 8, 9, 10) for c in (1, 2, 3, 4)], "sensor": "squid"}},
-        {"kind": "survey", "params": {"cells": [[12, c] for c in range(13)], "sensor": "hall"}, "priority": 3},
+        {"kind": "survey", "params": {"cells": [[r, 12] for r in range(13)], "sensor": "squid"}},
+        {"kind": "survey", "params": {"cells": [[r, 12] for r in range(13)], "sensor": "hall"}, "priority": 3},
     ]
     if fleet_has_qnet and len(qubots) >= 2:
         tasks.append({"kind": "qkd", "params": {"peer": qubots[1], "bits": 512}, "qubot": qubots[0]})

@@ -29,6 +29,8 @@ def add_fleet_arguments(parser: argparse.ArgumentParser, qubots: int = 4) -> Non
     parser.add_argument("--db", default=None, help="SQLite ledger (default <run-dir>/fleet.db)")
     parser.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1 (0: any free port; default 7447)")
     parser.add_argument("--seed", type=int, default=0, help="base seed; qubot i gets seed+i")
+    parser.add_argument("--anomalies", type=int, default=0, help="dipole anomalies planted in the site's field")
+    parser.add_argument("--site-seed", type=int, default=0, help="seed of the planted anomalies (one site, all qubots)")
     parser.add_argument("--no-qnet", action="store_true", help="do not start the quantum-network process")
     parser.add_argument("--manifest", default=None, help="fleet manifest file (deploy/fleet.example.toml)")
 
@@ -63,7 +65,7 @@ def prepare(args: argparse.Namespace) -> tuple["FleetPlan", list["ProcessSpec"],
         endpoint=f"tcp/127.0.0.1:{port}",
         db=Path(args.db) if args.db else run_dir / "fleet.db",
         record=Path(args.record) if args.record else run_dir / "fleet.mcap",
-        qnet=not args.no_qnet, seed=args.seed,
+        qnet=not args.no_qnet, seed=args.seed, anomalies=args.anomalies, site_seed=args.site_seed,
     )
     if args.manifest:
         from qubot_fleet.nodes.manifest import apply_manifest

@@ -31,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (measurements, noise)")
     parser.add_argument("--anomalies", type=int, default=0,
                         help="dipole anomalies planted in the site's magnetic field (seeded; default 0: clean)")
+    parser.add_argument("--site-seed", type=int, default=0,
+                        help="seed of the site's planted anomalies: the same for every qubot on one site (default 0)")
     parser.add_argument("--depolarizing", type=float, default=0.0,
                         help="Werner parameter p of the quantum bus's Bell pairs (fidelity 1 - p/2)")
     add_mesh_arguments(parser)
@@ -59,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     if args.anomalies < 0:
         raise CliError(f"--anomalies must be >= 0, got {args.anomalies}")
     config = QubotConfig(qubot_id=args.id, fleet=args.fleet, world=args.map, start=args.start,
-                         rate_hz=args.rate, seed=args.seed, anomalies=args.anomalies, depolarizing=args.depolarizing)
+                         rate_hz=args.rate, seed=args.seed, anomalies=args.anomalies, site_seed=args.site_seed, depolarizing=args.depolarizing)
     try:
         node = QubotNode(config)
     except ValueError as exc:  # bad map, start cell off the map or blocked, too many anomalies
