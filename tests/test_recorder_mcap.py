@@ -181,3 +181,31 @@ def test_bad_arguments_are_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="liveliness kind"):
         with Recorder(str(tmp_path / "y.mcap"), "default", {}) as rec:
             rec.record_liveliness("qf/default/qubot/q01", "gone", 1)
+
+
+def test_foxglove_messages_match_their_schemas(tmp_path: Path) -> None:
+    jsonschema = pytest.importorskip("jsonschema")
+    from qubot_fleet.nodes.recorder.channels import foxglove_schema
+
+    world = load_world("rooms_with_corridor")
+    path = tmp_path / "fox.mcap"
+    rec = Recorder(str(path), "default", {}, world=world)
+    t = time.time_ns()
+    for i in range(12):
+        rec.record_sample(KEY, encode(_state(i, t, (4, 4 + i % 3)) if i < 6 else
+                                      m.QubotState(id="q01", seq=i, stamp_ns=t, cell=(4, 4), status="idle")), t + i * 300_000_000)
+    rec.record_sample("qf/default/qubot/q01/event", encode(m.TaskEvent(task_id="t-1", qubot="q01", attempt=1, event="failed",
+                                                                       seq=0, stamp_ns=t, error="blocked")), t + 5)
+    rec.record_liveliness("qf/default/qubot/q01", "delete", t + 4_000_000_000)
+    rec.close()
+    schemas = {name: json.loads(foxglove_schema(name).data) for name in ("foxglove.SceneUpdate", "foxglove.Log")}
+    seen = Counter()
+    with open(path, "rb") as f:
+        for schema, channel, msg in make_reader(f).iter_messages(topics=["/foxglove/scene", "/foxglove/log"]):
+            jsonschema.validate(json.loads(msg.data), schemas[schema.name])
+            seen[schema.name] += 1
+    assert seen["foxglove.SceneUpdate"] >= 8 and seen["foxglove.Log"] >= 3
+    with open(path, "rb") as f:
+        updates = [json.loads(msg.data) for _s, _c, msg in make_reader(f).iter_messages(topics=["/foxglove/scene"])]
+    assert {"type": 0, "id": "goal/q01"} in [{k: d[k] for k in ("type", "id")} for u in updates for d in u["deletions"]]
+    assert any(d["id"] == "qubot/q01" for d in updates[-1]["deletions"])  # gone with its token
