@@ -33,7 +33,9 @@ def script(fleet_has_qnet: bool, qubots: list[str]) -> list[dict[str, Any]]:
         {"kind": "navigate", "params": {"goal": [8, 8]}, "priority": 7},
         {"kind": "navigate", "params": {"goal": [2, 2]}},
         {"kind": "navigate", "params": {"goal": [10, 10]}},
-        {"kind": "learn", "params": {"algorithm": "qrl", "episodes": 150, "alpha": 0.05, "seed": 1}},
+        # QRL from the north-west corner into the start room (8 moves): learns in seconds.
+        {"kind": "learn", "params": {"algorithm": "qrl", "episodes": 80, "alpha": 0.1, "seed": 1,
+                                     "start": [0, 0], "goal": [4, 4]}},
         {"kind": "survey", "params": {"cells": [[r, 12] for r in range(13)], "sensor": "squid"}},
         {"kind": "survey", "params": {"cells": [[r, 12] for r in range(13)], "sensor": "hall"}, "priority": 3},
     ]
