@@ -110,3 +110,11 @@ def test_deploy_commands_write_configs_and_fail_in_one_line(tmp_path: Path) -> N
                 ["deploy", "configs"]):
         r = _cli(*bad)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, (bad, r.stderr)
+
+
+def test_the_shipped_templates_are_what_the_renderer_writes() -> None:
+    shipped = ROOT / "deploy" / "security"
+    for fname, text in sec.template_configs().items():
+        assert (shipped / fname).read_text() == text, (
+            f"deploy/security/{fname} is stale: run `qubot-fleet deploy configs --templates --out deploy/security`")
+        zenoh.Config.from_file(str(shipped / fname))  # keys checked; files are placeholders

@@ -1,8 +1,9 @@
 """Secure zenoh configs for a fleet: mutual TLS, user/password, and an access-control policy.
 
-Why this exists: hand-edited JSON5 drifts, and one wrong key in zenoh's config is silently
-ignored. Tests, `qubot-fleet deploy configs` and operators all render the configs here, from
-a folder of certificates (see `make_certs`) and a list of ports and qubot ids.
+Why this exists: hand-edited JSON5 drifts; zenoh rejects an unknown key at open, but a
+policy that is merely wrong fails silently (a denied message is dropped without an error).
+Tests, `qubot-fleet deploy configs` and operators all render the configs here, from a
+folder of certificates (`make_certs`, in mesh.certs) and a list of ports and qubot ids.
 
 The security model (measured against zenoh 1.10, see deploy/README.md):
 - Every process connects only to its host's router over `tls/`, with its own certificate
@@ -15,21 +16,24 @@ The security model (measured against zenoh 1.10, see deploy/README.md):
 
 from __future__ import annotations
 
-import datetime as _dt
-import ipaddress
 import json
-import os
-import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
+from qubot_fleet.mesh.certs import (  # noqa: F401  (re-exported: one import for users)
+    CA_CERT,
+    CA_KEY,
+    PASSWORDS_FILE,
+    USERS_FILE,
+    SecurityError,
+    _check_name,
+    _write_private,
+    make_certs,
+    read_passwords,
+)
 from qubot_fleet.mesh.keys import DEFAULT_FLEET, ROOT, check_id
 
-CA_CERT = "ca.pem"
-CA_KEY = "ca.key"
-USERS_FILE = "users.txt"
-PASSWORDS_FILE = "passwords.json"
 ROUTER = "router"
 MAINFRAME = "mainframe"
 CLI = "cli"
@@ -39,151 +43,9 @@ ROLES = (ROUTER, MAINFRAME, CLI, QNET, RECORDER)
 QTX, QRX = "qtx", "qrx"  # qcomm channels into and out of qnet (mesh.keys.QUANTUM_TX/RX)
 
 
-class SecurityError(ValueError):
-    """A missing certificate, a bad name or a bad endpoint: the message names it."""
-
-
 def qubot_name(qubot_id: str) -> str:
     """The certificate common name and zenoh username of a qubot."""
     return f"qubot-{check_id(qubot_id, 'qubot id')}"
-
-
-def _check_name(name: str) -> str:
-    check_id(name, "certificate name")
-    return name
-
-
-# --------------------------------------------------------------------------- certificates
-def make_certs(
-    folder: str | Path,
-    names: Iterable[str],
-    hosts: dict[str, list[str]] | None = None,
-    days: int = 825,
-    passwords: bool = True,
-) -> list[Path]:
-    """Make (or reuse) a CA in `folder` and one certificate + key per name, signed by it.
-
-    Every certificate is valid for both TLS server and client use (a router listens and
-    also connects to other routers) and names `localhost`, `127.0.0.1` and any extra
-    `hosts[name]` (DNS names or IP addresses other hosts use to reach it). An existing CA
-    is reused so new qubots can be added later; existing leaf files are replaced.
-    With `passwords`, each name also gets a random zenoh password (users.txt is the
-    router's dictionary file; passwords.json is read back by `node_config`).
-    """
-    from cryptography import x509
-    from cryptography.hazmat.primitives import hashes, serialization
-    from cryptography.hazmat.primitives.asymmetric import ec
-    from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
-
-    out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
-    names = [_check_name(n) for n in names]
-    if not names:
-        raise SecurityError("no certificate names given")
-    hosts = hosts or {}
-    now = _dt.datetime.now(_dt.timezone.utc) - _dt.timedelta(minutes=5)
-
-    def write_key(path: Path, key: Any) -> None:
-        data = key.private_bytes(
-            serialization.Encoding.PEM,
-            serialization.PrivateFormat.PKCS8,
-            serialization.NoEncryption(),
-        )
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-
-    ca_cert_path, ca_key_path = out / CA_CERT, out / CA_KEY
-    if ca_cert_path.exists() and ca_key_path.exists():
-        ca_cert = x509.load_pem_x509_certificate(ca_cert_path.read_bytes())
-        ca_key = serialization.load_pem_private_key(ca_key_path.read_bytes(), None)
-    else:
-        ca_key = ec.generate_private_key(ec.SECP256R1())
-        ca_name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "qubot-fleet CA")])
-        ca_cert = (
-            x509.CertificateBuilder()
-            .subject_name(ca_name)
-            .issuer_name(ca_name)
-            .public_key(ca_key.public_key())
-            .serial_number(x509.random_serial_number())
-            .not_valid_before(now)
-            .not_valid_after(now + _dt.timedelta(days=max(days, 1) * 2))
-            .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
-            .add_extension(
-                x509.KeyUsage(False, False, False, False, False, True, True, False, False),
-                critical=True,
-            )
-            .add_extension(x509.SubjectKeyIdentifier.from_public_key(ca_key.public_key()), critical=False)
-            .sign(ca_key, hashes.SHA256())
-        )
-        write_key(ca_key_path, ca_key)
-        ca_cert_path.write_bytes(ca_cert.public_bytes(serialization.Encoding.PEM))
-
-    written = [ca_cert_path]
-    for name in names:
-        key = ec.generate_private_key(ec.SECP256R1())
-        alt: list[x509.GeneralName] = [x509.DNSName(name), x509.DNSName("localhost"),
-                                       x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]
-        for host in hosts.get(name, []):
-            try:
-                alt.append(x509.IPAddress(ipaddress.ip_address(host)))
-            except ValueError:
-                alt.append(x509.DNSName(host))
-        cert = (
-            x509.CertificateBuilder()
-            .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name)]))
-            .issuer_name(ca_cert.subject)
-            .public_key(key.public_key())
-            .serial_number(x509.random_serial_number())
-            .not_valid_before(now)
-            .not_valid_after(now + _dt.timedelta(days=days))
-            .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-            .add_extension(
-                x509.KeyUsage(True, False, True, False, False, False, False, False, False),
-                critical=True,
-            )
-            .add_extension(
-                x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]),
-                critical=False,
-            )
-            .add_extension(x509.SubjectAlternativeName(alt), critical=False)
-            .add_extension(
-                x509.AuthorityKeyIdentifier.from_issuer_public_key(ca_key.public_key()), critical=False
-            )
-            .sign(ca_key, hashes.SHA256())
-        )
-        (out / f"{name}.pem").write_bytes(cert.public_bytes(serialization.Encoding.PEM))
-        write_key(out / f"{name}.key", key)
-        written += [out / f"{name}.pem", out / f"{name}.key"]
-
-    if passwords:
-        pw_path = out / PASSWORDS_FILE
-        known: dict[str, str] = json.loads(pw_path.read_text()) if pw_path.exists() else {}
-        for name in names:
-            known.setdefault(name, secrets.token_urlsafe(18))
-        _write_private(pw_path, json.dumps(known, indent=2, sort_keys=True) + "\n")
-        _write_private(out / USERS_FILE, "".join(f"{u}:{p}\n" for u, p in sorted(known.items())))
-        written += [pw_path, out / USERS_FILE]
-    return written
-
-
-def _write_private(path: Path, text: str) -> None:
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-
-
-def read_passwords(folder: str | Path) -> dict[str, str]:
-    path = Path(folder) / PASSWORDS_FILE
-    if not path.is_file():
-        raise SecurityError(f"no {PASSWORDS_FILE} in {folder} (make it with `qubot-fleet deploy certs`)")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise SecurityError(f"{path}: not JSON ({e})") from None
-    if not isinstance(data, dict) or not all(isinstance(v, str) for v in data.values()):
-        raise SecurityError(f"{path}: expected an object of name -> password")
-    return data
 
 
 def _cert_files(folder: Path, name: str) -> tuple[str, str, str]:
@@ -468,4 +330,36 @@ def write_config(path: str | Path, conf: dict[str, Any], comment: str = "") -> P
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     _write_private(out, to_json5(conf, comment))  # holds a password: owner-only
+    return out
+
+
+TEMPLATE_CERTS = "/etc/qubot-fleet/certs"
+TEMPLATE_PASSWORD = "CHANGE-ME"
+
+
+def template_configs(qubots: Iterable[str] = ("q01", "q02"), port: int = 7447) -> dict[str, str]:
+    """Readable example configs (deploy/security/*.json5): the real renderer's output with
+    the certificate folder as /etc/qubot-fleet/certs and every password `CHANGE-ME`."""
+    import tempfile
+
+    qubots = list(qubots)
+    with tempfile.TemporaryDirectory() as tmp:
+        names = [ROUTER, MAINFRAME, CLI, *(qubot_name(q) for q in qubots)]
+        make_certs(tmp, names, days=1)
+        secret = read_passwords(tmp)
+        local = [tls_endpoint("127.0.0.1", port)]
+        confs = {
+            "router.json5": (router_config(tmp, [tls_endpoint("0.0.0.0", port)], qubots=qubots),
+                             "A host's zenoh router: mTLS, passwords, access control."),
+            "mainframe.json5": (node_config(tmp, MAINFRAME, local), "The mainframe, a client of its host's router."),
+            "cli.json5": (node_config(tmp, CLI, local), "The task CLI: gives up at once without a router."),
+            f"qubot-{qubots[0]}.json5": (node_config(tmp, qubot_name(qubots[0]), local), "One qubot."),
+        }
+        out = {}
+        for fname, (conf, what) in confs.items():
+            text = to_json5(conf, f"{what}\nExample only: render real ones with `qubot-fleet deploy configs`.")
+            text = text.replace(str(Path(tmp).resolve()), TEMPLATE_CERTS)
+            for pw in secret.values():
+                text = text.replace(json.dumps(pw), json.dumps(TEMPLATE_PASSWORD))
+            out[fname] = text
     return out

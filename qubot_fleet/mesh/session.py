@@ -113,7 +113,8 @@ def open_session(opts: MeshOptions | argparse.Namespace) -> Any:
 
 
 def describe(opts: MeshOptions) -> str:
-    parts = [f"mode={opts.mode or 'peer'}"]
+    from_file = opts.config_file and not opts.mode_given and opts.mode != "router"
+    parts = ["mode=(from config)" if from_file else f"mode={opts.mode or 'peer'}"]
     if opts.connect:
         parts.append("connect=" + ",".join(opts.connect))
     if opts.listen:

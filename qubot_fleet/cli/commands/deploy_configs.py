@@ -25,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-tls", action="store_true", help="no TLS (passwords and access control only)")
     parser.add_argument("--no-passwords", action="store_true", help="no zenoh user/password")
     parser.add_argument("--no-acl", action="store_true", help="no access-control policy in the router")
+    parser.add_argument("--templates", action="store_true",
+                        help="write the example configs (placeholder paths and passwords) to --out and stop")
     parser.add_argument("--cli-read-only", action="store_true",
                         help="the CLI may only query the mainframe (no `status`/`task watch` subscriptions)")
 
@@ -79,6 +81,14 @@ def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError
     from qubot_fleet.mesh import security as sec
 
+    if args.templates:
+        if not args.out:
+            raise CliError("--templates needs --out DIR")
+        for fname, text in sec.template_configs().items():
+            (Path(args.out) / fname).parent.mkdir(parents=True, exist_ok=True)
+            (Path(args.out) / fname).write_text(text)
+            print(Path(args.out) / fname)
+        return 0
     p = _plan(args)
     if p["out"] is None:
         raise CliError("no output folder: give --out DIR")
