@@ -89,3 +89,19 @@ def test_unreadable_files(tmp_path: Path) -> None:
     bad.write_text("[1, 2]")
     with pytest.raises(ManifestError, match="top level"):
         load_manifest(bad)
+
+
+def test_apply_manifest_fills_the_launchers_plan_or_says_what_it_cannot() -> None:
+    from qubot_fleet.nodes.fleet_plan import FleetPlan
+    from qubot_fleet.nodes.manifest import apply_manifest
+
+    base = FleetPlan(db=Path("runs/x/fleet.db"), record=Path("runs/x/fleet.mcap"))
+    plan = apply_manifest(base, ROOT / "deploy" / "fleet.local.toml")
+    assert plan.qubot_ids == ["q01", "q02", "q03", "q04"] and plan.qubots == 4
+    assert plan.starts["q02"] == (0, 12) and plan.endpoint == "tcp/127.0.0.1:7447"
+    assert plan.db == Path("runs/x/fleet.db")  # the manifest names none: the run's own is kept
+    assert plan.extra_mainframe == ["--max-attempts", "3"]
+    with pytest.raises(ManifestError, match=r"cannot start this yet: TLS.*q03, q04.*without the mainframe \(beta\)"):
+        apply_manifest(base, EXAMPLE, host="beta")
+    with pytest.raises(ManifestError, match="which host is this"):
+        apply_manifest(base, EXAMPLE)

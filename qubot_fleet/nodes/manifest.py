@@ -21,7 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from qubot_fleet.messages import ID_PATTERN
 
 __all__ = ["FleetManifest", "HostSpec", "ManifestError", "MainframeSpec", "QnetSpec", "QubotSpec",
-           "SecuritySpec", "load_manifest", "parse_manifest"]
+           "SecuritySpec", "apply_manifest", "load_manifest", "parse_manifest", "pick_host"]
 
 _ID_RE = re.compile(ID_PATTERN)
 _ENDPOINT_RE = re.compile(r"^(tcp|tls|udp|quic|ws)/(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
@@ -309,3 +309,50 @@ def load_manifest(path: str | Path, check_maps: bool = True) -> FleetManifest:
         kind = "JSON" if p.suffix.lower() == ".json" else "TOML"
         raise ManifestError(f"{p}: not valid {kind}: {exc}") from None
     return parse_manifest(data, p.resolve(), check_maps)
+
+
+def pick_host(manifest: FleetManifest, host: str | None = None) -> str:
+    """The host to act for: the one named, the only one, or the one named like this machine."""
+    import socket
+
+    if host is not None:
+        return manifest._known_host(host)
+    if len(manifest.hosts) == 1:
+        return next(iter(manifest.hosts))
+    me = socket.gethostname().split(".")[0].lower()
+    if me in manifest.hosts:
+        return me
+    raise ManifestError(f"{manifest.source or 'manifest'}: which host is this? hosts are "
+                        f"{', '.join(manifest.hosts)} and this machine is {me!r}")
+
+
+def apply_manifest(plan: Any, path: str | Path, host: str | None = None) -> Any:
+    """The launcher's FleetPlan for this host, with what the manifest says put over `plan`.
+
+    Keeps `plan`'s ledger and recording paths when the manifest names none. Raises
+    ManifestError for what a FleetPlan cannot carry yet (TLS configs, per-qubot map/rate/
+    seed/args, a host without the mainframe) rather than silently launching something else;
+    such fleets start with `deploy units` + systemd, or from `qubot_argv`/`config_path`.
+    """
+    import dataclasses
+
+    m = load_manifest(path)
+    h = pick_host(m, host)
+    fields = {f.name for f in dataclasses.fields(plan)}
+    missing = []
+    if m.security is not None and "configs" not in fields:
+        missing.append("TLS/password configs ([security])")
+    custom = [q.id for q in m.qubots_on(h) if q.map or q.rate or q.seed is not None or q.args]
+    if custom and "qubot_args" not in fields:
+        missing.append(f"per-qubot map/rate/seed/args (qubots {', '.join(custom)})")
+    if not m.runs_mainframe(h):
+        missing.append(f"a host without the mainframe ({h})")
+    if missing:
+        raise ManifestError(f"{m.source}: `launch` cannot start this yet: {'; '.join(missing)}")
+    kw = {k: v for k, v in m.plan_kwargs(h).items() if k in fields}
+    for key in ("db", "record"):
+        if kw.get(key) is None:
+            kw.pop(key, None)
+    if "extra_mainframe" in fields:
+        kw["extra_mainframe"] = [*plan.extra_mainframe, *m.mainframe.args]
+    return dataclasses.replace(plan, **kw)
