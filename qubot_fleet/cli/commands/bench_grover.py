@@ -142,13 +142,16 @@ def run(args: argparse.Namespace) -> int:
         dim = 1 << n
         marked = dim - 1 - 0b1010 if n >= 4 else 0
         reps = args.repeats if n <= 22 else max(2, args.repeats // 2)
-        _say(f"bench grover: {n} qubits ({dim * 16 / 2**20:.0f} MiB): numpy copy ...")
+        _say(f"bench grover: {n} qubits ({dim * 16 / 2**20:.0f} MiB): numpy copy and dense path ...")
         src = np.full(dim, 1 / math.sqrt(dim), dtype=np.complex128)
         dst = np.empty_like(src)
-        t_copy = _best(lambda: np.copyto(dst, src), reps)
-        _say(f"bench grover: {n} qubits: dense ...")
         dense = DenseGrover(dim, [marked])
-        t_dense = _best(lambda: dense.iterate(1), reps)
+        # interleaved, best of many: both see the same machine load, and the minimum
+        # drops the runs another process preempted
+        t_copy = t_dense = math.inf
+        for _ in range(max(reps, min(50, (1 << 22) // dim))):
+            t_copy = min(t_copy, _best(lambda: np.copyto(dst, src), 1))
+            t_dense = min(t_dense, _best(lambda: dense.iterate(1), 1))
         sub = SubspaceGrover(dim, [marked])
         t_sub = _best(lambda: [sub.iterate(1) for _ in range(1000)], reps) / 1000
         t_gate = None
