@@ -209,3 +209,21 @@ def test_foxglove_messages_match_their_schemas(tmp_path: Path) -> None:
         updates = [json.loads(msg.data) for _s, _c, msg in make_reader(f).iter_messages(topics=["/foxglove/scene"])]
     assert {"type": 0, "id": "goal/q01"} in [{k: d[k] for k in ("type", "id")} for u in updates for d in u["deletions"]]
     assert any(d["id"] == "qubot/q01" for d in updates[-1]["deletions"])  # gone with its token
+
+
+def test_record_command_refuses_bad_arguments_in_one_line(tmp_path: Path, capsys) -> None:
+    from qubot_fleet.cli import main
+
+    for argv, why in [
+        (["record", "--fleet", "Bad/Fleet", "--out", str(tmp_path / "a.mcap")], "invalid fleet"),
+        (["record", "--out", str(tmp_path)], "cannot record to"),  # a folder, not a file
+        (["record", "--out", str(tmp_path / "b.mcap"), "--world", "atlantis"], "no map file"),
+    ]:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and why in err, (argv, err)
+    for bad in (["--split-size", "lots"], ["--split-duration", "-5"], ["--split-duration", "0"]):
+        with pytest.raises(SystemExit) as exc:
+            main(["record", "--out", str(tmp_path / "c.mcap"), *bad])
+        assert exc.value.code == 2
+        assert capsys.readouterr().err.count("\n") == 1
