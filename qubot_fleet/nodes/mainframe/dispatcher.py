@@ -46,53 +46,12 @@ from qubot_fleet.messages import (
     TaskTransition,
 )
 from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
+from qubot_fleet.nodes.mainframe.books import DispatcherConfig, QubotView, UnknownTask, PendingSend
+
+__all__ = ["Dispatcher", "DispatcherConfig", "QubotView", "UnknownTask"]
 
 _NS = 1_000_000_000
 _TASK_ID_RE = re.compile(r"^t(\d+)$")
-
-
-class UnknownTask(KeyError):
-    """No task with that id in the ledger."""
-
-
-@dataclass(frozen=True)
-class DispatcherConfig:
-    max_attempts: int = 3
-    bid_window_s: float = 0.2
-    assign_retry_s: float = 0.5
-    assign_max_tries: int = 20  # then the attempt counts as lost (the qubot is alive but mute)
-    cancel_max_tries: int = 10
-    rebid_s: float = 0.5  # wait after an auction nobody won
-    hard_decline_limit: int = 3  # auctions in a row that every qubot declined for good
-    recheck_grace_s: float = 5.0  # a restored task's qubot must show up within this
-
-    def __post_init__(self) -> None:
-        if self.max_attempts < 1:
-            raise ValueError(f"max_attempts must be >= 1, got {self.max_attempts}")
-        if not 0 < self.bid_window_s <= 60:
-            raise ValueError(f"bid window must be in (0, 60] s, got {self.bid_window_s}")
-
-
-@dataclass
-class _Send:
-    """An Assignment (run or cancel) that has not been acknowledged yet."""
-
-    qubot: str
-    assignment: Assignment
-    tries: int = 0
-    next_ns: int = 0
-    in_flight: bool = False
-    deadline_ns: int | None = None  # set when the qubot is not (yet) known to be alive
-
-
-@dataclass
-class QubotView:
-    """What the mainframe knows of one qubot, for `status`."""
-
-    id: str
-    alive: bool = False
-    last_seen_ns: int = 0
-    state: QubotState | None = None
 
 
 @dataclass
@@ -116,7 +75,8 @@ class Dispatcher:
         self._auctions = 0
         self._rebid_at: dict[str, int] = {}
         self._hard_declines: dict[str, int] = {}
-        self._sends: dict[tuple[str, int, str], _Send] = {}
+        self._sends: dict[tuple[str, int, str], PendingSend] = {}
+        self._active: set[str] = set()  # ids of tasks not final: what every rule looks at
 
     # ---- start-up -------------------------------------------------------------------
 
@@ -133,6 +93,8 @@ class Dispatcher:
 
     def _add(self, rec: TaskRecord) -> None:
         self.tasks[rec.task_id] = rec
+        if rec.state not in FINAL_STATES:
+            self._active.add(rec.task_id)
         self._by_request[rec.request_id] = rec.task_id
         m = _TASK_ID_RE.match(rec.task_id)
         number = int(m.group(1)) if m else self._next
@@ -194,8 +156,11 @@ class Dispatcher:
 
     # ---- the auction ----------------------------------------------------------------
 
+    def _live(self) -> list[TaskRecord]:
+        return [self.tasks[t] for t in self._active]
+
     def _busy(self) -> set[str]:
-        held = {r.qubot for r in self.tasks.values() if r.state in ("assigned", "underway") and r.qubot}
+        held = {r.qubot for r in self._live() if r.state in ("assigned", "underway") and r.qubot}
         held |= {s.qubot for s in self._sends.values()}
         return held
 
@@ -206,7 +171,7 @@ class Dispatcher:
         free = self._free()
         if not free:
             return None
-        queued = [r for r in self.tasks.values() if r.state == "queued"]
+        queued = [r for r in self._live() if r.state == "queued"]
         queued.sort(key=lambda r: (-r.priority, self._order[r.task_id]))
         for rec in queued:
             if self._rebid_at.get(rec.task_id, 0) > now:
@@ -267,7 +232,7 @@ class Dispatcher:
         snapshot = rec.model_copy(deep=True)
         snapshot.history = snapshot.history[:1]  # the qubot needs the task (and its pin), not its past
         assignment = Assignment(task=snapshot, attempt=max(rec.attempts, 1), op=op, stamp_ns=now)  # type: ignore[arg-type]
-        self._sends[(rec.task_id, assignment.attempt, op)] = _Send(target, assignment, next_ns=now, deadline_ns=deadline)
+        self._sends[(rec.task_id, assignment.attempt, op)] = PendingSend(target, assignment, next_ns=now, deadline_ns=deadline)
 
     def _drop_sends(self, task_id: str, op: str | None = None) -> None:
         for key in [k for k in self._sends if k[0] == task_id and (op is None or k[2] == op)]:
@@ -342,7 +307,7 @@ class Dispatcher:
         actions: list[Action] = [Note("warning", f"qubot {qubot} vanished")]
         for key in [k for k, s in self._sends.items() if s.qubot == qubot and s.deadline_ns is None]:
             del self._sends[key]
-        for rec in list(self.tasks.values()):
+        for rec in self._live():
             if rec.state in ("assigned", "underway") and rec.qubot == qubot:
                 actions += self._lose(rec.task_id, rec.attempts, qubot, f"{qubot} lost (liveliness)", now)
         return actions + self.tick(now)
@@ -432,6 +397,7 @@ class Dispatcher:
         rec.updated_ns = now
         rec.history.append(TaskTransition(state=state, stamp_ns=now, qubot=qubot, attempt=rec.attempts, note=note))  # type: ignore[arg-type]
         if state in FINAL_STATES:
+            self._active.discard(rec.task_id)
             self._rebid_at.pop(rec.task_id, None)
             self._hard_declines.pop(rec.task_id, None)
         return PublishRecord(rec.model_copy(deep=True))

@@ -1,0 +1,51 @@
+"""The dispatcher's settings and the small records it keeps besides TaskRecords."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from qubot_fleet.messages import Assignment, QubotState
+
+
+class UnknownTask(KeyError):
+    """No task with that id in the ledger."""
+
+
+@dataclass(frozen=True)
+class DispatcherConfig:
+    max_attempts: int = 3
+    bid_window_s: float = 0.2
+    assign_retry_s: float = 0.5
+    assign_max_tries: int = 20  # then the attempt counts as lost (the qubot is alive but mute)
+    cancel_max_tries: int = 10
+    rebid_s: float = 0.5  # wait after an auction nobody won
+    hard_decline_limit: int = 3  # auctions in a row that every qubot declined for good
+    recheck_grace_s: float = 5.0  # a restored task's qubot must show up within this
+
+    def __post_init__(self) -> None:
+        if self.max_attempts < 1:
+            raise ValueError(f"max_attempts must be >= 1, got {self.max_attempts}")
+        if not 0 < self.bid_window_s <= 60:
+            raise ValueError(f"bid window must be in (0, 60] s, got {self.bid_window_s}")
+
+
+@dataclass
+class PendingSend:
+    """An Assignment (run or cancel) that has not been acknowledged yet."""
+
+    qubot: str
+    assignment: Assignment
+    tries: int = 0
+    next_ns: int = 0
+    in_flight: bool = False
+    deadline_ns: int | None = None  # set when the qubot is not (yet) known to be alive
+
+
+@dataclass
+class QubotView:
+    """What the mainframe knows of one qubot, for `status`."""
+
+    id: str
+    alive: bool = False
+    last_seen_ns: int = 0
+    state: QubotState | None = None
