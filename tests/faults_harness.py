@@ -53,10 +53,10 @@ class Heard:
             raw = list(self.records)
         return [(t, m.TaskRecord.model_validate_json(b)) for t, b in raw]
 
-    def mainframe_states(self) -> list[m.MainframeState]:
+    def mainframe_states(self, since: float = 0.0) -> list[m.MainframeState]:
         with self.lock:
-            raw = list(self.mainframe)
-        return [m.MainframeState.model_validate_json(b) for _, b in raw]
+            raw = [b for t, b in self.mainframe if t >= since]
+        return [m.MainframeState.model_validate_json(b) for b in raw]
 
 
 def observe(session: Any) -> tuple[Heard, list[Any]]:
@@ -128,10 +128,10 @@ def wait_until(pred: Callable[[], bool], timeout: float, what: str) -> None:
         time.sleep(0.05)
 
 
-def mainframe_sees(heard: Heard, qubots: set[str], timeout: float = 20) -> None:
-    """Wait for a MainframeState listing exactly `qubots` as alive."""
+def mainframe_sees(heard: Heard, qubots: set[str], timeout: float = 20, since: float = 0.0) -> None:
+    """Wait for a MainframeState (heard after `since`) listing exactly `qubots` as alive."""
     def ok() -> bool:
-        states = heard.mainframe_states()
+        states = heard.mainframe_states(since)
         return bool(states) and set(states[-1].qubots) == qubots
     wait_until(ok, timeout, f"mainframe seeing {sorted(qubots)} (last: {heard.mainframe_states()[-1:]})")
 
