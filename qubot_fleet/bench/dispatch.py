@@ -83,7 +83,7 @@ def echo_round_trips(session, fleet: str, n: int) -> list[float]:
 def run_dispatch(n_qubots: int, n_tasks: int, run_dir: Path, rate: float = 10.0, concurrency: int | None = None,
                  world_name: str = "rooms_with_corridor", seed: int = 0, task_timeout: float = 60.0,
                  echo_queries: int = 200, ready_timeout: float = 300.0,
-                 progress: Callable[[str], None] | None = None) -> DispatchRun:
+                 progress: Callable[[str], None] | None = None, qubot_mode: str | None = None) -> DispatchRun:
     from qubot_fleet import messages as m
     from qubot_fleet.learning.world import load_world
     from qubot_fleet.mesh import rpc
@@ -100,6 +100,8 @@ def run_dispatch(n_qubots: int, n_tasks: int, run_dir: Path, rate: float = 10.0,
     plan = FleetPlan(fleet=fleet_name, qubots=n_qubots, world=world_name, rate=rate, endpoint=endpoint,
                      db=run_dir / f"dispatch-{run_tag}.db", record=run_dir / f"dispatch-{run_tag}.mcap",
                      qnet=False, seed=seed)
+    if qubot_mode:  # peer or client; default: what `launch` uses
+        plan.qubot_mode = qubot_mode
     specs = plan_processes(plan, world)
     names = [s.name for s in specs if s.name not in ("router", "mainframe", "qnet")]
     conc = concurrency or n_qubots

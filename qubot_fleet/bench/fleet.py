@@ -90,13 +90,15 @@ def read_states(path: Path, fleet: str) -> dict[str, list[tuple[int, int, int]]]
 
 
 def run_fleet(n: int, rate: float, seconds: float, run_dir: Path, world_name: str = "rooms_with_corridor",
-              seed: int = 0, ready_timeout: float = 300.0, progress: Callable[[str], None] | None = None) -> FleetRun:
+              seed: int = 0, ready_timeout: float = 300.0, progress: Callable[[str], None] | None = None, qubot_mode: str | None = None) -> FleetRun:
     from qubot_fleet.learning.world import load_world
 
     say = progress or (lambda _t: None)
     fleet_name = f"bench{n}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     plan = FleetPlan(fleet=fleet_name, qubots=n, world=world_name, rate=rate, endpoint=endpoint, qnet=False, seed=seed)
+    if qubot_mode:  # peer or client; default: what `launch` uses
+        plan.qubot_mode = qubot_mode
     qubot_specs = [s for s in plan_processes(plan, load_world(world_name)) if s.name not in ("router", "mainframe", "qnet")]
     record = run_dir / f"fleet{n}.mcap"
     specs = [
@@ -133,7 +135,9 @@ def run_fleet(n: int, rate: float, seconds: float, run_dir: Path, world_name: st
         result.router_cpu = router_meter.stop()
         result.qubots_cpu = sum(m.stop() for m in q_meters)
         say(f"{n} qubots: stopping")
-        fl.stop(order=[*names, "recorder", "router"])
+        fl.stop(order=names)
+        time.sleep(1.0)  # what the qubots said last is still on its way to the recorder
+        fl.stop(order=["recorder", "router"])
         logs = {q: fl.child(q).log_path.read_bytes() if fl.child(q).log_path.exists() else b"" for q in names}
     published: dict[str, int] = {}
     for text in logs.values():

@@ -78,3 +78,29 @@ def _fmt(v: object) -> str:
             return "-"
         return f"{v:.3g}" if abs(v) < 1000 else f"{v:,.0f}"
     return str(v)
+
+
+def machine_line() -> str:
+    """One line naming the machine and how busy it was when a benchmark started: figures
+    from a shared 2-core box mean little without the load average beside them."""
+    model = "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    mem = ""
+    try:
+        with open("/proc/meminfo") as fh:
+            kb = int(fh.readline().split()[1])
+            mem = f", {kb / 2**20:.1f} GiB RAM"
+    except (OSError, IndexError, ValueError):
+        pass
+    try:
+        load = "load average %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:
+        load = "load average unknown"
+    return f"machine: {os.cpu_count()} cores ({model}){mem}; {load}"

@@ -18,6 +18,8 @@ GOAL_P99_MS = 250.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--qubot-mode", choices=["peer", "client"], default=None,
+                        help="zenoh mode of the qubot processes (default: as `launch` starts them)")
     parser.add_argument("--qubots", type=int, default=4, help="qubot processes (default 4)")
     parser.add_argument("--tasks", type=int, default=20, help="navigate tasks to run (default 20)")
     parser.add_argument("--concurrency", type=int, default=None,
@@ -35,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from qubot_fleet.bench.dispatch import pct, run_dispatch
-    from qubot_fleet.bench.measure import table
+    from qubot_fleet.bench.measure import machine_line, table
     from qubot_fleet.bench.progress import Progress
 
     if args.qubots < 1 or args.tasks < 1 or args.rate <= 0 or args.echo_queries < 1:
@@ -49,11 +51,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         tmp = tempfile.TemporaryDirectory(prefix="bench-dispatch-")
         run_dir = Path(tmp.name)
+    print(machine_line(), flush=True)
     bar = Progress("bench dispatch")
     try:
         r = run_dispatch(args.qubots, args.tasks, run_dir, rate=args.rate, concurrency=args.concurrency,
                          world_name=args.map, seed=args.seed, task_timeout=args.task_timeout,
-                         echo_queries=args.echo_queries, progress=bar.update)
+                         echo_queries=args.echo_queries, progress=bar.update,
+                         qubot_mode=args.qubot_mode)
         bar.done()
     finally:
         if tmp is not None:

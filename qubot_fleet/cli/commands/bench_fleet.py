@@ -21,6 +21,8 @@ RSS_GOAL = 80 * MB
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--qubot-mode", choices=["peer", "client"], default=None,
+                        help="zenoh mode of the qubot processes (default: as `launch` starts them)")
     parser.add_argument("--qubots", type=int, nargs="+", default=[4], metavar="N",
                         help="fleet sizes to run, e.g. 8 32 64 (default 4)")
     parser.add_argument("--rate", type=float, default=10.0, help="state rate per qubot, Hz (default 10)")
@@ -39,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from qubot_fleet.bench.fleet import latency, run_fleet
-    from qubot_fleet.bench.measure import table
+    from qubot_fleet.bench.measure import machine_line, table
     from qubot_fleet.bench.progress import Progress, say
     from qubot_fleet.bench.recorder import bare_receive_rate
 
@@ -54,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         tmp = tempfile.TemporaryDirectory(prefix="bench-fleet-")
         run_dir = Path(tmp.name)
+    print(machine_line(), flush=True)
     bar = Progress("bench fleet")
     runs = []
     try:
@@ -62,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         say(f"yardstick: bare zenoh subscriber receives {bare:,.0f} msg/s (publisher sent {sent:,.0f}/s)")
         for n in args.qubots:
             runs.append(run_fleet(n, args.rate, args.seconds, run_dir, args.map,
-                                  progress=lambda t: bar.update(t)))
+                                  progress=lambda t: bar.update(t), qubot_mode=args.qubot_mode))
         bar.done()
     finally:
         if tmp is not None:

@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from qubot_fleet.bench.measure import table
+    from qubot_fleet.bench.measure import machine_line, table
     from qubot_fleet.bench.progress import Progress, say
     from qubot_fleet.bench.qrl import learner_rate, random_walk_steps_per_s
     from qubot_fleet.learning.learners import parse_algorithm
@@ -45,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
         world = load_world(args.map)
     except ValueError as exc:
         raise CliError(str(exc)) from None
+    print(machine_line(), flush=True)
     seeds = list(range(args.seeds))
     say(f"bench qrl: {world.name} ({world.rows}x{world.cols}), {args.seeds} seeds x {args.episodes} episodes")
     walk = random_walk_steps_per_s(world, args.seeds, args.walk_steps)

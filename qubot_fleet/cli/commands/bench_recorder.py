@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     import tempfile
     from pathlib import Path
 
-    from qubot_fleet.bench.measure import table
+    from qubot_fleet.bench.measure import machine_line, table
     from qubot_fleet.bench.procs import Procs
     from qubot_fleet.bench.progress import Progress, say
     from qubot_fleet.bench.recorder import mcap_writer_rate, ramp, recorder_call_rate
@@ -50,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         tmp = tempfile.TemporaryDirectory(prefix="bench-recorder-")
         workdir = Path(tmp.name)
+    print(machine_line(), flush=True)
     bar = Progress("bench recorder")
 
     def on_step(mode: str, s) -> None:
