@@ -26,6 +26,11 @@ class FleetPlan:
     extra_mainframe: list[str] = field(default_factory=list)
     qubot_ids: list[str] | None = None
     starts: dict[str, tuple[int, int]] = field(default_factory=dict)
+    # Qubots as zenoh clients of the router, not peers: with peers every qubot links to
+    # every other (64 qubots: ~2000 links), which `bench fleet` measured at 80 MB RSS per
+    # qubot, 1 core for the qubots, lost first states and seconds of p99 latency; as
+    # clients: 66 MB, 0.3 cores, none lost, p99 60 ms (docs/performance.md). None: peer.
+    qubot_mode: str | None = "client"
 
 
 def has_command(module: str) -> bool:
@@ -65,5 +70,7 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
         args = ["qubot", "--id", qid, "--fleet", plan.fleet, "--map", plan.world,
                 "--start", f"{r},{c}", "--rate", f"{plan.rate:g}", "--seed", str(plan.seed + i + 1),
                 "--anomalies", str(plan.anomalies), "--site-seed", str(plan.site_seed), *mesh]
+        if plan.qubot_mode:
+            args += ["-m", plan.qubot_mode]
         specs.append(ProcessSpec(qid, args, ready=f"qubot {qid} ready"))
     return specs
