@@ -92,3 +92,33 @@ def test_killed_recorder_loses_nothing_older_than_a_second(procs, router, tmp_pa
                 if ch.topic == f"qf/{FLEET}/qubot/q02/state"]
     assert seqs == list(range(20))
     assert _counts_small(fixed) == got
+
+
+def test_damaged_chunk_in_the_middle_is_skipped_and_reported(tmp_path: Path, capsys) -> None:
+    full = tmp_path / "full.mcap"
+    rec = Recorder(str(full), "default", {}, chunk_size=4096)
+    for i in range(300):
+        rec.record_sample(KEY, encode(m.QubotState(id="q01", seq=i, stamp_ns=T0 + i, cell=(1, 1), status="idle")),
+                          T0 + i * 1000)
+    rec.close()
+    with open(full, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    victim, after = chunks[2], chunks[3]
+    data = bytearray(full.read_bytes())
+    mid = victim.chunk_start_offset + victim.chunk_length - 20
+    data[mid : mid + 8] = b"\xde\xad\xbe\xef" * 2  # inside its compressed records
+    # no footer either: the scanner must read it
+    broken = tmp_path / "broken.mcap"
+    broken.write_bytes(bytes(data[: after.chunk_start_offset + after.chunk_length]))
+    fixed = tmp_path / "fixed.mcap"
+    code = main(["replay", "recover", str(broken), str(fixed)])
+    report = capsys.readouterr().out
+    assert code == 1 and "1 damaged chunk(s) skipped" in report
+    with open(fixed, "rb") as f:
+        seqs = [msg.sequence for _s, ch, msg in make_reader(f).iter_messages() if ch.topic == KEY]
+    lost = {s for s in range(300) if victim.message_start_time <= T0 + s * 1000 <= victim.message_end_time}
+    kept_before = {s for s in range(300) if T0 + s * 1000 < victim.message_start_time}
+    kept_after = {s for s in range(300) if after.message_start_time <= T0 + s * 1000 <= after.message_end_time}
+    assert lost and set(seqs) == kept_before | kept_after
+    assert main(["replay", "recover", str(broken), str(tmp_path)]) == 2  # a folder is no output
+    assert "is a directory" in capsys.readouterr().err

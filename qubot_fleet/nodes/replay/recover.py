@@ -24,7 +24,7 @@ class RecoverResult:
     channels: int
     metadata: int
     attachments: int
-    orphans: int  # messages whose channel definition was lost: not copyable
+    orphans: int  # messages whose channel definition was lost: kept raw on /lost-channel-<id>
     end: ScanEnd
 
     @property
@@ -36,7 +36,7 @@ class RecoverResult:
                 f"{self.metadata} metadata, {self.attachments} attachments from {src} into {dst}")
         if self.lost:
             what = self.end.describe() if self.end.lost else "input complete"
-            orphan = f"; {self.orphans} messages without a channel dropped" if self.orphans else ""
+            orphan = f"; {self.orphans} messages kept raw, their channel's definition lost" if self.orphans else ""
             return f"{head}; LOST DATA: {what}{orphan}"
         return f"{head}; nothing lost ({self.end.describe()})"
 
@@ -46,11 +46,23 @@ def recover(src: str, dst: str) -> RecoverResult:
         raise ReplayError(f"{dst}: the output must be a new file, not the input")
     with Recording(src) as rec:  # the same one-line checks: missing, empty, not MCAP
         size = rec.size
-    Path(dst).parent.mkdir(parents=True, exist_ok=True)
+    if os.path.isdir(dst):
+        raise ReplayError(f"{dst}: is a directory; give the new file's name")
+    try:
+        Path(dst).parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ReplayError(f"{dst}: cannot create its folder ({exc.strerror or exc})") from None
     tmp = Path(f"{dst}.part")
+    try:
+        return _copy(src, size, tmp, dst)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # never leave a half-written copy behind
+        raise
+
+
+def _copy(src: str, size: int, tmp: Path, dst: str) -> RecoverResult:
     schemas: dict[int, int] = {}   # old id -> new id
     channels: dict[int, int] = {}
-    pending_schemas: dict[int, Schema] = {}
     counts = {"messages": 0, "metadata": 0, "attachments": 0, "orphans": 0}
     with open(src, "rb") as f_in, open(tmp, "wb") as f_out:
         scanner = Scanner(f_in, size, attachments=True)
@@ -65,7 +77,6 @@ def recover(src: str, dst: str) -> RecoverResult:
                 writer.start(profile="", library=library)
             if isinstance(record, Schema):
                 if record.id not in schemas:
-                    pending_schemas[record.id] = record
                     schemas[record.id] = writer.register_schema(record.name, record.encoding, bytes(record.data))
             elif isinstance(record, Channel):
                 if record.id not in channels:
@@ -74,9 +85,11 @@ def recover(src: str, dst: str) -> RecoverResult:
                         record.topic, record.message_encoding, sid, dict(record.metadata))
             elif isinstance(record, Message):
                 cid = channels.get(record.channel_id)
-                if cid is None:
+                if cid is None:  # its channel was defined in a lost chunk: keep the bytes anyway
                     counts["orphans"] += 1
-                    continue
+                    cid = channels[record.channel_id] = writer.register_channel(
+                        f"/lost-channel-{record.channel_id}", "", 0,
+                        {"role": "unknown", "note": "channel definition lost; recovered raw"})
                 writer.add_message(cid, log_time=record.log_time, data=bytes(record.data),
                                    publish_time=record.publish_time, sequence=record.sequence)
                 counts["messages"] += 1
