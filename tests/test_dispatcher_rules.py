@@ -160,13 +160,19 @@ def test_no_bidder_waits_and_rebids() -> None:
 
 
 def test_everyone_declining_for_good_fails_the_task_with_reasons() -> None:
-    h = Harness(rebid_s=0.1, hard_decline_limit=3)
+    h = Harness(rebid_s=0.1, hard_decline_limit=3, unplaceable_s=2.0)
     h.appear("q01", "q02")
     rec, _ = h.submit(req("r1", goal=(0, 0)))
     for _ in range(3):
         h.bids({"q01": None, "q02": None}, declined_reason="goal blocked")
         h.step(200)
+    assert h.d.get(rec.task_id).state == "queued"  # three auctions, but within 2 s
+    h.step(1500)
+    while h.d.get(rec.task_id).state == "queued":
+        h.bids({"q01": None, "q02": None}, declined_reason="goal blocked")
+        h.step(200)
     r = h.d.get(rec.task_id)
+    assert h.now - rec.created_ns >= 2_000_000_000
     assert r.state == "failed" and "q01: goal blocked" in r.error and "q02: goal blocked" in r.error
 
 
@@ -206,7 +212,7 @@ def test_liveliness_loss_requeues_then_fails_past_max_attempts() -> None:
     assert "q01 lost" in r.history[-1].note
     h.bids({"q02": 4.0})
     assert h.d.get(tid).attempts == 2 and h.sends[-1].assignment.attempt == 2
-    h.event(tid, "q01", 1, "completed")  # the lost attempt's late news is stale
+    h.event(tid, "q01", 1, "failed")  # the lost attempt's late failure is stale (a late completion is not: see test_faults_late_completion)
     assert h.d.get(tid).state == "assigned"
     h.take(h.d.qubot_vanished("q02", h.now))
     r = h.d.get(tid)

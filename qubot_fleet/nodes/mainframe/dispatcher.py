@@ -16,6 +16,9 @@ Rules (the issue's, in the order a task meets them):
 - The award makes the record `assigned` with `attempts` + 1 (so `attempts` is the number
   of the current attempt, and the Assignment's `attempt`) and sends the Assignment,
   retried every `assign_retry_s` until an Ack comes (the qubot makes repeats idempotent).
+- A task that every qubot asked declines for a lasting reason (anything but "busy": an
+  unknown kind, an unreachable goal) in `hard_decline_limit` auctions in a row spanning
+  at least `unplaceable_s` fails with their reasons, instead of waiting forever.
 - A pinned task (`qubot` in the request) is auctioned to that qubot only, and only while
   it is alive and free.
 - A qubot's liveliness token going returns its assigned/underway tasks to `queued`; the
@@ -25,6 +28,12 @@ Rules (the issue's, in the order a task meets them):
   with Assignment op=cancel (retried until acknowledged or the qubot is gone).
 - TaskEvents whose (qubot, attempt) is not the record's current holder are stale: they
   are counted and noted, never applied. Every transition appends to `history`.
+- One exception, a late completion: a `completed` event from an earlier attempt that
+  really was awarded to that qubot (e.g. it was cut off by a partition, its task was
+  requeued, and it finished anyway) is accepted while the task is not final. The work
+  is done, so running it again would only be waste: the record becomes `completed`
+  with that result (history keeps both attempts), and the attempt now under way
+  elsewhere is withdrawn with op=cancel. Its own later events are then stale.
 """
 
 from __future__ import annotations
@@ -74,7 +83,7 @@ class Dispatcher:
         self._auction: _Auction | None = None
         self._auctions = 0
         self._rebid_at: dict[str, int] = {}
-        self._hard_declines: dict[str, int] = {}
+        self._hard_declines: dict[str, tuple[int, int]] = {}  # auctions in a row, since when
         self._sends: dict[tuple[str, int, str], PendingSend] = {}
         self._active: set[str] = set()  # ids of tasks not final: what every rule looks at
 
@@ -213,9 +222,10 @@ class Dispatcher:
         self._rebid_at[rec.task_id] = now + int(self.config.rebid_s * _NS)
         hard = [b for b in bids if b.task_id == rec.task_id and b.declined and (b.reason or "") != "busy"]
         if bids and len(hard) == len(bids):
-            n = self._hard_declines.get(rec.task_id, 0) + 1
-            self._hard_declines[rec.task_id] = n
-            if n >= self.config.hard_decline_limit:
+            n, since = self._hard_declines.get(rec.task_id, (0, now))
+            n += 1
+            self._hard_declines[rec.task_id] = (n, since)
+            if n >= self.config.hard_decline_limit and now - since >= int(self.config.unplaceable_s * _NS):
                 reasons = "; ".join(f"{b.qubot}: {b.reason or 'declined'}" for b in sorted(hard, key=lambda b: b.qubot))
                 rec.error = f"no qubot can do this task ({reasons})"
                 return [self._transition(rec, "failed", now, rec.error)]
@@ -344,6 +354,8 @@ class Dispatcher:
         view = self._view(ev.qubot)
         view.last_seen_ns = now
         rec = self.tasks.get(ev.task_id)
+        if rec is not None and ev.event == "completed" and self._late_completion(rec, ev):
+            return self._accept_late(rec, ev, now)
         stale = (
             rec is None or rec.state in FINAL_STATES
             or self.holder(rec) != (ev.qubot, ev.attempt) or rec.attempts != ev.attempt
@@ -371,6 +383,27 @@ class Dispatcher:
             reason = ev.error or "rejected"
             return [self._transition(rec, "queued", now, f"{ev.qubot} rejected it: {reason}")] + self.tick(now)
         return []
+
+    def _late_completion(self, rec: TaskRecord, ev: TaskEvent) -> bool:
+        """A completion of an earlier attempt of a task that is not final yet (see the rules)."""
+        if rec.state in FINAL_STATES or (self.holder(rec) == (ev.qubot, ev.attempt) and rec.attempts == ev.attempt):
+            return False
+        return any(s.state == "assigned" and s.qubot == ev.qubot and s.attempt == ev.attempt
+                   for s in rec.history) and ev.attempt < rec.attempts
+
+    def _accept_late(self, rec: TaskRecord, ev: TaskEvent, now: int) -> list[Action]:
+        holder = rec.qubot if rec.state in ("assigned", "underway") else None
+        self._drop_sends(rec.task_id, "run")
+        rec.result = ev.result or {}
+        self.stats["late-completion"] += 1
+        note = f"late completion of attempt {ev.attempt} by {ev.qubot}"
+        if holder is not None:
+            note += f"; attempt {rec.attempts} withdrawn from {holder}"
+        actions: list[Action] = [self._transition(rec, "completed", now, note, qubot=ev.qubot)]
+        if holder is not None:
+            self._queue_send(rec, "cancel", now, qubot=holder)
+            actions += self._due_sends(now)
+        return actions + self.tick(now)
 
     # ---- time -----------------------------------------------------------------------
 
