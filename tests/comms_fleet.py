@@ -7,14 +7,9 @@ tests need no mainframe process.
 
 from __future__ import annotations
 
-import queue
-import time
 from typing import Any
 
-from qubot_fleet import messages as m
-from qubot_fleet.mesh.codec import decode
-from qubot_fleet.mesh.keys import Keys
-from qubot_fleet.mesh.rpc import call
+from qubot_fleet.nodes.qnet_lab import TaskRunner
 
 RATE = "50"  # ticks per second: protocol round trips take a tick or two
 
@@ -31,32 +26,5 @@ def start_comms_fleet(procs: Any, router: Any, fleet: str, qnet_args: list[str],
     return children
 
 
-class Assigner:
-    """Hands tasks to qubots and collects their final events."""
-
-    def __init__(self, session: Any, fleet: str) -> None:
-        self.session = session
-        self.keys = Keys(fleet)
-        self.events: queue.Queue = queue.Queue()
-        self.sub = session.declare_subscriber(self.keys.all_events, lambda s: self.events.put(bytes(s.payload.to_bytes())))
-        self.n = 0
-        time.sleep(0.3)
-
-    def run(self, qubot: str, kind: str, params: dict[str, Any], timeout: float = 40.0) -> m.TaskEvent:
-        self.n += 1
-        task_id = f"{kind}-{self.n}"
-        now = m.now_ns()
-        rec = m.TaskRecord(task_id=task_id, request_id=task_id, kind=kind,  # type: ignore[arg-type]
-                           params=m.validate_params(kind, params).model_dump(mode="json"),
-                           state="assigned", qubot=qubot, attempts=1, created_ns=now, updated_ns=now)
-        ack = call(self.session, self.keys.qubot_assign(qubot), m.Ack, m.Assignment(task=rec, attempt=1), timeout=5)
-        assert ack.accepted, ack
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            try:
-                ev = decode(self.events.get(timeout=0.5), m.TaskEvent)
-            except queue.Empty:
-                continue
-            if ev.task_id == task_id and ev.event in ("completed", "failed", "canceled"):
-                return ev
-        raise AssertionError(f"{task_id} on {qubot} did not finish within {timeout} s")
+class Assigner(TaskRunner):
+    """The lab's TaskRunner (nodes.qnet_lab), which the experiment commands use too."""
