@@ -19,12 +19,17 @@ SEQ_MARK = 987654321987
 STAMP_MARK = 1234567890123456789
 
 
-def template(qubot: str) -> tuple[bytes, bytes, bytes]:
+# The first cells of the shipped map's shortest route: the stand-in qubots move every message,
+# as real ones do every tick, so the recorder draws a new scene for each (no free ride).
+CELLS = [(4, 4), (3, 4), (2, 4), (1, 4), (0, 4), (0, 5), (0, 6), (0, 7)]  # its shortest route
+
+
+def template(qubot: str, cell: tuple[int, int] = (1, 1)) -> tuple[bytes, bytes, bytes]:
     """(head, middle, tail) of a QubotState payload: head + seq + middle + stamp + tail."""
     from qubot_fleet import messages as m
     from qubot_fleet.mesh.codec import encode
 
-    state = m.QubotState(id=qubot, seq=SEQ_MARK, stamp_ns=STAMP_MARK, cell=(1, 1), status="busy",
+    state = m.QubotState(id=qubot, seq=SEQ_MARK, stamp_ns=STAMP_MARK, cell=cell, status="busy",
                          task_id="t-bench", world="rooms_with_corridor", goal=(11, 11), kinds=["navigate", "learn"])
     raw = encode(state)
     head, rest = raw.split(str(SEQ_MARK).encode(), 1)
@@ -49,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
 
     keys = Keys(args.fleet)
     ids = [f"{args.prefix}{i + 1:02d}" for i in range(args.qubots)]
-    parts = [template(q) for q in ids]
+    parts = [[template(q, c) for c in CELLS] for q in ids]
     with open_session(MeshOptions(mode="peer", connect=args.connect)) as session:
         pubs = [session.declare_publisher(keys.qubot_state(q)) for q in ids]
         print("publisher ready", flush=True)
@@ -75,9 +80,9 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             stamp = str(now_ns()).encode()
             for _ in range(min(due, 4096)):
-                i = sent % k
-                head, middle, tail = parts[i]
-                pubs[i].put(head + str(sent // k).encode() + middle + stamp + tail)
+                i, n = sent % k, sent // k
+                head, middle, tail = parts[i][n % len(CELLS)]
+                pubs[i].put(head + str(n).encode() + middle + stamp + tail)
                 sent += 1
         dt = time.monotonic() - t0
         per_key = {keys.qubot_state(q): sent // k + (1 if i < sent % k else 0) for i, q in enumerate(ids)}

@@ -148,10 +148,10 @@ def mcap_writer_rate(messages: int, qubots: int = 8) -> float:
     the same QubotState payloads on one channel per qubot."""
     from mcap.writer import CompressionType, Writer
 
-    from qubot_fleet.bench.publisher import template
+    from qubot_fleet.bench.publisher import CELLS, template
     from qubot_fleet.messages import now_ns
 
-    parts = [template(f"b{i + 1:02d}") for i in range(qubots)]
+    parts = [[template(f"b{i + 1:02d}", c) for c in CELLS] for i in range(qubots)]
     with tempfile.TemporaryDirectory() as tmp:
         with open(Path(tmp) / "bare.mcap", "wb") as fh:
             w = Writer(fh, chunk_size=1 << 20, compression=CompressionType.ZSTD)
@@ -161,7 +161,7 @@ def mcap_writer_rate(messages: int, qubots: int = 8) -> float:
             t0 = time.perf_counter()
             for n in range(messages):
                 i = n % qubots
-                head, middle, tail = parts[i]
+                head, middle, tail = parts[i][(n // qubots) % len(CELLS)]
                 stamp = now_ns()
                 data = head + str(n // qubots).encode() + middle + str(stamp).encode() + tail
                 w.add_message(cids[i], log_time=time.time_ns(), data=data, publish_time=stamp, sequence=n // qubots)
@@ -172,19 +172,20 @@ def mcap_writer_rate(messages: int, qubots: int = 8) -> float:
 def recorder_call_rate(messages: int, qubots: int = 8) -> float:
     """Messages/s of `Recorder.record_sample` called in a loop: the recorder's own ceiling,
     no mesh, no threads (a diagnostic between the mcap Writer and the recorder process)."""
-    from qubot_fleet.bench.publisher import template
+    from qubot_fleet.bench.publisher import CELLS, template
     from qubot_fleet.mesh.keys import Keys
     from qubot_fleet.messages import now_ns
     from qubot_fleet.nodes.recorder import Recorder
 
     keys = Keys("bench")
-    parts = [(keys.qubot_state(f"b{i + 1:02d}"), template(f"b{i + 1:02d}")) for i in range(qubots)]
+    parts = [(keys.qubot_state(f"b{i + 1:02d}"), [template(f"b{i + 1:02d}", c) for c in CELLS]) for i in range(qubots)]
     with tempfile.TemporaryDirectory() as tmp:
         rec = Recorder(str(Path(tmp) / "calls.mcap"), "bench", {})
         try:
             t0 = time.perf_counter()
             for n in range(messages):
-                key, (head, middle, tail) = parts[n % qubots]
+                key, cells = parts[n % qubots]
+                head, middle, tail = cells[(n // qubots) % len(CELLS)]
                 rec.record_sample(key, head + str(n // qubots).encode() + middle + str(now_ns()).encode() + tail,
                                   time.time_ns())
             return messages / (time.perf_counter() - t0)
