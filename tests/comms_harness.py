@@ -53,9 +53,9 @@ class Harness:
             return
         if out.channel == "qtx":
             qubits = self.net.transmit(sender, out.to, out.body["qubits"])
-            body = {k: v for k, v in out.body.items() if k not in ("qubits", "deliver")}
+            body = {k: v for k, v in out.body.items() if k != "qubits"}
             body["qubits"] = qubits
-            self._arrive(sender, Outgoing(out.to, out.body.get("deliver", "qrx"), out.session, body))
+            self._arrive(sender, Outgoing(out.to, "qrx", out.session, body))
             return
         self._arrive(sender, out)
 

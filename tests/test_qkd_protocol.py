@@ -15,7 +15,7 @@ from comms_harness import Harness
 
 
 def run_qkd(bits: int, drop: float = 0.0, **net) -> tuple[Harness, dict]:
-    h = Harness(QuantumNetwork(np.random.default_rng(5), **net), {"bb84.": Bb84Responder}, drop=drop)
+    h = Harness(QuantumNetwork(np.random.default_rng(5), **net), {"qrx": Bb84Responder, "bb84.": Bb84Responder}, drop=drop)
     step = h.run("q01", Qkd(h.context("q01", "t1"), {"peer": "q02", "bits": bits}), max_ticks=20_000)
     assert step.error is None, step.error
     return h, step.result

@@ -89,18 +89,10 @@ class QnetService:
             reason = getattr(exc, "reason", "bad-key")
             self.rejections.add(reason, key, str(exc))
             return None
-        body = {k: v for k, v in msg.body.items() if k not in ("qubits", "deliver")}
+        body = {k: v for k, v in msg.body.items() if k != "qubits"}
         body["qubits"] = out
-        deliver = msg.body.get("deliver") or QUANTUM_RX
-        if not isinstance(deliver, str) or not (deliver == QUANTUM_RX or deliver.endswith("." + QUANTUM_RX)):
-            self.rejections.add("bad-deliver", key, f"deliver channel must be {QUANTUM_RX} or end in .{QUANTUM_RX}")
-            return None
-        fwd = msg.model_copy(update={"channel": deliver, "body": body, "stamp_ns": m.now_ns()})
-        try:
-            return self.keys.qcomm(msg.sender, msg.receiver, deliver), fwd
-        except BadKey as exc:
-            self.rejections.add("bad-deliver", key, str(exc))
-            return None
+        fwd = msg.model_copy(update={"channel": QUANTUM_RX, "body": body, "stamp_ns": m.now_ns()})
+        return self.keys.qcomm(msg.sender, msg.receiver, QUANTUM_RX), fwd
 
     def ops_message(self, key: str, payload: bytes) -> tuple[str, m.QcommMessage] | None:
         """A holder's ops as a QcommMessage to `qnet` (how robot executors reach qnet: they

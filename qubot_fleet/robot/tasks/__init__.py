@@ -85,5 +85,5 @@ EXECUTORS: dict[str, type[Executor]] = {
 
 # channel prefix -> Responder class, for messages that belong to no running task
 RESPONDERS: dict[str, type[Responder]] = {
-    "bb84.": Bb84Responder, "tele.": TeleportResponder, "dense.": SuperdenseResponder,
+    "qrx": Bb84Responder, "bb84.": Bb84Responder, "tele.": TeleportResponder, "dense.": SuperdenseResponder,
 }

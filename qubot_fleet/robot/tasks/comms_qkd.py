@@ -3,8 +3,8 @@
 The task's qubot is Alice (the `Qkd` executor); the peer is Bob (the `Bb84Responder`,
 which answers whatever task the peer is running).  Every step is a message:
 
-    Alice -> qnet (qtx, deliver bb84.qrx)   prepared qubits, in chunks
-    qnet  -> Bob  (bb84.qrx)                after loss, noise and any eavesdropper
+    Alice -> qnet (qtx)                     prepared qubits, in chunks
+    qnet  -> Bob  (qrx)                     after loss, noise and any eavesdropper
     Bob   -> Alice bb84.bases               Bob's random bases (and which qubits arrived)
     Alice -> Bob   bb84.sift                Alice's bases and the QBER sample positions
     Bob   -> Alice bb84.sample              Bob's bits at the sample
@@ -103,7 +103,7 @@ class Qkd(Executor):
             lo, hi = c * CHUNK, min(self.n, (c + 1) * CHUNK)
             states = BB84[self.bits[lo:hi], self.bases[lo:hi]]  # protocols.bb84_prepare's states
             qubits = [[[float(x.real), float(x.imag)] for x in amps] for amps in states]
-            self._send("qtx", {"qubits": qubits, "deliver": "bb84.qrx", "chunk": c, "chunks": chunks,
+            self._send("qtx", {"proto": "bb84", "qubits": qubits, "chunk": c, "chunks": chunks,
                                "offset": lo, "n": self.n}, keep=c > 0)
 
     def tick(self) -> Step:
@@ -233,13 +233,26 @@ class _BobSession:
         return self.clean
 
 
+def _shared_state(robot: Qubot) -> dict[str, dict]:
+    comm = robot.mqcu.communication
+    state = getattr(comm, "bb84", None)
+    if not isinstance(state, dict):
+        state = {"sessions": {}, "finished": {}}
+        comm.bb84 = state
+    return state
+
+
 class Bb84Responder(Responder):
     """Bob's side: measures what arrives, answers sifting, corrects his key, stores it."""
 
     def __init__(self, qubot_id: str, robot: Qubot) -> None:
         super().__init__(qubot_id, robot)
-        self.sessions: dict[tuple[str, str], _BobSession] = {}
-        self.finished: dict[tuple[str, str], list[Outgoing]] = {}  # last answer of ended sessions
+        # Registered for two channel prefixes (qrx: the qubits, bb84.: the talk), so the
+        # runtime makes two instances: they share one state kept with the robot's
+        # communication QCU.
+        shared = _shared_state(robot)
+        self.sessions: dict[tuple[str, str], _BobSession] = shared["sessions"]
+        self.finished: dict[tuple[str, str], list[Outgoing]] = shared["finished"]  # last answer of ended sessions
         self.rng = robot.task_rng
 
     def handle(self, message: Incoming, outbox: list[Outgoing]) -> None:
@@ -282,7 +295,7 @@ class Bb84Responder(Responder):
 
     def _dispatch(self, key: tuple[str, str], s: "_BobSession | None", msg: Incoming, reply: Any, again: Any) -> None:
         body, ch = msg.body, msg.channel
-        if ch == "bb84.qrx":
+        if ch == "qrx":
             if s is None:
                 n = int(body["n"])
                 if not 1 <= n <= 1_000_000:
