@@ -205,3 +205,18 @@ def test_the_cli_may_only_query_the_mainframe(mesh: SecureMesh) -> None:
     assert _drain(asked, 0.0) == []
     assert f"{F}/qubot/q01/event" in keys
     assert f"{F}/task/t9" not in keys and f"{F}/qubot/q01/state" not in keys
+
+
+def test_a_qubot_cannot_pose_as_another_qubot_or_the_mainframe(mesh: SecureMesh) -> None:
+    with mesh.open("mainframe") as mf, mesh.open("qubot-q01") as q1, mesh.open("cli") as cli:
+        for key, answer in ((f"{F}/qubot/q02/assign", b"hijacked"), (f"{F}/mainframe/submit", b"fake-mainframe"),
+                            (f"{F}/qubot/q01/assign", b"own")):
+            q1.declare_queryable(key, lambda q, key=key, answer=answer: q.reply(key, answer))
+        tokens_held = [q1.liveliness().declare_token(f"{F}/{k}") for k in ("qubot/q02", "mainframe", "qubot/q01")]
+        time.sleep(0.3)
+        assert _get(mf, f"{F}/qubot/q01/assign") == [b"own"]  # control
+        assert _get(mf, f"{F}/qubot/q02/assign") == []
+        assert _get(cli, f"{F}/mainframe/submit") == []
+        tokens = sorted(str(r.ok.key_expr) for r in mf.liveliness().get(f"{F}/**", timeout=SETTLE) if r.ok)
+        del tokens_held
+    assert tokens == [f"{F}/qubot/q01"], tokens  # only its own token is propagated
