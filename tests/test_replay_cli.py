@@ -266,3 +266,37 @@ def test_log_time_order_whatever_the_chunk_order(tmp_path, capsys) -> None:
     code, out, err = cli(capsys, "replay", "cat", "--json", str(cut))
     assert code == 0 and "note:" in err
     assert [json.loads(x)["message"]["i"] for x in out.splitlines()] == list(range(60))
+
+
+def test_reading_streams_never_the_whole_file(tmp_path, capsys) -> None:
+    """info, cat and export of a 4 MB file of 128 KiB chunks hold about a chunk at a time."""
+    import contextlib
+    import os
+    import tracemalloc
+
+    import numpy as np
+
+    rng = np.random.default_rng(7)
+    path = tmp_path / "big.mcap"
+    rec = Recorder(str(path), FLEET, {}, chunk_size=128 * 1024)
+    for i in range(3500):  # random payloads: the file is about as big as its data
+        blob = rng.bytes(1024).hex()
+        rec.record_sample(f"qf/{FLEET}/blob/b{i % 4}", json.dumps({"i": i, "blob": blob}).encode(), T0 + i * MS)
+    rec.close()
+    size = os.path.getsize(path)
+    assert size > 4_000_000
+    for argv in (["replay", "info", str(path)], ["replay", "cat", "--json", str(path)],
+                 ["replay", "export", str(path), "--to", str(tmp_path / "out"), "--format", "jsonl"]):
+        assert main(argv) == 0  # once untraced: imports and the parser are not the file
+        capsys.readouterr()
+        tracemalloc.start()
+        try:  # output to a file, not to capsys's buffer in memory
+            with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink):
+                assert main(argv) == 0
+            _, peak = tracemalloc.get_traced_memory()
+        finally:
+            tracemalloc.stop()
+        capsys.readouterr()
+        # Measured about 1 MB: a chunk read, its records and messages (a few copies of
+        # 128 KiB) and the parser; the margin is 2x. Loading the file would cost its 4 MB.
+        assert peak < size / 2, (argv[1], peak, size)
