@@ -215,6 +215,8 @@ class QubotState(Message):
     world: str | None = None
     goal: Cell | None = None
     kinds: list[str] = Field(default_factory=list, description="task kinds this qubot can do")
+    rejected: dict[str, int] = Field(default_factory=dict,
+                                     description="inputs this qubot refused since it started, by reason")
 
 
 class SensorReading(Message):

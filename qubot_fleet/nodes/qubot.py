@@ -158,7 +158,7 @@ class QubotNode:
         publish(session, self.keys.qubot_state(self.config.qubot_id), m.QubotState(
             id=self.config.qubot_id, seq=self.state_seq, stamp_ns=m.now_ns(), cell=snap.cell,
             status=status or snap.status, task_id=snap.task_id, world=self.robot.world.name,  # type: ignore[arg-type]
-            goal=snap.goal, kinds=self.runtime.kinds))
+            goal=snap.goal, kinds=self.runtime.kinds, rejected=self.rejections.snapshot()))
         self.state_seq += 1
 
     def tick(self, session: Any) -> None:
