@@ -51,6 +51,8 @@ def test_units_refuse_what_systemd_cannot_carry(tmp_path: Path) -> None:
     assert r.returncode == 2 and "two words" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     r = _cli("deploy", "units", "--manifest", str(EXAMPLE), "--out", str(tmp_path / "u"))
     assert r.returncode == 2 and "--host is required" in r.stderr
+    r = _cli("deploy", "units", "--manifest", str(EXAMPLE), "--host", "beta", "--out", str(m / "x"))
+    assert r.returncode == 2 and "cannot write" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
 def test_a_map_beside_the_manifest_is_passed_as_an_absolute_path(tmp_path: Path) -> None:

@@ -107,7 +107,9 @@ def test_deploy_commands_write_configs_and_fail_in_one_line(tmp_path: Path) -> N
     for bad in (["deploy", "certs", "--out", str(tmp_path / "d"), "--qubots", "Q!"],
                 ["deploy", "certs", "--out", str(tmp_path / "d"), "--san", "nobody=1.2.3.4"],
                 ["deploy", "configs", "--certs", str(tmp_path / "c"), "--qubots", "q07"],
-                ["deploy", "configs"]):
+                ["deploy", "configs"],
+                ["deploy", "configs", "--templates", "--out", str(tmp_path / "c" / "ca.pem" / "x")],
+                ["deploy", "certs", "--out", str(tmp_path / "c" / "ca.pem" / "x")]):
         r = _cli(*bad)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, (bad, r.stderr)
 

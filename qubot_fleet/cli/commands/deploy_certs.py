@@ -67,7 +67,9 @@ def run(args: argparse.Namespace) -> int:
     names, hosts, out = names_and_hosts(args)
     try:
         written = make_certs(out, names, hosts=hosts, days=args.days, passwords=not args.no_passwords)
-    except (SecurityError, ValueError, OSError) as exc:
+    except OSError as exc:
+        raise CliError(f"cannot write {exc.filename or out}: {exc.strerror or exc}") from None
+    except (SecurityError, ValueError) as exc:
         raise CliError(str(exc)) from None
     for path in written:
         print(path)

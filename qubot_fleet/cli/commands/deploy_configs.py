@@ -79,6 +79,15 @@ def _plan(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError
+
+    try:
+        return _run(args)
+    except OSError as exc:
+        raise CliError(f"cannot write {exc.filename or args.out}: {exc.strerror or exc}") from None
+
+
+def _run(args: argparse.Namespace) -> int:
+    from qubot_fleet.cli import CliError
     from qubot_fleet.mesh import security as sec
 
     if args.templates:

@@ -32,6 +32,15 @@ def _words(args: list[str], what: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError
+
+    try:
+        return _run(args)
+    except OSError as exc:
+        raise CliError(f"cannot write {exc.filename or args.out}: {exc.strerror or exc}") from None
+
+
+def _run(args: argparse.Namespace) -> int:
+    from qubot_fleet.cli import CliError
     from qubot_fleet.nodes.manifest import ManifestError, load_manifest
 
     try:
