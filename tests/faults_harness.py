@@ -41,12 +41,13 @@ class Heard:
     def task_events(self) -> list[m.TaskEvent]:
         with self.lock:
             raw = list(self.events)
-        return [m.TaskEvent.model_validate_json(b) for _, b in raw]
+        return [ev for _, ev in _valid(raw, m.TaskEvent)]
 
     def qubot_states(self) -> list[tuple[float, m.QubotState]]:
+        """Valid states only (the fuzzer also puts junk on state keys)."""
         with self.lock:
             raw = list(self.states)
-        return [(t, m.QubotState.model_validate_json(b)) for t, b in raw]
+        return _valid(raw, m.QubotState)
 
     def task_records(self) -> list[tuple[float, m.TaskRecord]]:
         with self.lock:
@@ -57,6 +58,16 @@ class Heard:
         with self.lock:
             raw = [b for t, b in self.mainframe if t >= since]
         return [m.MainframeState.model_validate_json(b) for b in raw]
+
+
+def _valid(raw: list[tuple[float, bytes]], model: type) -> list[tuple[float, Any]]:
+    out = []
+    for t, b in raw:
+        try:
+            out.append((t, model.model_validate_json(b)))
+        except ValueError:
+            pass
+    return out
 
 
 def observe(session: Any) -> tuple[Heard, list[Any]]:
