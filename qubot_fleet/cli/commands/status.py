@@ -48,7 +48,9 @@ class FleetView:
                     found.add(qubot)
         return found
 
-    def pump(self, seconds: float) -> None:
+    def pump(self, seconds: float, early: bool = True) -> None:
+        """Take in samples for `seconds`; with `early`, stop as soon as the picture is whole
+        (a MainframeState, and a state from every qubot it names)."""
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             got = False
@@ -60,7 +62,7 @@ class FleetView:
             if mf is not None:
                 got = True
                 self.mainframe = mf
-            if not got and self.mainframe is not None and self._complete():
+            if early and not got and self._complete():
                 return
 
     def _complete(self) -> bool:
@@ -111,10 +113,11 @@ def render(snap: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    import os
     import sys
 
     from qubot_fleet.cli import CliError
-    from qubot_fleet.cli.client import FleetClient, print_json
+    from qubot_fleet.cli.client import FleetClient
     from qubot_fleet.nodes.lifecycle import StopFlag
 
     stop = StopFlag()
@@ -125,18 +128,30 @@ def run(args: argparse.Namespace) -> int:
             if view.mainframe is None:
                 raise CliError(f"no mainframe for fleet {client.keys.fleet!r} heard within {client.timeout:g} s "
                                f"(is `qubot-fleet mainframe` running on this mesh?)")
-            tty = sys.stdout.isatty()
-            while True:
-                snap = view.snapshot()
-                if args.json:
-                    print_json(snap)
-                else:
-                    sys.stdout.write(("\033[H\033[2J" if args.watch and tty else "") + render(snap) + "\n")
-                    sys.stdout.flush()
-                if not args.watch or stop.wait(0):
-                    return 0
-                view.pump(1.0)
-                if stop.is_set():
-                    return 0
+            return _show(view, args, stop)
+        except BrokenPipeError:  # `status --watch | head`: the reader left
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+            return 0
         finally:
             view.close()
+
+
+def _show(view: FleetView, args: argparse.Namespace, stop: Any) -> int:
+    """Print the fleet once, or every second with --watch until Ctrl-C."""
+    import sys
+
+    from qubot_fleet.cli.client import print_json
+
+    tty = sys.stdout.isatty()
+    while True:
+        snap = view.snapshot()
+        if args.json:
+            print_json(snap)
+        else:
+            sys.stdout.write(("\033[H\033[2J" if args.watch and tty else "") + render(snap) + "\n")
+            sys.stdout.flush()
+        if not args.watch or stop.is_set():
+            return 0
+        view.pump(1.0, early=False)
+        if stop.is_set():
+            return 0

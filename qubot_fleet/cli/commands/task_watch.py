@@ -63,6 +63,11 @@ def run(args: argparse.Namespace) -> int:
                         if ev is None:
                             break
                         print_json(ev) if args.json else print(_event_line(ev), flush=True)
+        except BrokenPipeError:  # `task watch | head`: the reader left
+            import os
+            import sys
+
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         finally:
             if events is not None:
                 events.__exit__()

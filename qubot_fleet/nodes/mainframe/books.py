@@ -19,7 +19,8 @@ class DispatcherConfig:
     assign_max_tries: int = 20  # then the attempt counts as lost (the qubot is alive but mute)
     cancel_max_tries: int = 10
     rebid_s: float = 0.5  # wait after an auction nobody won
-    hard_decline_limit: int = 3  # auctions in a row that every qubot declined for good
+    hard_decline_limit: int = 3  # auctions in a row that every qubot declined for good ...
+    unplaceable_s: float = 10.0  # ... over at least this long: then the task fails
     recheck_grace_s: float = 5.0  # a restored task's qubot must show up within this
 
     def __post_init__(self) -> None:
