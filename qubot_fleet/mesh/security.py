@@ -86,8 +86,8 @@ def node_config(
 
     A client, talking only through `connect` (its host's router), never listening, never
     gossiping, so all its traffic passes the router's access control. (Measured in zenoh
-    1.10: two peers that do not listen are not routed to each other through a router, so
-    a peer-mode process behind a TLS router would hear nothing.) A daemon waits for its
+    1.10.2: a router does not broker between two of its own peers that do not listen, so
+    a peer-mode process behind a TLS router would not hear its neighbours.) A daemon waits for its
     router and reconnects after a router restart; the CLI (`wait_for_router=False`,
     the default for `cli`) fails at once when the router is not there.
     """
