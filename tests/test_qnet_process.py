@@ -62,16 +62,24 @@ def test_relay_applies_eve_on_her_link_only_and_ops_check_the_holder(procs, rout
     assert a.results[0].bits == b.results[0].bits
 
 
-@pytest.mark.parametrize("p", [0.0, 0.25])
-def test_chsh_experiment_gives_2_sqrt2_times_1_minus_p(p: float) -> None:
-    out = subprocess.run([sys.executable, "-m", "qubot_fleet", "experiment", "chsh", "--pairs", "1000",
-                          "--depolarize", str(p), "--seed", "11", "--json"],
-                         capture_output=True, text=True, timeout=60, cwd=ROOT)
-    assert out.returncode == 0, out.stderr
-    res = json.loads(out.stdout.strip().splitlines()[-1])
-    want = 2 * math.sqrt(2) * (1 - p)
-    # margin: 4 standard errors of the estimate (sigma ~ 0.09 for 1000 pairs)
-    assert abs(res["s"] - want) < 4 * res["sigma"], res
-    assert res["sigma"] < 0.11
-    if p == 0:
-        assert res["s"] > 2.4  # well above the classical bound 2
+def test_chsh_experiment_gives_2_sqrt2_times_1_minus_p() -> None:
+    runs = {p: subprocess.Popen([sys.executable, "-m", "qubot_fleet", "experiment", "chsh", "--pairs", "1000",
+                                 "--depolarize", str(p), "--seed", "11", "--json"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+            for p in (0.0, 0.25)}  # both at once: each has its own router and qnet
+    try:
+        for p, proc in runs.items():
+            stdout, stderr = proc.communicate(timeout=90)
+            assert proc.returncode == 0, stderr[-2000:]
+            res = json.loads(stdout.strip().splitlines()[-1])
+            want = 2 * math.sqrt(2) * (1 - p)
+            # margin: 4 standard errors of the estimate (sigma ~ 0.09 for 1000 pairs)
+            assert abs(res["s"] - want) < 4 * res["sigma"], res
+            assert res["sigma"] < 0.11
+            if p == 0:
+                assert res["s"] > 2.4  # well above the classical bound 2
+    finally:
+        for proc in runs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(5)
