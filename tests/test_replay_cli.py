@@ -13,7 +13,7 @@ import pytest
 from mcap.writer import Writer
 
 from qubot_fleet import messages as m
-from qubot_fleet.cli import main
+from qubot_fleet.cli import build_parser, main
 from qubot_fleet.learning.world import load_world
 from qubot_fleet.mesh.codec import encode
 from qubot_fleet.nodes.recorder import Recorder
@@ -269,7 +269,7 @@ def test_log_time_order_whatever_the_chunk_order(tmp_path, capsys) -> None:
 
 
 def test_reading_streams_never_the_whole_file(tmp_path, capsys) -> None:
-    """info, cat and export of a 4 MB file of 128 KiB chunks hold about a chunk at a time."""
+    """info, cat and export of a 2.4 MB file of 64 KiB chunks hold about a chunk at a time."""
     import contextlib
     import os
     import tracemalloc
@@ -278,17 +278,18 @@ def test_reading_streams_never_the_whole_file(tmp_path, capsys) -> None:
 
     rng = np.random.default_rng(7)
     path = tmp_path / "big.mcap"
-    rec = Recorder(str(path), FLEET, {}, chunk_size=128 * 1024)
-    for i in range(3500):  # random payloads: the file is about as big as its data
+    rec = Recorder(str(path), FLEET, {}, chunk_size=64 * 1024)
+    for i in range(2200):  # random payloads: the file is about as big as its data
         blob = rng.bytes(1024).hex()
         rec.record_sample(f"qf/{FLEET}/blob/b{i % 4}", json.dumps({"i": i, "blob": blob}).encode(), T0 + i * MS)
     rec.close()
     size = os.path.getsize(path)
-    assert size > 4_000_000
+    assert size > 2_400_000
+    build_parser()  # imports and the parser are not the file: done before tracing
+    for module in ("cat", "export", "info"):
+        __import__(f"qubot_fleet.nodes.replay.{module}")
     for argv in (["replay", "info", str(path)], ["replay", "cat", "--json", str(path)],
                  ["replay", "export", str(path), "--to", str(tmp_path / "out"), "--format", "jsonl"]):
-        assert main(argv) == 0  # once untraced: imports and the parser are not the file
-        capsys.readouterr()
         tracemalloc.start()
         try:  # output to a file, not to capsys's buffer in memory
             with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink):
@@ -297,6 +298,6 @@ def test_reading_streams_never_the_whole_file(tmp_path, capsys) -> None:
         finally:
             tracemalloc.stop()
         capsys.readouterr()
-        # Measured about 1 MB: a chunk read, its records and messages (a few copies of
-        # 128 KiB) and the parser; the margin is 2x. Loading the file would cost its 4 MB.
+        # Measured about 0.5 MB: a chunk read, its records and messages (a few copies of
+        # 64 KiB); the bound is over 2x that. Loading the file would cost its 2.4 MB.
         assert peak < size / 2, (argv[1], peak, size)

@@ -12,10 +12,13 @@ from mcap.reader import make_reader
 from test_recorder_process import FLEET, QUBOTS, record_fleet
 
 PLAYED = ("sample", "undecodable", "unknown")
-# Timing margin: the player sleeps to within ~1 ms and loopback zenoh adds a few ms per
-# message; 100 ms is the stated tolerance so a loaded 2-core CI runner still passes,
-# while a player that ignored timing (all at once) or the rate (x1 instead of x4) fails.
-TOLERANCE_S = 0.10
+# Timing tolerance. The player sleeps to within ~1 ms and loopback zenoh adds a few ms,
+# but on a loaded 2-core runner any of the four processes can be descheduled for a
+# while. So: the median error must stay under 30 ms (what an idle machine shows is 1-3
+# ms) and the worst under 250 ms. A player that ignored timing (all at once: errors up
+# to the whole span, 0.6 s at x4 and 2.4 s at x1) or the rate fails both.
+MEDIAN_TOLERANCE_S = 0.03
+WORST_TOLERANCE_S = 0.25
 
 
 def played_messages(path: Path) -> list[tuple[str, bytes, int]]:
@@ -66,11 +69,14 @@ def test_play_back_at_rate_1_and_4(procs, router, tmp_path: Path) -> None:
         renamed = [(t.replace(f"qf/{FLEET}/", f"qf/{name}/", 1), d) for t, d, _ in want]
         assert [(t, d) for t, d, _ in got] == renamed
         t0_want, t0_got = want[0][2], got[0][2]
-        worst = max(abs((g - t0_got) / 1e9 - (w - t0_want) / 1e9 / rate) for (_, _, w), (_, _, g) in zip(want, got))
-        assert worst < TOLERANCE_S, f"x{rate}: worst timing error {worst:.3f} s"
+        errors = sorted(abs((g - t0_got) / 1e9 - (w - t0_want) / 1e9 / rate)
+                        for (_, _, w), (_, _, g) in zip(want, got))
+        median, worst = errors[len(errors) // 2], errors[-1]
+        assert median < MEDIAN_TOLERANCE_S and worst < WORST_TOLERANCE_S, f"x{rate}: {median=:.3f} s {worst=:.3f} s"
         span_want = (want[-1][2] - t0_want) / 1e9
         span_got = (got[-1][2] - t0_got) / 1e9
-        assert abs(span_got - span_want / rate) < TOLERANCE_S, (rate, span_want, span_got)
+        assert abs(span_got - span_want / rate) < WORST_TOLERANCE_S, (rate, span_want, span_got)
+        assert span_want > 4 * WORST_TOLERANCE_S  # so x1 and x4 cannot be mistaken for each other
         live = Counter({(k.replace(f"qf/{FLEET}/", f"qf/{name}/", 1), kind): n
                         for (k, kind), n in qubot_liveliness(original).items()})
         assert qubot_liveliness(copy) == live

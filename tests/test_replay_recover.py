@@ -42,11 +42,13 @@ def test_cut_mid_chunk_recovers_every_flushed_message(tmp_path: Path, capsys) ->
     with open(full, "rb") as f:
         chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
     assert len(chunks) >= 5
-    for victim in (chunks[2], chunks[len(chunks) // 2], chunks[-1]):
+    chunk_of = _chunk_of_each_state(full)
+    for k in (2, len(chunks) // 2, len(chunks) - 1):
+        victim = chunks[k]
         cut = tmp_path / f"cut-{victim.chunk_start_offset}.mcap"
         cut.write_bytes(data[: victim.chunk_start_offset + victim.chunk_length // 2])  # mid-chunk
         # every message in the chunks before the cut had been flushed: all of those come back
-        expect = sum(1 for s in range(400) if T0 + s * 1000 < victim.message_start_time)
+        expect = sum(1 for chunk in chunk_of.values() if chunk < k)
         out = tmp_path / f"fixed-{victim.chunk_start_offset}.mcap"
         code = main(["replay", "recover", str(cut), str(out)])
         report = capsys.readouterr().out
@@ -94,6 +96,23 @@ def test_killed_recorder_loses_nothing_older_than_a_second(procs, router, tmp_pa
     assert _counts_small(fixed) == got
 
 
+def _chunk_of_each_state(path: Path) -> dict[int, int]:
+    from mcap.records import Message as McapMessage
+
+    from qubot_fleet.nodes.replay.scan import ChunkStart, Scanner
+
+    out, k, channel = {}, -1, None
+    with open(path, "rb") as f:
+        for record in Scanner(f, path.stat().st_size, chunk_marks=True).records():
+            if isinstance(record, ChunkStart):
+                k += 1
+            elif getattr(record, "topic", None) == KEY:
+                channel = record.id
+            elif isinstance(record, McapMessage) and record.channel_id == channel:
+                out[record.sequence] = k
+    return out
+
+
 def test_damaged_chunk_in_the_middle_is_skipped_and_reported(tmp_path: Path, capsys) -> None:
     full = tmp_path / "full.mcap"
     rec = Recorder(str(full), "default", {}, chunk_size=4096)
@@ -116,9 +135,9 @@ def test_damaged_chunk_in_the_middle_is_skipped_and_reported(tmp_path: Path, cap
     assert code == 1 and "1 damaged chunk(s) skipped" in report
     with open(fixed, "rb") as f:
         seqs = [msg.sequence for _s, ch, msg in make_reader(f).iter_messages() if ch.topic == KEY]
-    lost = {s for s in range(300) if victim.message_start_time <= T0 + s * 1000 <= victim.message_end_time}
-    kept_before = {s for s in range(300) if T0 + s * 1000 < victim.message_start_time}
-    kept_after = {s for s in range(300) if after.message_start_time <= T0 + s * 1000 <= after.message_end_time}
-    assert lost and set(seqs) == kept_before | kept_after
+    chunk_of = _chunk_of_each_state(full)  # which chunk (in file order) held each seq
+    lost = {seq for seq, k in chunk_of.items() if k == 2}
+    kept = {seq for seq, k in chunk_of.items() if k in (0, 1, 3)}
+    assert lost and set(seqs) == kept
     assert main(["replay", "recover", str(broken), str(tmp_path)]) == 2  # a folder is no output
     assert "is a directory" in capsys.readouterr().err
