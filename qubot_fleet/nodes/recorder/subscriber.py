@@ -74,4 +74,6 @@ class RecordingSubscriber:
             except Exception:  # the session may already be closed
                 pass
         self._queue.put(_STOP)
-        self._worker.join(timeout=10)
+        self._worker.join(timeout=30)
+        if self._worker.is_alive():
+            log.warning("recorder worker still writing a backlog after 30 s; the rest is dropped at close")
