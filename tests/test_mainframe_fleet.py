@@ -88,7 +88,8 @@ class Fleet:
 
 def cli(fleet: Fleet, *args: str, timeout: float = 40) -> subprocess.CompletedProcess:
     t0 = time.monotonic()
-    out = subprocess.run([sys.executable, "-m", "qubot_fleet", *args, *fleet.router.mesh_args],
+    # A generous --timeout: the machine may be busy; "no mainframe" is tested elsewhere.
+    out = subprocess.run([sys.executable, "-m", "qubot_fleet", *args, "--timeout", "15", *fleet.router.mesh_args],
                          capture_output=True, text=True, timeout=timeout, cwd=str(ROOT))
     print(f"cli {' '.join(args)}: {time.monotonic() - t0:.2f} s", file=sys.stderr)
     return out
@@ -202,18 +203,18 @@ def test_cli_submit_wait_list_show_cancel_status(fleet: Fleet) -> None:
     assert final.task_id in {t.task_id for t in listing.tasks} and {t.state for t in listing.tasks} == {"completed"}
 
     out = cli(fleet, "task", "show", final.task_id)
-    assert out.returncode == 0 and f"task      {final.task_id}" in out.stdout and "completed" in out.stdout
+    assert out.returncode == 0 and f"task      {final.task_id}" in out.stdout and "completed" in out.stdout, out
     assert "history" in out.stdout and "won by" in out.stdout
 
     out = cli(fleet, "task", "submit", "navigate", "--goal", "0,1", "--qubot", "q99", "--json")
     waiting = m.TaskRecord.model_validate_json(out.stdout)
     out = cli(fleet, "task", "cancel", waiting.task_id, "--json")
-    assert out.returncode == 0 and m.TaskRecord.model_validate_json(out.stdout).state == "canceled"
+    assert out.returncode == 0 and m.TaskRecord.model_validate_json(out.stdout).state == "canceled", out
     out = cli(fleet, "task", "cancel", waiting.task_id)
-    assert out.returncode == 0 and "already canceled" in out.stdout
+    assert out.returncode == 0 and "already canceled" in out.stdout, out
 
     out = cli(fleet, "task", "show", "t9999")
-    assert out.returncode == 2 and out.stderr.count("\n") == 1 and "unknown-task" in out.stderr
+    assert out.returncode == 2 and out.stderr.count("\n") == 1 and "unknown-task" in out.stderr, out.stderr
 
     out = cli(fleet, "status", "--json")
     assert out.returncode == 0, out.stderr

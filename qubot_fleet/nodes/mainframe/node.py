@@ -21,7 +21,7 @@ from typing import Any, Callable
 from qubot_fleet import __version__
 from qubot_fleet import messages as m
 from qubot_fleet.mesh import rpc
-from qubot_fleet.mesh.codec import ENCODING, DecodeError, decode, encode, to_bytes
+from qubot_fleet.mesh.codec import ENCODING, DecodeError, decode, decode_object, encode, to_bytes
 from qubot_fleet.mesh.keys import BadKey, Keys, parse_key
 from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
 from qubot_fleet.nodes.mainframe.dispatcher import Dispatcher, DispatcherConfig, UnknownTask
@@ -286,7 +286,13 @@ class Mainframe:
         if answer.ok is None:
             raw = to_bytes(answer.err.payload)
             self._record(key, request, raw, False)
-            self.rejections.add("bid-refused", key, raw.decode("utf-8", "replace"))
+            try:
+                err = m.ErrorReply.model_validate(decode_object(raw))
+            except (DecodeError, ValueError):  # zenoh's own error, e.g. "Timeout": a late bid
+                log.info("auction for %s: no bid from %s within the window (%s)", task_id, qubot,
+                         raw.decode("utf-8", "replace")[:80])
+                return None
+            self.rejections.add("bid-refused", key, f"{err.error}: {err.detail}")
             return None
         raw = to_bytes(answer.ok.payload)
         self._record(key, request, raw, True)
