@@ -27,6 +27,8 @@ def test_table_row_dense_and_subspace_measure_the_same_algorithm() -> None:
         sd = math.sqrt(row.bound * (1 - row.bound) / row.trials)
         assert row.first_try_success >= row.bound - 3 * sd
     assert dense.max_amplitude_diff < 1e-12 and math.isnan(sub.max_amplitude_diff)
+    # random-order classical search: uniform position 1..1000, mean 500.5, sd of the mean 20
+    assert abs(dense.classical_measured / 10_000 - 500.5) < 100
 
 
 def test_table_row_counts_retries() -> None:

@@ -41,6 +41,7 @@ class TableRow:
     evolutions: int
     iterations: int
     classical_paper: float  # N_s * N_a
+    classical_measured: float  # N_s * mean queries of a random-order classical search, ~ N_s (N_a + 1)/2
     quantum_paper: float  # N_s * sqrt(N_a)
     grover_analytic: float  # N_s * int(pi / (4 theta))
     measured_queries: float  # N_s * mean queries per state, retries and checks included
@@ -127,6 +128,9 @@ def grover_table_row(
             if progress:
                 progress(t + 1, trials)
     per_state = float(np.mean(queries))
+    # classical exhaustive search in a random order: the marked action sits at a uniform
+    # position 1..N_a of the order, and every position up to it costs one oracle query
+    classical = float(np.mean(rng.integers(1, n_actions + 1, size=trials)))
     return TableRow(
         actions=int(n_actions),
         qubits=qubits,
@@ -135,6 +139,7 @@ def grover_table_row(
         evolutions=evolutions,
         iterations=j,
         classical_paper=float(n_states) * n_actions,
+        classical_measured=float(n_states) * classical,
         quantum_paper=float(n_states) * math.sqrt(n_actions),
         grover_analytic=float(n_states) * j,
         measured_queries=float(n_states) * per_state,

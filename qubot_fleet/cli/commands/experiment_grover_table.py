@@ -93,12 +93,13 @@ def run(args: argparse.Namespace) -> int:
         rows.append(row)
         progress.row_done(f"{row.path}, {row.qubits} qubits, {row.seconds:.1f} s")
 
-    head = ["N_a", "qubits", "path", "classical N_s*N_a", "paper N_s*sqrt(N_a)", "Grover N_s*j",
+    head = ["N_a", "qubits", "path", "classical N_s*N_a", "classical measured", "paper N_s*sqrt(N_a)", "Grover N_s*j",
             "measured N_s*q", "q/state", "success", "analytic", "bound 1-M/N", "max|dense-sub|"]
     table = [head]
     for r in rows:
         table.append([
-            _fmt(r.actions), str(r.qubits), r.path, _fmt(r.classical_paper), _fmt(r.quantum_paper),
+            _fmt(r.actions), str(r.qubits), r.path, _fmt(r.classical_paper), _fmt(r.classical_measured),
+            _fmt(r.quantum_paper),
             _fmt(r.grover_analytic), _fmt(r.measured_queries), f"{r.measured_per_state:.1f}",
             f"{r.first_try_success:.3f}", f"{r.success_analytic:.6f}", f"{r.bound:.6f}",
             "-" if math.isnan(r.max_amplitude_diff) else f"{r.max_amplitude_diff:.1e}",
@@ -137,6 +138,7 @@ def _plot(rows: list, path: Path, n_states: int) -> None:  # type: ignore[type-a
     x = [r.actions for r in rows]
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     ax.loglog(x, [r.classical_paper for r in rows], "s-", label="classical  N_s N_a")
+    ax.loglog(x, [r.classical_measured for r in rows], "s:", label="classical, random order (measured)")
     ax.loglog(x, [r.quantum_paper for r in rows], "o--", label="paper  N_s sqrt(N_a)")
     ax.loglog(x, [r.grover_analytic for r in rows], "^-", label="Grover  N_s int(pi/4theta)")
     ax.loglog(x, [r.measured_queries for r in rows], "x:", label="measured (retries + checks)")
