@@ -184,7 +184,6 @@ ALL_MESSAGES = [
     "put", "delete", "declare_subscriber", "query", "reply", "declare_queryable",
     "liveliness_token", "liveliness_query", "declare_liveliness_subscriber",
 ]
-_DECLARES = ["declare_subscriber", "declare_queryable", "liveliness_token"]
 _WATCH = ["liveliness_query", "declare_liveliness_subscriber"]
 
 
@@ -227,7 +226,9 @@ def fleet_policies(
       `cli_can_watch` it may also read task records, events and states (`status`, `watch`).
     - qnet: relays `qcomm/**`, serves `qnet/**`.
     - other routers: everything (each router polices its own processes).
-    Declarations and liveliness tokens are visible fleet-wide: they carry key names only.
+    Liveliness tokens are visible fleet-wide (who is alive). Other processes' subscriber and
+    queryable declarations are not sent to clients at all: a client sends every put and
+    query to its router anyway (measured), so they would only leak key names.
     """
     check_id(fleet, "fleet")
     f = f"{ROOT}/{fleet}"
@@ -245,14 +246,14 @@ def fleet_policies(
 
     rec = _Policy(RECORDER)
     rec.allow("ingress", ["declare_subscriber", *_WATCH], [everything])
-    rec.allow("egress", ["put", "delete", *_DECLARES], [everything])
+    rec.allow("egress", ["put", "delete", "liveliness_token"], [everything])
     policies.append(rec)
 
     cli = _Policy(CLI)
     task_keys = [f"{f}/mainframe/submit", f"{f}/mainframe/tasks", f"{f}/mainframe/tasks/**"]
     cli.allow("ingress", ["query"], task_keys)
     cli.allow("egress", ["reply"], task_keys)
-    cli.allow("egress", _DECLARES, [everything])
+    cli.allow("egress", ["liveliness_token"], [everything])
     if cli_can_watch:
         seen = [f"{f}/task/*", f"{f}/qubot/*/state", f"{f}/qubot/*/event", f"{f}/mainframe/state"]
         cli.allow("ingress", ["declare_subscriber"], seen)
@@ -264,7 +265,7 @@ def fleet_policies(
     qnet.allow("ingress", ALL_MESSAGES, [f"{f}/qcomm/**", f"{f}/qnet", f"{f}/qnet/**"])
     qnet.allow("ingress", _WATCH, [everything])
     qnet.allow("egress", ALL_MESSAGES, [f"{f}/qcomm/**", f"{f}/qnet", f"{f}/qnet/**"])
-    qnet.allow("egress", _DECLARES, [everything])
+    qnet.allow("egress", ["liveliness_token"], [everything])
     policies.append(qnet)
 
     for qid in qubots:
@@ -280,7 +281,7 @@ def fleet_policies(
         q.allow("egress", ["query"], [f"{own}/**", f"{f}/qubot/*/bid"])
         q.allow("egress", ["put"], [f"{f}/qcomm/*/{qid}/**"])
         q.rule("deny", "egress", ["put"], [f"{f}/qcomm/*/*/{QTX}"])  # a qubit in flight is qnet's
-        q.allow("egress", _DECLARES, [everything])
+        q.allow("egress", ["liveliness_token"], [everything])
         policies.append(q)
     return policies
 
