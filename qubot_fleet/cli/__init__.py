@@ -96,5 +96,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CliError as exc:
         sys.stderr.write(f"qubot-fleet: error: {exc}\n")
         return 2
+    except Exception as exc:
+        from qubot_fleet.mesh.session import MeshConfigError
+
+        if not isinstance(exc, MeshConfigError):  # a bug: let it show its traceback
+            raise
+        sys.stderr.write(f"qubot-fleet: error: {exc}\n")
+        return 2
     except KeyboardInterrupt:
         return 130

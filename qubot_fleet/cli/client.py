@@ -58,12 +58,12 @@ class FleetClient:
         self.session: Any = None
 
     def __enter__(self) -> "FleetClient":
-        from qubot_fleet.mesh.session import describe, open_session, options_from_args
+        from qubot_fleet.mesh.session import MeshConfigError, describe, open_session, options_from_args
 
         opts = options_from_args(self._args)
         try:
             self.session = open_session(opts)
-        except FileNotFoundError as exc:
+        except (FileNotFoundError, MeshConfigError) as exc:
             raise CliError(str(exc)) from None
         except Exception as exc:  # zenoh.ZError: no router to connect to, bad endpoint
             reason = (str(exc).splitlines() or [type(exc).__name__])[0].split("  at ")[0].strip()

@@ -19,6 +19,11 @@ DEFAULT_LISTEN = "tcp/127.0.0.1:0"
 MODES = ("peer", "client", "router")
 
 
+class MeshConfigError(ValueError):
+    """The zenoh config file is missing or unreadable. Every command that opens a session
+    meets it the same way, so the CLI answers it centrally: one line, exit code 2."""
+
+
 @dataclass
 class MeshOptions:
     """What the mesh flags say; `None` leaves the config file's (or zenoh's) value."""
@@ -69,8 +74,12 @@ def build_config(opts: MeshOptions) -> Any:
     path = opts.config_file or os.environ.get("ZENOH_CONFIG")
     if path:
         if not os.path.isfile(path):
-            raise FileNotFoundError(f"zenoh config file not found: {path}")
-        conf = zenoh.Config.from_file(path)
+            raise MeshConfigError(f"zenoh config file not found: {path}")
+        try:
+            conf = zenoh.Config.from_file(path)
+        except Exception as exc:  # zenoh.ZError: not JSON5, unknown key, bad value
+            reason = (str(exc).splitlines() or [type(exc).__name__])[0].split(" at /")[0].strip()
+            raise MeshConfigError(f"zenoh config file {path}: {reason}") from None
         from_file = True
     else:
         conf = zenoh.Config()

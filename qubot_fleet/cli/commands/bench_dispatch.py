@@ -44,6 +44,12 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--qubots, --tasks, --rate and --echo-queries must be positive")
     if args.concurrency is not None and args.concurrency < 1:
         raise CliError("--concurrency must be positive")
+    from qubot_fleet.learning.world import load_world
+
+    try:  # before any process starts: a bad map is one line, not a traceback from a child
+        load_world(args.map)
+    except (ValueError, OSError) as exc:
+        raise CliError(f"--map {args.map}: {exc}") from None
     tmp = None
     if args.run_dir:
         run_dir = Path(args.run_dir)

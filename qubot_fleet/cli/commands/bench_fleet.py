@@ -49,6 +49,12 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--qubots, --rate, --seconds and --yardstick-seconds must be positive")
     if max(args.qubots) > 999:
         raise CliError("--qubots: at most 999 processes")
+    from qubot_fleet.learning.world import load_world
+
+    try:  # before any process starts: a bad map is one line, not a traceback from a child
+        load_world(args.map)
+    except (ValueError, OSError) as exc:
+        raise CliError(f"--map {args.map}: {exc}") from None
     tmp = None
     if args.run_dir:
         run_dir = Path(args.run_dir)
