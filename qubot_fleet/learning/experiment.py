@@ -30,12 +30,14 @@ __all__ = [
 ]
 
 FIG4_ALPHAS: tuple[float, ...] = (0.02, 0.04, 0.06, 0.08, 0.10, 0.20)
-# The baselines' best stepsize from the sweep in docs/learning.md (20 seeds, shipped
-# map, default rewards): fewest median episodes to a kept optimum, ties broken by the
-# fraction of seeds converged.
+# The baselines' best stepsize from the sweep in docs/learning.md (20 seeds x 400
+# episodes, shipped map, default rewards, alphas 0.05 0.1 0.2 0.5): the fewest median
+# episodes to a kept optimum among the alphas where at least 15 of 20 seeds converged
+# (ties: the smaller alpha); sarsa never reached 15/20, so it gets its most reliable
+# alpha (0.5: 9/20).
 TUNED_BASELINES: dict[str, float] = {
     "q-learning": 0.1,
-    "q-learning-softmax": 0.5,
+    "q-learning-softmax": 0.1,
     "sarsa": 0.5,
     "sarsa-softmax": 0.5,
 }

@@ -116,14 +116,18 @@ class SeedStreams:
             return np.empty((0, k))
         if k > self.BLOCK:
             raise ValueError(f"at most {self.BLOCK} uniforms per call, asked for {k}")
-        short = idx[self._pos[idx] + k > self.BLOCK]
-        for i in short:  # refill: keep the unread tail, append fresh numbers
-            tail = self._buf[i, self._pos[i]:]
-            self._buf[i] = np.concatenate([tail, self._gens[i].random(self.BLOCK - tail.size)])
-            self._pos[i] = 0
-        flat = (idx * self.BLOCK + self._pos[idx])[:, None] + np.arange(k)
-        self._pos[idx] += k
-        return np.take(self._buf, flat)
+        pos = self._pos[idx]
+        if pos.max() + k > self.BLOCK:
+            for i in idx[pos + k > self.BLOCK]:  # refill: keep the unread tail, append fresh numbers
+                tail = self._buf[i, self._pos[i]:]
+                self._buf[i] = np.concatenate([tail, self._gens[i].random(self.BLOCK - tail.size)])
+                self._pos[i] = 0
+            pos = self._pos[idx]
+        self._pos[idx] = pos + k
+        flat = idx * self.BLOCK + pos
+        if k == 1:
+            return np.take(self._buf, flat)[:, None]
+        return np.take(self._buf, flat[:, None] + np.arange(k))
 
 
 def _sample(p: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -194,10 +198,12 @@ class _ValueLearner(Learner):
 
     def _td_update(self, idx: np.ndarray, s: np.ndarray, r: np.ndarray, s2: np.ndarray, done: np.ndarray) -> np.ndarray:
         """V(s) <- V(s) + alpha (r + gamma V(s') - V(s)); returns r + V(s') for the action rule."""
-        v_next = np.where(done, 0.0, self.V[idx, s2])
-        self.V[idx, s] += self.alpha[idx] * (r + self.gamma * v_next - self.V[idx, s])
+        # V(goal) stays 0: episodes end on entering the goal, so it is never updated
+        # (train refuses start == goal), and V[s2] needs no terminal mask.
+        v = self.V[idx, s]
+        self.V[idx, s] = v + self.alpha[idx] * (r + self.gamma * self.V[idx, s2] - v)
         # The pseudocode updates V(s) first, so a blocked move (s' = s) sees the new V.
-        return r + np.where(done, 0.0, self.V[idx, s2])
+        return r + self.V[idx, s2]
 
     def values(self) -> np.ndarray:
         return self.V.copy()
@@ -325,7 +331,7 @@ class QLearning(_QTable):
     name = "q-learning"
 
     def update(self, idx, s, a, r, s2, done) -> None:
-        nxt = np.where(done, 0.0, self.Q[idx, s2].max(axis=1))
+        nxt = self.Q[idx, s2].max(axis=1)  # Q(goal, .) stays 0 (never updated)
         self.Q[idx, s, a] += self.alpha[idx] * (r + self.gamma * nxt - self.Q[idx, s, a])
 
 
@@ -353,7 +359,7 @@ class Sarsa(_QTable):
         live = ~done
         if np.any(live):
             a2[live] = super().act(idx[live], s2[live])
-        nxt = np.where(done, 0.0, self.Q[idx, s2, a2])
+        nxt = self.Q[idx, s2, a2]  # Q(goal, .) stays 0 (never updated)
         self.Q[idx, s, a] += self.alpha[idx] * (r + self.gamma * nxt - self.Q[idx, s, a])
         self._pending[idx] = np.where(done, -1, a2)
 

@@ -165,6 +165,9 @@ def _run(world: World, learner: Learner, episodes: int, start: int, goal: int, r
     result is the same as running it alone.
     """
     n = learner.n_seeds
+    trans = world.transitions
+    done_of = trans == goal
+    reward_of = np.where(done_of, rewards.goal, np.where(world.moved, rewards.step, rewards.blocked))
     steps = np.zeros((n, episodes), dtype=np.int64)
     greedy = np.zeros((n, episodes), dtype=np.int64)
     ep = np.zeros(n, dtype=np.int64)
@@ -176,13 +179,13 @@ def _run(world: World, learner: Learner, episodes: int, start: int, goal: int, r
     while idx.size:
         s = pos[idx]
         a = learner.act(idx, s)
-        s2 = world.transitions[s, a]
-        done = s2 == goal
-        r = np.where(done, rewards.goal, np.where(world.moved[s, a], rewards.step, rewards.blocked))
-        learner.update(idx, s, a, r, s2, done)
-        moves[idx] += 1
+        s2 = trans[s, a]
+        done = done_of[s, a]
+        learner.update(idx, s, a, reward_of[s, a], s2, done)
+        m = moves[idx] + 1
+        moves[idx] = m
         pos[idx] = s2
-        ended = done | (moves[idx] >= max_steps)
+        ended = done | (m >= max_steps)
         if ended.any():
             rows = idx[ended]
             steps[rows, ep[rows]] = moves[rows]
@@ -230,6 +233,8 @@ def train_sweep(
         if not world.is_free(tuple(cell)):
             raise ValueError(f"{label} {tuple(cell)} is blocked or off the {world.rows}x{world.cols} grid")
     s0, g0 = world.index(start), world.index(goal)
+    if s0 == g0:
+        raise ValueError(f"start and goal are the same cell {tuple(start)}: nothing to learn")
     optimum = world.optimal_moves(start, goal)  # raises if goal is unreachable
     row_alpha = np.repeat(alphas, len(seeds))
     learner = make_learner(algorithm, world.n_states, 4, seeds * len(alphas), row_alpha, exploration, **hyper)

@@ -1,0 +1,165 @@
+"""Learners: reproducible per seed, reach the optimum within the documented budgets.
+
+Budgets and rates come from the 20-seed runs in docs/learning.md; each test runs a
+small pinned batch and asserts a bound with a margin stated beside it, so a learner
+that stops learning fails while ordinary seed-to-seed spread does not.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qubot_fleet.learning.learners import QRL, QRLGrover, make_learner, parse_algorithm
+from qubot_fleet.learning.train import converged_episode, greedy_lengths, greedy_path, train, train_batch
+from qubot_fleet.learning.world import World, load_world, parse_map
+
+# The second map, built here: a room whose only door is on its right-hand side, so a
+# learner must go around it; the shortest route from S to G is 8 moves.
+SECOND_MAP = """\
+# test map: room with one door
+.......
+.#####.
+.#G..#.
+.###.#.
+S......
+"""
+
+
+@pytest.fixture(scope="module")
+def rooms() -> World:
+    return load_world("rooms_with_corridor")
+
+
+@pytest.fixture(scope="module")
+def second() -> World:
+    world = parse_map(SECOND_MAP, "room_with_door")
+    assert world.optimal_moves() == 8
+    return world
+
+
+ALL = ["qrl", "qrl-grover", "q-learning", "q-learning-softmax", "sarsa", "sarsa-softmax"]
+
+
+@pytest.mark.parametrize("algorithm", ALL)
+def test_a_seed_is_the_same_alone_or_in_a_batch(second: World, algorithm: str) -> None:
+    batch = train_batch(second, algorithm, 6, 0.2, [4, 9, 13], max_steps=200)
+    alone = train(second, algorithm, 6, 0.2, seed=9, max_steps=200)
+    assert alone.curve == [int(x) for x in batch.steps[1]]
+    assert np.allclose(alone.values, batch.values[1]) and np.allclose(alone.table, batch.table[1])
+    # and seeds differ from one another (the streams are not shared)
+    assert not np.array_equal(batch.steps[0], batch.steps[2])
+
+
+# Shipped map: (algorithm, alpha, pinned seeds, episode budget).  From the 20-seed,
+# 400-episode runs in docs/learning.md (a seed's run is the same alone or in a batch):
+#   qrl 0.2: seeds 0, 1, 2 settle after 179, 188, 169 episodes -> budget 250 (margin 62)
+#   q-learning 0.1: seeds 2, 3, 4 after 59, 45, 45 -> budget 100 (margin 41)
+#   q-learning-softmax 0.1: seeds 0, 2, 3 after 32, 22, 25 -> budget 60 (margin 28)
+#   sarsa-softmax 0.5: seeds 0, 1, 4 after 81, 74, 68 -> budget 120 (margin 39)
+# sarsa with epsilon-greedy and qrl-grover do not settle on this map with the default
+# rewards (documented); they are checked on the second map and by their mechanism.
+SHIPPED_BUDGETS = [
+    ("qrl", 0.2, [0, 1, 2], 250),
+    ("q-learning", 0.1, [2, 3, 4], 100),
+    ("q-learning-softmax", 0.1, [0, 2, 3], 60),
+    ("sarsa-softmax", 0.5, [0, 1, 4], 120),
+]
+
+
+# A few seconds of CPU each; the timeout is generous only because a loaded shared
+# machine can stretch wall time many times over.
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("algorithm, alpha, seeds, budget", SHIPPED_BUDGETS)
+def test_reaches_the_24_move_optimum_on_the_shipped_map(rooms: World, algorithm: str, alpha: float, seeds: list[int], budget: int) -> None:
+    res = train_batch(rooms, algorithm, budget, alpha, seeds=seeds)
+    conv = res.converged()
+    assert res.optimum == 24
+    assert all(c is not None for c in conv), conv
+    for i in range(len(conv)):
+        path = greedy_path(rooms, res.table[i])  # the greedy policy really walks 24 moves to G
+        assert path is not None and len(path) - 1 == 24
+        assert path[0] == rooms.start and path[-1] == rooms.goal
+    # qrl at alpha = 0.20 is the paper's "does not converge" case; docs/learning.md
+    # reports that with these rewards it converges (20/20 seeds): this is that claim.
+
+
+def test_a_sweep_row_is_the_same_as_its_own_run(second: World) -> None:
+    from qubot_fleet.learning.train import train_sweep
+
+    rows = train_sweep(second, "q-learning-softmax", 8, [0.05, 0.5], seeds=[3], max_steps=200)
+    alone = train_batch(second, "q-learning-softmax", 8, 0.5, seeds=[3], max_steps=200)
+    assert np.array_equal(rows[1].steps, alone.steps) and np.allclose(rows[1].table, alone.table)
+    assert not np.allclose(rows[0].table, rows[1].table)  # alpha really is per row
+
+
+@pytest.mark.parametrize("algorithm", ["qrl", "q-learning", "q-learning-softmax", "sarsa", "sarsa-softmax"])
+def test_reaches_the_optimum_on_a_second_map(second: World, algorithm: str) -> None:
+    res = train_batch(second, algorithm, 150, 0.2 if algorithm == "qrl" else 0.5, seeds=range(4), max_steps=500)
+    conv = res.converged()
+    # Margin: on this small map every seed settles well inside 150 episodes; ask for 3 of 4.
+    assert sum(c is not None for c in conv) >= 3, conv
+    assert all(g == 8 for g in res.greedy[:, -1] if g >= 0)
+
+
+def test_qrl_grover_update_is_one_grover_iteration(second: World) -> None:
+    """With 4 actions one iteration from uniform makes the chosen action certain, and a
+    second one on the same action rotates past it back to uniform probabilities: the
+    over-rotation docs/learning.md blames for qrl-grover not settling."""
+    learner = QRLGrover(second.n_states, 4, seeds=[0], alpha=0.5, k=0.05)
+    idx, s = np.array([0]), np.array([7])
+    big = np.array([40.0])  # k * (r + V) = 2 -> capped at L = 1
+    learner.update(idx, s, np.array([2]), big, np.array([8]), np.array([False]))
+    assert learner.table()[0, 7] == pytest.approx([0, 0, 1, 0], abs=1e-12)
+    learner.update(idx, s, np.array([2]), big, np.array([8]), np.array([False]))
+    assert learner.table()[0, 7] == pytest.approx([0.25] * 4, abs=1e-12)
+    small = np.array([5.0])  # k * (r + V) < 1 -> L = 0, no change
+    before = learner.table()[0, 7].copy()
+    learner.update(idx, s, np.array([1]), small, np.array([8]), np.array([False]))
+    assert np.allclose(learner.table()[0, 7], before)
+
+
+def test_qrl_grover_does_not_settle_on_the_shipped_map(rooms: World) -> None:
+    res = train_batch(rooms, "qrl-grover", 25, 0.1, seeds=range(3))
+    assert all(c is None for c in res.converged())  # observed 0/20 within 400 episodes
+    assert res.amplitudes is not None
+    assert np.allclose(np.sum(res.amplitudes**2, axis=-1), 1.0)
+
+
+def test_qrl_update_is_the_papers_rule() -> None:
+    q = QRL(3, 4, seeds=[0], alpha=0.5, gamma=0.9, lam=0.1)
+    q.V[0, 1] = 2.0
+    q.update(np.array([0]), np.array([0]), np.array([3]), np.array([1.0]), np.array([1]), np.array([False]))
+    assert q.V[0, 0] == pytest.approx(0.5 * (1.0 + 0.9 * 2.0))
+    c = np.full(4, 0.5)
+    c[3] *= np.exp(0.1 * (1.0 + 2.0))
+    c /= np.linalg.norm(c)
+    assert np.allclose(q.amplitudes()[0, 0], c)
+    # Log space: a huge reward neither overflows nor loses normalisation.
+    q.update(np.array([0]), np.array([0]), np.array([1]), np.array([1e6]), np.array([1]), np.array([False]))
+    p = q.table()[0, 0]
+    assert np.all(np.isfinite(p)) and p.sum() == pytest.approx(1.0) and p[1] == pytest.approx(1.0)
+
+
+def test_helpers_and_errors(rooms: World) -> None:
+    assert converged_episode(np.array([-1, 30, 24, 24]), 24) == 3
+    assert converged_episode(np.array([24, 24, 30]), 24) is None
+    assert converged_episode(np.array([24, 24]), 24) == 1
+    # greedy_lengths on the BFS policy gives the BFS distance.
+    dist = rooms.distances_to()
+    policy = np.zeros((1, rooms.n_states), dtype=np.int64)
+    for s in range(rooms.n_states):
+        nxt = rooms.transitions[s]
+        policy[0, s] = int(np.argmin([dist[rooms.cell(x)] for x in nxt]))
+    assert greedy_lengths(rooms, policy, rooms.index(rooms.start), rooms.index(rooms.goal))[0] == 24
+    assert greedy_lengths(rooms, np.zeros_like(policy), rooms.index(rooms.start), rooms.index(rooms.goal))[0] == -1
+    assert parse_algorithm("sarsa-softmax") == ("sarsa", "softmax")
+    assert parse_algorithm("q-learning") == ("q-learning", "epsilon")
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        make_learner("dqn", 4, 4, [0], 0.1)
+    with pytest.raises(ValueError, match="alpha"):
+        make_learner("qrl", 4, 4, [0], 1.5)
+    with pytest.raises(ValueError, match="no hyperparameter"):
+        make_learner("qrl", 4, 4, [0], 0.1, epsilon=0.2)
+    with pytest.raises(ValueError, match="blocked"):
+        train(rooms, "qrl", 1, 0.1, start=(1, 1))
