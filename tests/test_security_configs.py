@@ -65,6 +65,15 @@ def test_reissuing_keeps_the_ca_and_the_passwords(certs: Path) -> None:
     assert "qubot-q02" in sec.read_passwords(certs)
 
 
+def test_a_broken_certificate_folder_is_named(tmp_path: Path) -> None:
+    (tmp_path / "ca.pem").write_text("not a certificate")
+    with pytest.raises(sec.SecurityError, match="ca.key is not"):
+        sec.make_certs(tmp_path, ["cli"])
+    (tmp_path / "ca.key").write_text("not a key")
+    with pytest.raises(sec.SecurityError, match="cannot read the CA"):
+        sec.make_certs(tmp_path, ["cli"])
+
+
 def test_every_rendered_config_is_accepted_by_zenoh(certs: Path, tmp_path: Path) -> None:
     router = sec.router_config(certs, ["tls/127.0.0.1:7447"], ["tls/192.0.2.11:7447"], fleet="f1",
                                qubots=["q01"], routers=["router-beta"])

@@ -71,9 +71,15 @@ def make_certs(
             f.write(data)
 
     ca_cert_path, ca_key_path = out / CA_CERT, out / CA_KEY
-    if ca_cert_path.exists() and ca_key_path.exists():
-        ca_cert = x509.load_pem_x509_certificate(ca_cert_path.read_bytes())
-        ca_key = serialization.load_pem_private_key(ca_key_path.read_bytes(), None)
+    if ca_cert_path.exists() != ca_key_path.exists():
+        have, lack = (ca_cert_path, ca_key_path) if ca_cert_path.exists() else (ca_key_path, ca_cert_path)
+        raise SecurityError(f"{have} is there but {lack} is not: restore it, or use an empty folder for a new CA")
+    if ca_cert_path.exists():
+        try:
+            ca_cert = x509.load_pem_x509_certificate(ca_cert_path.read_bytes())
+            ca_key = serialization.load_pem_private_key(ca_key_path.read_bytes(), None)
+        except (ValueError, TypeError) as exc:
+            raise SecurityError(f"cannot read the CA in {out}: {exc}") from None
     else:
         ca_key = ec.generate_private_key(ec.SECP256R1())
         ca_name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "qubot-fleet CA")])
@@ -135,7 +141,7 @@ def make_certs(
 
     if passwords:
         pw_path = out / PASSWORDS_FILE
-        known: dict[str, str] = json.loads(pw_path.read_text()) if pw_path.exists() else {}
+        known: dict[str, str] = read_passwords(out) if pw_path.exists() else {}
         for name in names:
             known.setdefault(name, secrets.token_urlsafe(18))
         _write_private(pw_path, json.dumps(known, indent=2, sort_keys=True) + "\n")
