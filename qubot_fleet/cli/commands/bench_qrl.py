@@ -48,17 +48,20 @@ def run(args: argparse.Namespace) -> int:
     print(machine_line(), flush=True)
     seeds = list(range(args.seeds))
     say(f"bench qrl: {world.name} ({world.rows}x{world.cols}), {args.seeds} seeds x {args.episodes} episodes")
-    walk = random_walk_steps_per_s(world, args.seeds, args.walk_steps)
-    say(f"yardstick: random walk, {args.seeds} walkers: {walk:,.0f} steps/s")
     rows = []
+    walks = []
     for name in args.algorithms:
+        # the yardstick right before each learner: on a shared machine the load moves
+        walk = random_walk_steps_per_s(world, args.seeds, args.walk_steps)
+        walks.append(walk)
         bar = Progress(f"  {name}")
         r = learner_rate(world, name, seeds, args.episodes, args.alpha, args.max_steps,
-                         progress=lambda e, n: bar.update(f"episode {e}/{n}"))
+                         progress=lambda e, n: bar.update(f"{e}/{n} episodes (all seeds)"))
         bar.done(f"{r.episodes_per_s:,.0f} episodes/s")
-        rows.append([name, r.seeds, r.episodes, r.seconds, r.episodes_per_s, r.steps_per_s,
+        rows.append([name, r.seeds, r.episodes, r.seconds, r.episodes_per_s, r.steps_per_s, walk,
                      r.steps_per_s / walk, r.final_mean_steps, f"{r.converged}/{r.seeds}"])
-    print(f"machine yardstick: random walk {walk:,.0f} steps/s ({args.seeds} walkers, numpy)")
-    print(table(["learner", "seeds", "episodes", "seconds", "episodes/s", "steps/s", "x walk", "last ep steps",
-                 "converged"], rows))
+    print(f"yardstick: random walk, {args.seeds} walkers, no learner: {min(walks):,.0f}-{max(walks):,.0f} steps/s "
+          f"(measured before each learner, same run)")
+    print(table(["learner", "seeds", "episodes", "seconds", "episodes/s", "steps/s", "walk steps/s", "x walk",
+                 "last ep steps", "converged"], rows))
     return 0
