@@ -19,5 +19,14 @@ def run(args: argparse.Namespace) -> int:
     from qubot_fleet.nodes.lifecycle import StopFlag
     from qubot_fleet.nodes.router import run_router
 
+    import zenoh
+
+    from qubot_fleet.cli import CliError
+
     opts = options_from_args(args)
-    return run_router(opts, StopFlag())
+    try:
+        return run_router(opts, StopFlag())
+    except FileNotFoundError as exc:
+        raise CliError(str(exc)) from None
+    except zenoh.ZError as exc:  # e.g. a port in use, a TLS file missing: zenoh says which
+        raise CliError(f"router cannot start: {str(exc).split(' at /')[0]}") from None
