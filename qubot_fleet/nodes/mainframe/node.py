@@ -111,32 +111,40 @@ class Mainframe:
                 self._publish_state()
 
     def close(self) -> None:
+        """Stop serving: token first (others see the mainframe go), then the servers and
+        subscriptions, the mainframe's own queries, and last the ledger."""
         if self._closed:
             return
         self._closed = True
         if self._token is not None:
             self._token.undeclare()
+        self._refuse_waiting()  # handlers blocked on the loop get an answer now
         for server in self._servers:
             server.close()
         for sub in self._subs:
             try:
                 sub.undeclare()
-            except Exception:
+            except Exception:  # already gone with its session
                 pass
         self._pool.shutdown(wait=True, cancel_futures=True)
-        while True:  # answer whoever still waits, so no handler thread hangs
+        self._refuse_waiting()
+        self.ledger.close()
+
+    def _refuse_waiting(self) -> None:
+        while True:
             try:
                 item = self._events.get_nowait()
             except queue.Empty:
-                break
+                return
             fut = item[-1]
             if isinstance(fut, cf.Future) and not fut.done():
                 fut.set_exception(rpc.RequestError("shutting-down", "the mainframe is stopping"))
-        self.ledger.close()
 
     # ---- queries the mainframe answers (QueryServer threads) ----------------------------
 
     def _ask(self, *item: Any) -> Any:
+        if self._closed:
+            raise rpc.RequestError("shutting-down", "the mainframe is stopping")
         fut: cf.Future[Any] = cf.Future()
         self._events.put((*item, fut))
         try:
