@@ -129,3 +129,18 @@ def test_the_shipped_templates_are_what_the_renderer_writes() -> None:
         assert (shipped / fname).read_text() == text, (
             f"deploy/security/{fname} is stale: run `qubot-fleet deploy configs --templates --out deploy/security`")
         zenoh.Config.from_file(str(shipped / fname))  # keys checked; files are placeholders
+
+
+def test_a_router_whose_certificate_is_gone_says_so_in_one_line(certs: Path, tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from conftest import free_port
+
+    conf = sec.router_config(certs, [sec.tls_endpoint("127.0.0.1", free_port())], qubots=["q01"])
+    conf["transport"]["link"]["tls"]["listen_certificate"] = str(tmp_path / "gone.pem")
+    path = sec.write_config(tmp_path / "router.json5", conf)
+    r = subprocess.run([sys.executable, "-m", "qubot_fleet", "router", "-c", str(path)],
+                       capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert r.returncode == 2 and "TLS certificate file" in r.stderr, r.stderr
+    assert len([line for line in r.stderr.splitlines() if "error" in line.lower()]) == 1, r.stderr
