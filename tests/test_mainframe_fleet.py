@@ -228,8 +228,12 @@ def test_bad_input_is_refused_counted_and_does_not_stop_the_mainframe(fleet: Fle
     assert replies and replies[0].error is not None and replies[0].error.error == "empty"
     bad = list(fleet.session.get(KEYS.mainframe_submit, payload=b'{"request_id": "x", "kind": "fly"}', timeout=3))
     assert bad and bad[0].err is not None
-    replies = rpc.query(fleet.session, KEYS.mainframe_tasks + "?state=sleeping", m.TaskList, timeout=3)
-    assert replies[0].error is not None and replies[0].error.error == "bad-parameter"
+    for params in ("state=sleeping", "limit=0", "colour=red"):
+        replies = rpc.query(fleet.session, KEYS.mainframe_tasks + "?" + params, m.TaskList, timeout=3)
+        assert replies[0].error is not None and replies[0].error.error == "bad-parameter", params
+    latest = rpc.call(fleet.session, KEYS.mainframe_tasks + "?state=completed;limit=2", m.TaskList, timeout=3)
+    everything = rpc.call(fleet.session, KEYS.mainframe_tasks + "?state=completed", m.TaskList, timeout=3)
+    assert [t.task_id for t in latest.tasks] == [t.task_id for t in everything.tasks][-2:]
     fleet.session.put(KEYS.qubot_event("q02"), b"not json")
     time.sleep(1.2)
     states: list[m.MainframeState] = []

@@ -102,11 +102,12 @@ class FleetClient:
 
         return self.call(self.keys.mainframe_submit, TaskRecord, request)
 
-    def list(self, state: str | None = None) -> Any:
+    def list(self, state: str | None = None, limit: int | None = None) -> Any:
         from qubot_fleet.messages import TaskList
 
-        selector = self.keys.mainframe_tasks + (f"?state={state}" if state else "")
-        return self.call(selector, TaskList)
+        params = [f"state={state}"] if state else []
+        params += [f"limit={limit}"] if limit else []
+        return self.call(self.keys.mainframe_tasks + ("?" + ";".join(params) if params else ""), TaskList)
 
     def get(self, task_id: str) -> Any:
         from qubot_fleet.messages import TaskRecord

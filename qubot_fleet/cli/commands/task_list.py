@@ -14,14 +14,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.client import add_client_arguments
 
     parser.add_argument("--state", choices=STATES, default=None, help="only tasks in this state")
+    parser.add_argument("--limit", type=int, default=500, metavar="N", help="the latest N tasks (default: 500)")
     add_client_arguments(parser, json_help="print one JSON TaskList object")
 
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli.client import FleetClient, ago, print_json, short, table
 
+    from qubot_fleet.cli import CliError
+
+    if not 1 <= args.limit <= 100_000:
+        raise CliError(f"--limit must be in 1..100000, got {args.limit}")
     with FleetClient(args) as client:
-        listing = client.list(args.state)
+        listing = client.list(args.state, args.limit)
     if args.json:
         print_json(listing)
         return 0
@@ -34,4 +39,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"no tasks{f' in state {args.state}' if args.state else ''}")
         return 0
     print(table(["TASK", "STATE", "KIND", "QUBOT", "PRIO", "ATT", "UPDATED", "PARAMS", "RESULT/ERROR"], rows))
+    if len(rows) >= args.limit:
+        print(f"(the latest {len(rows)}; --limit N for more)")
     return 0

@@ -21,7 +21,7 @@ from typing import Any, Callable
 from qubot_fleet import __version__
 from qubot_fleet import messages as m
 from qubot_fleet.mesh import rpc
-from qubot_fleet.mesh.codec import ENCODING, DecodeError, decode, decode_object, encode, to_bytes
+from qubot_fleet.mesh.codec import ENCODING, MAX_PAYLOAD, DecodeError, decode, decode_object, encode, to_bytes
 from qubot_fleet.mesh.keys import BadKey, Keys, parse_key
 from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
 from qubot_fleet.nodes.mainframe.dispatcher import Dispatcher, DispatcherConfig, UnknownTask
@@ -47,6 +47,20 @@ class MainframeOptions:
     assign_timeout_s: float = 1.0
     state_period_s: float = 1.0
     reply_timeout_s: float = 5.0
+
+
+LIST_LIMIT = 500
+
+
+def fit_listing(listing: m.TaskList) -> m.TaskList:
+    """Keep a TaskList under the contract's payload limit: drop histories first (`task show`
+    has them), then the oldest tasks."""
+    if len(encode(listing)) <= MAX_PAYLOAD:
+        return listing
+    tasks = [t.model_copy(update={"history": t.history[:1]}) for t in listing.tasks]
+    while tasks and len(encode(m.TaskList(tasks=tasks, stamp_ns=listing.stamp_ns))) > MAX_PAYLOAD:
+        tasks = tasks[len(tasks) // 4 or 1:]
+    return m.TaskList(tasks=tasks, stamp_ns=listing.stamp_ns)
 
 
 class Mainframe:
@@ -156,13 +170,18 @@ class Mainframe:
         return self._ask("submit", req.body)
 
     def _on_list(self, req: rpc.Request[Any]) -> m.TaskList:
+        """`tasks[?state=S][;limit=N]`: the latest N (default 500) tasks, oldest first."""
         state = req.parameters.get("state")
-        unknown = sorted(set(req.parameters) - {"state"})
+        unknown = sorted(set(req.parameters) - {"state", "limit"})
         if unknown:
-            raise rpc.RequestError("bad-parameter", f"unknown selector parameter(s): {', '.join(unknown)} (known: state)")
+            raise rpc.RequestError("bad-parameter", f"unknown selector parameter(s): {', '.join(unknown)} (known: state, limit)")
         if state is not None and state not in STATES:
             raise rpc.RequestError("bad-parameter", f"state={state!r} is not one of {', '.join(STATES)}")
-        return self._ask("list", state)
+        text = req.parameters.get("limit", str(LIST_LIMIT))
+        if not text.isdigit() or not 1 <= int(text) <= 100_000:
+            raise rpc.RequestError("bad-parameter", f"limit={text!r} is not a whole number in 1..100000")
+        listing: m.TaskList = self._ask("list", state, int(text))
+        return fit_listing(listing)
 
     def _task_id(self, key: str) -> str:
         parsed = parse_key(key)  # BadKey -> reply_err by the server
@@ -196,7 +215,8 @@ class Mainframe:
                         log.info("%s: repeated request %s answered with the existing task", rec.task_id, rec.request_id)
                     fut.set_result(rec.model_copy(deep=True))
                 elif kind == "list":
-                    fut.set_result(m.TaskList(tasks=[r.model_copy(deep=True) for r in d.list(item[1])], stamp_ns=now))
+                    latest = d.list(item[1])[-item[2]:]
+                    fut.set_result(m.TaskList(tasks=[r.model_copy(deep=True) for r in latest], stamp_ns=now))
                 elif kind == "get":
                     fut.set_result(d.get(item[1]).model_copy(deep=True))
                 else:
