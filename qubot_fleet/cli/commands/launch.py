@@ -52,10 +52,6 @@ def prepare(args: argparse.Namespace) -> tuple["FleetPlan", list["ProcessSpec"],
         raise CliError(f"--qubots must be between 0 and 256, not {args.qubots}")
     if args.rate <= 0 or args.rate > 1000:
         raise CliError(f"--rate must be in (0, 1000] Hz, not {args.rate:g}")
-    try:
-        world = load_world(args.map)
-    except (MapError, OSError, ValueError) as exc:
-        raise CliError(f"cannot load map {args.map!r}: {exc}") from None
     run_dir = Path(args.run_dir or Path("runs") / time.strftime("%Y%m%d-%H%M%S"))
     port = args.port or free_port()
     if port_in_use(port):
@@ -74,6 +70,10 @@ def prepare(args: argparse.Namespace) -> tuple["FleetPlan", list["ProcessSpec"],
             plan = apply_manifest(plan, args.manifest)
         except (OSError, ValueError) as exc:
             raise CliError(f"bad manifest {args.manifest}: {exc}") from None
+    try:
+        world = load_world(plan.world)  # after the manifest, which may name another world
+    except (MapError, OSError, ValueError) as exc:
+        raise CliError(f"cannot load map {plan.world!r}: {exc}") from None
     return plan, plan_processes(plan, world), run_dir
 
 
