@@ -250,7 +250,7 @@ def test_cancel_queued_and_underway() -> None:
     assert h.sends[-1].assignment.op == "cancel" and len([s for s in h.sends if s.assignment.op == "cancel"]) == 2
     h.ack(h.sends[-1])
     h.event(busy.task_id, "q01", 1, "canceled")
-    assert h.d.get(busy.task_id).state == "canceled"
+    assert h.d.get(busy.task_id).state == "canceled" and h.d.stats["stale-event"] == 0  # a confirmation
     again, actions = h.d.cancel(busy.task_id, h.now)  # final: nothing more happens
     assert again.state == "canceled" and not actions
     with pytest.raises(UnknownTask):

@@ -361,6 +361,9 @@ class Dispatcher:
             or self.holder(rec) != (ev.qubot, ev.attempt) or rec.attempts != ev.attempt
             or (rec.state == "queued" and ev.event != "completed")
         )
+        if rec is not None and rec.state == "canceled" and ev.event == "canceled" \
+                and self.holder(rec) == (ev.qubot, ev.attempt):
+            return [Note("info", f"{ev.task_id}: {ev.qubot} confirms the cancel")]  # expected, not stale
         if stale or rec is None:
             self.stats["stale-event"] += 1
             return [Note("info", f"stale {ev.event} event for {ev.task_id} attempt {ev.attempt} from {ev.qubot}")]
