@@ -35,8 +35,15 @@ CASES = [
 ]
 
 
+@pytest.mark.parametrize("small_path", [True, False], ids=["matmul", "views"])
 @pytest.mark.parametrize("gate,qubits", CASES, ids=lambda c: getattr(c, "label", str(c)))
-def test_gate_on_non_adjacent_qubits_matches_explicit_matrix(gate: G.Gate, qubits: tuple[int, ...]) -> None:
+def test_gate_on_non_adjacent_qubits_matches_explicit_matrix(
+    gate: G.Gate, qubits: tuple[int, ...], small_path: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from qubot_fleet.quantum import kernels
+
+    if not small_path:  # force the strided-view path large registers take
+        monkeypatch.setattr(kernels, "_SMALL", 0)
     n = 5
     rng = np.random.default_rng(11)
     sv = StateVector.random(n, rng)

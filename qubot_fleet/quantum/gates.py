@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from qubot_fleet.quantum.kernels import classify
+
 __all__ = [
     "Gate", "controlled", "H", "X", "Y", "Z", "S", "SDG", "T", "TDG", "I",
     "RX", "RY", "RZ", "PHASE", "CNOT", "CX", "CZ", "SWAP", "TOFFOLI", "CCX", "MCZ",
@@ -52,6 +54,7 @@ class Gate:
             raise ValueError(f"gate {self.name!r}: n_controls must be >= 0")
         m.setflags(write=False)
         object.__setattr__(self, "matrix", m)
+        object.__setattr__(self, "kind", classify(m))  # cached for the simulator kernel
 
     @property
     def n_targets(self) -> int:
@@ -64,7 +67,7 @@ class Gate:
 
     @property
     def is_diagonal(self) -> bool:
-        return bool(np.count_nonzero(self.matrix - np.diag(np.diag(self.matrix))) == 0)
+        return self.kind == "diag"  # type: ignore[attr-defined]
 
     @property
     def label(self) -> str:

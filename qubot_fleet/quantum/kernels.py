@@ -17,7 +17,18 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["apply_matrix_inplace"]
+__all__ = ["apply_matrix_inplace", "classify"]
+
+_SMALL = 1 << 12  # up to this many amplitudes per-call overhead, not bandwidth, dominates
+
+
+def classify(m: np.ndarray) -> str:
+    """'diag' (phases only), 'antidiag' (1-qubit swap with phases: X, Y) or 'general'."""
+    if np.count_nonzero(m - np.diag(np.diag(m))) == 0:
+        return "diag"
+    if m.shape == (2, 2) and m[0, 0] == 0 and m[1, 1] == 0:
+        return "antidiag"
+    return "general"
 
 
 def apply_matrix_inplace(
@@ -27,6 +38,7 @@ def apply_matrix_inplace(
     controls: Sequence[int],
     targets: Sequence[int],
     scratch: np.ndarray | None = None,
+    kind: str | None = None,
 ) -> None:
     """flat <- (controlled m on targets) flat, without any 2^n x 2^n matrix.
 
@@ -34,7 +46,10 @@ def apply_matrix_inplace(
     Qubits are assumed valid and distinct (callers check).  ``scratch`` (complex128,
     at least len(flat)/2 elements) is reused for the one temporary a 1-qubit gate
     needs: a fresh half-vector per gate costs more in page faults than the arithmetic.
+    ``kind`` is classify(m), passed by callers that cached it (Gate values do).
     """
+    if kind is None:
+        kind = classify(m)
     # Merge runs of untouched qubits into single axes: fewer, longer numpy loops.
     special = sorted({n - 1 - q for q in (*controls, *targets)})  # axes, most significant first
     shape: list[int] = []
@@ -58,6 +73,11 @@ def apply_matrix_inplace(
     t_axes = [free.index(axis_of[n - 1 - t]) for t in targets]
     k = len(targets)
     dim = 1 << k
+    if k == 1 and kind == "general" and flat.size <= _SMALL:
+        # small registers: one matmul over the target axis beats six ufunc calls
+        moved = np.moveaxis(view, t_axes[0], -2) if view.ndim > 1 else view
+        moved[...] = m @ moved if view.ndim > 1 else m @ moved
+        return
     slices = []
     for r in range(dim):
         idx: list[int | slice] = [slice(None)] * view.ndim
@@ -65,8 +85,8 @@ def apply_matrix_inplace(
             bit = (r >> (k - 1 - i)) & 1
             idx[a] = slice(bit, bit + 1)  # a slice keeps a view even when an int would not
         slices.append(view[tuple(idx)])
-    diag = np.diag(m)
-    if np.count_nonzero(m - np.diag(diag)) == 0:
+    if kind == "diag":
+        diag = np.diag(m)
         for r in range(dim):
             if diag[r] != 1:
                 slices[r] *= diag[r]
@@ -76,7 +96,7 @@ def apply_matrix_inplace(
             return scratch[: like.size].reshape(like.shape)
         return np.empty_like(like)
 
-    if k == 1 and m[0, 0] == 0 and m[1, 1] == 0:  # X, Y: a swap with phases
+    if kind == "antidiag":  # X, Y: a swap with phases
         s0 = temp(slices[0])
         np.copyto(s0, slices[0])
         slices[0][...] = slices[1]

@@ -19,7 +19,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from qubot_fleet.quantum.gates import PAULI, Gate, H, SDG
-from qubot_fleet.quantum.kernels import apply_matrix_inplace
+from qubot_fleet.quantum.kernels import apply_matrix_inplace, classify
 
 __all__ = ["StateVector", "fidelity", "MAX_DENSE_QUBITS"]
 
@@ -161,7 +161,7 @@ class StateVector:
         if len(qubits) != gate.n_qubits:
             raise ValueError(f"{gate.label} acts on {gate.n_qubits} qubits, got {len(qubits)}: {list(qubits)}")
         qs = self._check_qubits(qubits)
-        self._apply_matrix(gate.matrix, qs[: gate.n_controls], qs[gate.n_controls:])
+        self._apply_matrix(gate.matrix, qs[: gate.n_controls], qs[gate.n_controls:], gate.kind)  # type: ignore[attr-defined]
         return self
 
     def apply_all(self, gate: Gate, qubits: Iterable[int] | None = None) -> "StateVector":
@@ -198,7 +198,7 @@ class StateVector:
         single = isinstance(qubits, (int, np.integer))
         qs = self._check_qubits([int(qubits)] if single else qubits)
         probs = self.probabilities(qs)
-        outcome = int(rng.choice(probs.shape[0], p=probs / probs.sum()))
+        outcome = _draw(probs, rng)
         bits = tuple((outcome >> i) & 1 for i in range(len(qs)))
         self._project(dict(zip(qs, bits)), probs[outcome])
         return bits[0] if single else bits
@@ -259,10 +259,19 @@ class StateVector:
         self._psi[:] = 0
         tensor[tuple(idx)] = keep / math.sqrt(prob)
 
-    def _apply_matrix(self, m: np.ndarray, controls: Sequence[int], targets: Sequence[int]) -> None:
-        if self._scratch is None and not np.array_equal(m, np.diag(np.diag(m))):
-            self._scratch = np.empty(max(1, self._psi.size // 2), dtype=np.complex128)
-        apply_matrix_inplace(self._psi, self._n, m, controls, targets, self._scratch)
+    def _apply_matrix(self, m: np.ndarray, controls: Sequence[int], targets: Sequence[int], kind: str | None = None) -> None:
+        kind = classify(m) if kind is None else kind
+        if self._scratch is None and kind != "diag" and self._n > 12:  # small states: a temporary is cheap
+            self._scratch = np.empty(self._psi.size // 2, dtype=np.complex128)
+        apply_matrix_inplace(self._psi, self._n, m, controls, targets, self._scratch, kind)
+
+
+def _draw(probs: np.ndarray, rng: np.random.Generator) -> int:
+    """One index with probability probs[i]: the same draw as rng.choice(len, p=probs),
+    one uniform double through the normalised CDF, without choice's validation cost."""
+    cdf = np.cumsum(probs)
+    cdf /= cdf[-1]
+    return int(min(np.searchsorted(cdf, rng.random(), side="right"), probs.size - 1))
 
 
 def fidelity(a: StateVector | np.ndarray, b: StateVector | np.ndarray) -> float:
