@@ -287,6 +287,11 @@ def test_the_first_recording_is_finished_and_complete(fleet: Fleet) -> None:
         for _schema, channel, message in reader.iter_messages(topics=[KEYS.qubot_state(q) for q in QUBOTS]):
             seqs.setdefault(channel.topic, []).append(json.loads(message.data)["seq"])
     assert not channels_without_schema
+    topics = {c.topic for c in summary.channels.values()}
+    for q in QUBOTS:  # the conversation the mainframe sent is in the file, beside the samples
+        assert {f"{KEYS.qubot_bid(q)}/query", f"{KEYS.qubot_bid(q)}/reply",
+                f"{KEYS.qubot_assign(q)}/query", f"{KEYS.qubot_assign(q)}/reply"} <= topics
+    assert {f"{KEYS.mainframe_submit}/query", f"{KEYS.mainframe_submit}/reply", KEYS.mainframe_state} <= topics
     assert set(seqs) == {KEYS.qubot_state(q) for q in QUBOTS}
     for topic, got in seqs.items():
         assert got == list(range(got[0], got[0] + len(got))), f"gap in {topic}"
