@@ -35,6 +35,9 @@ def examples() -> list[m.Message]:
         m.LivelinessChange(key="qf/a/qubot/q01", kind="put", stamp_ns=t),
         m.MainframeState(seq=0, stamp_ns=t, fleet="a"),
         m.QcommMessage(sender="q01", receiver="q02", channel="bb84", session="s1", seq=0, stamp_ns=t),
+        m.QnetRequest(holder="q01", ops=[m.QnetOp(op="pair", peer="q02", count=2)]),
+        m.QnetReply(holder="q01", results=[m.QnetOpResult(handles=["h1.0"], peer_handles=["h1.1"])]),
+        m.QnetState(seq=0, stamp_ns=t, fleet="a", loss=0.0, depolarize=0.1),
     ]
 
 

@@ -296,6 +296,8 @@ class Bb84Responder(Responder):
     def _dispatch(self, key: tuple[str, str], s: "_BobSession | None", msg: Incoming, reply: Any, again: Any) -> None:
         body, ch = msg.body, msg.channel
         if ch == "qrx":
+            if body.get("proto", "bb84") != "bb84":
+                return  # qubits of another protocol
             if s is None:
                 n = int(body["n"])
                 if not 1 <= n <= 1_000_000:
