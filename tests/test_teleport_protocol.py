@@ -48,10 +48,14 @@ def test_keyed_peers_reject_bad_and_missing_macs_and_accept_good_ones(monkeypatc
     assert step.result["authenticated"] and step.result["reply_authenticated"] and step.result["fidelity"] > 0.999
 
 
-def test_superdense_coding_recovers_every_two_bit_message() -> None:
+@pytest.mark.parametrize("keyed", [False, True])
+def test_superdense_coding_recovers_every_two_bit_message(keyed: bool) -> None:
     from qubot_fleet.robot.tasks.comms_superdense import Superdense, SuperdenseResponder
 
     h = Harness(QuantumNetwork(np.random.default_rng(4)), {"dense.": SuperdenseResponder})
+    if keyed:  # with a QKD key between them the handles travel authenticated
+        for a, b in (("q01", "q02"), ("q02", "q01")):
+            keystore(h.robots[a]).put(b, "k1", b"key")
     msgs = [0, 1, 2, 3] * 3
     step = h.run("q01", Superdense(h.context("q01", "s1"), {"peer": "q02", "messages": msgs}))
     assert step.error is None, step.error

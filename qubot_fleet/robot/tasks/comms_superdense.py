@@ -9,7 +9,8 @@ The task's qubot is the sender (`Superdense`), the peer decodes (`SuperdenseResp
     peer   -> sender dense.done {decoded}
 
 The classical message carries only qubit handles, never the bits: the bits travel in
-the qubits.  Without noise every message is recovered.
+the qubits.  Like teleport's, these messages carry an HMAC under the peers' QKD key
+when they share one.  Without noise every message is recovered.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import time
 from typing import Any
 
 from qubot_fleet.robot.mqcu import Qubot
+from qubot_fleet.robot.tasks.comms_teleport import accept, signed
 from qubot_fleet.robot.tasks.base import Estimate, Executor, Incoming, Outgoing, Responder, Step, TaskContext
 
 __all__ = ["Superdense", "SuperdenseResponder"]
@@ -88,10 +90,13 @@ class Superdense(Executor):
                 lost = body["results"][-1]["lost"]
                 self.lost = sum(bool(x) for x in lost)
                 pairs = [[a, b] for a, b, gone in zip(self.mine, self.theirs, lost) if not gone]
-                self._out(Outgoing(self.peer, "dense.pairs", self.ctx.task_id, {"pairs": pairs, "lost": lost}))
+                self._out(signed(self.ctx.robot, self.ctx.qubot_id, self.peer, "dense.pairs", self.ctx.task_id,
+                                 {"pairs": pairs, "lost": lost}))
                 self.phase = "sent"
             return None
         if msg.sender == self.peer and msg.channel == "dense.done" and self.phase == "sent":
+            if not accept(self.ctx.robot, self.ctx.qubot_id, msg)[0]:
+                return None
             if body.get("error"):
                 return Step.fail(f"peer {self.peer}: {body['error']}")
             lost = self.last_sent.body["lost"] if self.last_sent else []
@@ -115,6 +120,8 @@ class SuperdenseResponder(Responder):
     def handle(self, message: Incoming, outbox: list[Outgoing]) -> None:
         memo = (message.sender, message.session)
         if message.channel == "dense.pairs":
+            if not accept(self.robot, self.qubot_id, message)[0]:
+                return
             if memo in self.answered:
                 outbox.append(self.answered[memo])
                 return
@@ -143,7 +150,7 @@ class SuperdenseResponder(Responder):
             else:
                 bits = [r["bits"] for r in message.body["results"] if r.get("bits")]
                 body = {"decoded": [2 * b1 + b2 for b1, b2 in bits]}
-            self.answered[(sender, session)] = Outgoing(sender, "dense.done", session, body)
+            self.answered[(sender, session)] = signed(self.robot, self.qubot_id, sender, "dense.done", session, body)
             while len(self.answered) > 1000:
                 self.answered.pop(next(iter(self.answered)))
             outbox.append(self.answered[(sender, session)])
