@@ -54,8 +54,9 @@ __all__ = [
 ALGORITHMS: tuple[str, ...] = ("qrl", "qrl-grover", "q-learning", "sarsa")
 EXPLORATIONS: tuple[str, ...] = ("epsilon", "softmax")
 
-# Defaults per algorithm (alpha is always passed explicitly).  Chosen once on the
-# shipped map by the sweep in docs/learning.md; the same for every seed and map.
+# Defaults per algorithm (alpha is always passed explicitly); the same for every seed
+# and map.  lam = 0.05 beat 0.01 and 0.3 on the shipped map (docs/learning.md); k,
+# epsilon and tau are common textbook-scale values, not tuned.
 DEFAULT_HYPER: dict[str, dict[str, float]] = {
     "qrl": {"gamma": 0.99, "lam": 0.05},
     "qrl-grover": {"gamma": 0.99, "k": 0.05},
