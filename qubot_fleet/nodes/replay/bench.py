@@ -3,7 +3,7 @@
 Why this baseline: the bare loop (`for _ in make_reader(f).iter_messages()`, log-time
 order, as ours) is what any reader of the file must at least do, so the ratio says what
 our reader adds or saves. The same loop in file order is shown too, for reference.
-Measured in one run on the same file, best of `repeat` passes each.
+Measured in one run on the same file, best of `repeat` rounds.
 """
 
 from __future__ import annotations
@@ -78,17 +78,18 @@ CASES: list[tuple[str, Callable[[str], int]]] = [
 
 
 def measure(path: str, repeat: int = 3, progress: Callable[[str], None] | None = None) -> list[Run]:
-    runs = []
-    for name, fn in CASES:
-        best, count = float("inf"), 0
-        for i in range(repeat):
+    """Best of `repeat` per reader, the readers taking turns within each round, so a
+    change in machine load hits all of them alike rather than one."""
+    best = {name: float("inf") for name, _ in CASES}
+    counts = {name: 0 for name, _ in CASES}
+    for i in range(repeat):
+        for name, fn in CASES:
             if progress:
-                progress(f"{name}: pass {i + 1}/{repeat}")
+                progress(f"round {i + 1}/{repeat}: {name}")
             t0 = time.perf_counter()
-            count = fn(path)
-            best = min(best, time.perf_counter() - t0)
-        runs.append(Run(name, count, best))
-    return runs
+            counts[name] = fn(path)
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return [Run(name, counts[name], best[name]) for name, _ in CASES]
 
 
 def render(runs: list[Run], size: int) -> str:

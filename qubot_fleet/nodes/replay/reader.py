@@ -24,6 +24,11 @@ from mcap.records import Channel, Message, Metadata, Schema
 from qubot_fleet.nodes.recorder.channels import MODELS_BY_SCHEMA
 from qubot_fleet.nodes.replay.scan import MAGIC, ChunkStart, Scanner, ScanEnd
 
+try:  # optional accelerator: several times faster JSON parsing when installed
+    from orjson import loads as _loads
+except ImportError:  # pragma: no cover - depends on the environment
+    _loads = json.loads
+
 REORDER_WINDOW = 50_000  # most messages held back to put a linear scan into log-time order
 
 
@@ -88,8 +93,12 @@ class Item(NamedTuple):
         if not self.channel.json:
             return None
         try:
+            return _loads(self.data)
+        except (ValueError, UnicodeDecodeError):  # orjson's error is a ValueError too
+            pass
+        try:  # what orjson refuses and the stdlib reads: NaN, huge integers
             return json.loads(self.data)
-        except (ValueError, UnicodeDecodeError):
+        except (ValueError, UnicodeDecodeError, RecursionError):
             return None
 
 
