@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     from qubot_fleet.mesh.session import options_from_args
     from qubot_fleet.nodes.lifecycle import StopFlag
     from qubot_fleet.nodes.mainframe.ledger import LedgerError
-    from qubot_fleet.nodes.mainframe.node import run_mainframe
+    from qubot_fleet.nodes.mainframe.process import run_mainframe
 
     opts = build_options(args)
     stop = StopFlag()

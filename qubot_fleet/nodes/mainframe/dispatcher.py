@@ -55,7 +55,7 @@ from qubot_fleet.messages import (
     TaskTransition,
 )
 from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
-from qubot_fleet.nodes.mainframe.books import DispatcherConfig, QubotView, UnknownTask, PendingSend
+from qubot_fleet.nodes.mainframe.books import DispatcherConfig, PendingSend, QubotView, UnknownTask, holder, pinned
 
 __all__ = ["Dispatcher", "DispatcherConfig", "QubotView", "UnknownTask"]
 
@@ -129,12 +129,8 @@ class Dispatcher:
         self._add(rec)
         return rec, True, [PublishRecord(rec.model_copy(deep=True))] + self.tick(now)
 
-    @staticmethod
-    def pinned(rec: TaskRecord) -> str | None:
-        """The qubot a task is pinned to. TaskRecord has no field for it, so the pin lives in
-        the first history entry's `qubot`, and survives the ledger with the record."""
-        first = rec.history[0] if rec.history else None
-        return first.qubot if first is not None and first.state == "queued" else None
+    pinned = staticmethod(pinned)
+    holder = staticmethod(holder)
 
     def cancel(self, task_id: str, now: int) -> tuple[TaskRecord, list[Action]]:
         rec = self.get(task_id)
@@ -341,14 +337,6 @@ class Dispatcher:
         return [self._transition(rec, "queued", now, f"{reason}; requeued for attempt {rec.attempts + 1}")]
 
     # ---- the qubots' reports --------------------------------------------------------
-
-    @staticmethod
-    def holder(rec: TaskRecord) -> tuple[str | None, int]:
-        """Who holds the record's current attempt: the qubot of its last award."""
-        for step in reversed(rec.history):
-            if step.state == "assigned":
-                return step.qubot, step.attempt
-        return None, 0
 
     def task_event(self, ev: TaskEvent, now: int) -> list[Action]:
         view = self._view(ev.qubot)

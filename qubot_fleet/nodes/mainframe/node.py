@@ -18,7 +18,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from qubot_fleet import __version__
 from qubot_fleet import messages as m
 from qubot_fleet.mesh import rpc
 from qubot_fleet.mesh.codec import ENCODING, MAX_PAYLOAD, DecodeError, decode, decode_object, encode, to_bytes
@@ -379,51 +378,3 @@ class Mainframe:
     def _publish_state(self) -> None:
         rpc.publish(self.session, self.keys.mainframe_state, self.state())
         self._seq += 1
-
-
-def metadata(opts: MainframeOptions) -> dict[str, str]:
-    """What the recording's metadata record says about this mainframe."""
-    return {
-        "fleet": opts.fleet, "qubot_fleet_version": __version__, "contract_version": str(m.CONTRACT_VERSION),
-        "db": str(opts.db), "max_attempts": str(opts.dispatch.max_attempts),
-        "bid_window_s": f"{opts.dispatch.bid_window_s:g}",
-        "world": getattr(opts.world, "name", "") or "",
-    }
-
-
-def run_mainframe(opts: MainframeOptions, mesh: Any, stop: Any, ready: Callable[[], None] | None = None) -> int:
-    """Open a session, serve until `stop` is set (SIGINT/SIGTERM with a StopFlag), finish
-    the recording and the ledger. `mesh` is a MeshOptions (or argparse Namespace)."""
-    from qubot_fleet.mesh.session import open_session
-    from qubot_fleet.nodes.lifecycle import init_zenoh_logging
-
-    init_zenoh_logging()
-    with open_session(mesh) as session:
-        recorder = subscriber = None
-        if opts.record:
-            from qubot_fleet.nodes.recorder import Recorder, RecordingSubscriber
-
-            recorder = Recorder(opts.record, opts.fleet, metadata(opts), world=opts.world,
-                                split_size=opts.split_size, split_duration=opts.split_duration)
-        node = Mainframe(session, opts, recorder)
-        try:
-            if recorder is not None:
-                subscriber = RecordingSubscriber(session, recorder, opts.fleet)
-
-            def announce() -> None:
-                log.info("mainframe for fleet %r up: ledger %s%s", opts.fleet, opts.db,
-                         f", recording {opts.record}" if opts.record else "")
-                print("mainframe ready", flush=True)
-                if ready is not None:
-                    ready()
-
-            node.run(stop, announce)
-            log.info("mainframe stopping on %s", getattr(stop, "signal_name", None) or "request")
-        finally:
-            node.close()
-            if subscriber is not None:
-                subscriber.close()
-            if recorder is not None:
-                recorder.close()
-                log.info("recording finished: %s", opts.record)
-    return 0
