@@ -27,8 +27,8 @@ def test_bench_dispatch_smoke(tmp_path) -> None:
     assert "bench dispatch:" in out.stderr  # progress lines
 
 
-def test_bench_dispatch_rejects_bad_tasks() -> None:
-    out = subprocess.run([sys.executable, "-m", "qubot_fleet", "bench", "dispatch", "--tasks", "0"],
-                         capture_output=True, text=True, timeout=30)
-    assert out.returncode == 2
-    assert "--tasks" in out.stderr
+def test_bench_dispatch_rejects_bad_tasks(capsys) -> None:
+    from qubot_fleet.cli import main
+
+    assert main(["bench", "dispatch", "--tasks", "0"]) == 2  # refused before any process starts
+    assert "--tasks" in capsys.readouterr().err

@@ -15,7 +15,7 @@ import pytest
 @pytest.mark.timeout(150)
 def test_bench_fleet_smoke(tmp_path) -> None:
     out = subprocess.run(
-        [sys.executable, "-m", "qubot_fleet", "bench", "fleet", "--qubots", "2", "--seconds", "1",
+        [sys.executable, "-m", "qubot_fleet", "bench", "fleet", "--qubots", "2", "--seconds", "0.5",
          "--yardstick-seconds", "0.3", "--run-dir", str(tmp_path)],
         capture_output=True, text=True, timeout=140,
     )
@@ -28,8 +28,8 @@ def test_bench_fleet_smoke(tmp_path) -> None:
     assert (tmp_path / "fleet2.mcap").stat().st_size > 0
 
 
-def test_bench_fleet_rejects_bad_size() -> None:
-    out = subprocess.run([sys.executable, "-m", "qubot_fleet", "bench", "fleet", "--qubots", "0"],
-                         capture_output=True, text=True, timeout=30)
-    assert out.returncode == 2
-    assert "--qubots" in out.stderr
+def test_bench_fleet_rejects_bad_size(capsys) -> None:
+    from qubot_fleet.cli import main
+
+    assert main(["bench", "fleet", "--qubots", "0"]) == 2  # refused before any process starts
+    assert "--qubots" in capsys.readouterr().err

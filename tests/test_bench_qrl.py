@@ -23,8 +23,8 @@ def test_bench_qrl_smoke() -> None:
     assert "episode" in out.stderr  # the progress line
 
 
-def test_bench_qrl_rejects_bad_algorithm() -> None:
-    out = subprocess.run([sys.executable, "-m", "qubot_fleet", "bench", "qrl", "--algorithms", "nope"],
-                         capture_output=True, text=True, timeout=30)
-    assert out.returncode == 2
-    assert "nope" in out.stderr
+def test_bench_qrl_rejects_bad_algorithm(capsys) -> None:
+    from qubot_fleet.cli import main
+
+    assert main(["bench", "qrl", "--algorithms", "nope"]) == 2
+    assert "nope" in capsys.readouterr().err

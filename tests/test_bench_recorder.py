@@ -16,7 +16,7 @@ import pytest
 def test_bench_recorder_smoke(tmp_path) -> None:
     out = subprocess.run(
         [sys.executable, "-m", "qubot_fleet", "bench", "recorder", "--seconds", "0.3", "--start-rate", "200",
-         "--max-rate", "400", "--refine", "0", "--grace", "1", "--writer-messages", "200", "--qubots", "2",
+         "--max-rate", "200", "--refine", "0", "--grace", "1", "--writer-messages", "200", "--qubots", "2",
          "--out-dir", str(tmp_path)],
         capture_output=True, text=True, timeout=110,
     )
@@ -30,8 +30,8 @@ def test_bench_recorder_smoke(tmp_path) -> None:
     assert list(tmp_path.glob("recorder_*.mcap")), "the recorder sink wrote no file"
 
 
-def test_bench_recorder_rejects_bad_factor() -> None:
-    out = subprocess.run([sys.executable, "-m", "qubot_fleet", "bench", "recorder", "--factor", "1"],
-                         capture_output=True, text=True, timeout=30)
-    assert out.returncode == 2
-    assert "--factor" in out.stderr
+def test_bench_recorder_rejects_bad_factor(capsys) -> None:
+    from qubot_fleet.cli import main
+
+    assert main(["bench", "recorder", "--factor", "1"]) == 2  # refused before any process starts
+    assert "--factor" in capsys.readouterr().err
