@@ -1,7 +1,7 @@
 """Kill the router and start it again on the same port: the fleet reconnects by itself.
 
-The qubots and the mainframe run in client mode here, so every message goes through
-the router (peers would also gossip direct links to each other and hide the outage).
+The layout is `launch`'s: the qubots are zenoh clients of the router (so everything
+they say goes through it), the mainframe is a peer that connects to it.
 After the restart nobody is restarted or told anything: the qubots' tokens come back,
 the mainframe lists them again, a task submitted after the restart completes, and each
 qubot's state `seq` carries on from where it was (same process: no reset to 0).
@@ -30,7 +30,7 @@ def test_router_restart_on_the_same_port_is_survived(procs: Processes, tmp_path)
     router = start_router(procs, port)
     client = ["-m", "client", *router.mesh_args]
     qubots = [start_qubot(procs, q, s, client, rate=10, seed=i) for i, (q, s) in enumerate(QUBOTS.items())]
-    mf = start_mainframe(procs, tmp_path / "fleet.db", client)
+    mf = start_mainframe(procs, tmp_path / "fleet.db", router.mesh_args)  # a peer, as `launch` runs it
     with open_session(MeshOptions(mode="peer", connect=[router.endpoint])) as session:
         heard, subs = observe(session)
         mf.wait_for("mainframe ready", timeout=60)
