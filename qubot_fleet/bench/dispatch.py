@@ -49,6 +49,7 @@ class DispatchRun:
     concurrency: int
     seconds: float = 0.0
     assigned_ms: list[float] = field(default_factory=list)
+    steady_assigned_ms: list[float] = field(default_factory=list)  # after the opening burst
     completed_ms: list[float] = field(default_factory=list)
     states: dict[str, int] = field(default_factory=dict)
     timed_out: int = 0
@@ -195,10 +196,12 @@ def run_dispatch(n_qubots: int, n_tasks: int, run_dir: Path, rate: float = 10.0,
                 states.undeclare()
         finally:
             echo.stop()
-        for t in tasks.values():
+        for i, t in enumerate(tasks.values()):  # in submission order
             result.states[t.state] = result.states.get(t.state, 0) + 1
             if t.assigned_ns is not None:
                 result.assigned_ms.append((t.assigned_ns - t.submitted_ns) / 1e6)
+                if i >= conc:  # the first `conc` go out at once: a burst, measured as such
+                    result.steady_assigned_ms.append(result.assigned_ms[-1])
             if t.final_ns is not None and t.state == "completed":
                 result.completed_ms.append((t.final_ns - t.submitted_ns) / 1e6)
         result.timed_out = result.states.get("timeout", 0)

@@ -76,6 +76,10 @@ def run(args: argparse.Namespace) -> int:
     print(table(["measure", "n", "p50 ms", "p99 ms", "max ms", "p50 x echo", "p99 x echo"], [
         ["submit -> assigned", len(r.assigned_ms), a50, a99, max(r.assigned_ms, default=float("nan")),
          a50 / echo50 if echo50 else float("nan"), a99 / echo99 if echo99 else float("nan")],
+        ["  after the opening burst", len(r.steady_assigned_ms), pct(r.steady_assigned_ms, 50),
+         pct(r.steady_assigned_ms, 99), max(r.steady_assigned_ms, default=float("nan")),
+         pct(r.steady_assigned_ms, 50) / echo50 if echo50 else float("nan"),
+         pct(r.steady_assigned_ms, 99) / echo99 if echo99 else float("nan")],
         ["submit -> completed", len(r.completed_ms), c50, c99, max(r.completed_ms, default=float("nan")),
          c50 / echo50 if echo50 else float("nan"), c99 / echo99 if echo99 else float("nan")],
         ["echo query (yardstick)", len(r.echo_ms), echo50, echo99, max(r.echo_ms, default=float("nan")), 1.0, 1.0],
@@ -84,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{r.tasks} tasks on {r.qubots} qubots at {args.rate:g} Hz, {r.concurrency} in flight: {states}; "
           f"{r.tasks_per_s:.2f} tasks/s completed over {r.seconds:.1f} s; mainframe {r.mainframe_cpu:.2f} cores; "
           f"fleet start {r.start_seconds:.1f} s")
+    print(f"the first {r.concurrency} tasks are submitted at once (the loop fills up): auctions run one at a time,"
+          f" so the burst's last waits for all before it")
     ok = a99 < GOAL_P99_MS
     print(f"goal: dispatch (submit -> assigned) p99 < {GOAL_P99_MS:g} ms with {r.qubots} qubots: "
           f"{a99:.0f} ms -> {'met' if ok else 'MISSED'}")
