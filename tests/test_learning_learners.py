@@ -119,11 +119,15 @@ def test_qrl_grover_update_is_one_grover_iteration(second: World) -> None:
     assert np.allclose(learner.table()[0, 7], before)
 
 
-def test_qrl_grover_does_not_settle_on_the_shipped_map(rooms: World) -> None:
-    res = train_batch(rooms, "qrl-grover", 25, 0.1, seeds=range(3))
-    assert all(c is None for c in res.converged())  # observed 0/20 within 400 episodes
+def test_qrl_grover_trains_but_does_not_settle(second: World) -> None:
+    """docs/learning.md: qrl-grover as specified never settles (0/20 seeds on the shipped
+    map at every alpha; capped episodes on this map).  Here: it does amplify (some
+    registers become certain), keeps every register normalised, and does not converge."""
+    res = train_batch(second, "qrl-grover", 30, 0.2, seeds=range(4), max_steps=500)
     assert res.amplitudes is not None
     assert np.allclose(np.sum(res.amplitudes**2, axis=-1), 1.0)
+    assert np.any(res.table.max(axis=-1) > 0.999)
+    assert all(c is None for c in res.converged())
 
 
 def test_qrl_update_is_the_papers_rule() -> None:

@@ -150,7 +150,7 @@ def write_csv(results: Sequence[BatchResult], stream: io.TextIOBase) -> None:
                 w.writerow([res.algorithm, f"{res.alpha:g}", seed, e + 1, int(res.steps[i, e]), "" if g < 0 else g])
 
 
-def plot_fig4(results: Sequence[BatchResult], path: str, title: str = "") -> None:
+def plot_fig4(results: Sequence[BatchResult], path: str, title: str = "", dpi: int = 72) -> None:
     """Steps per episode, median and quartile band, one line per alpha (QRL panels)
     and one per baseline; a dashed line at the optimum.  Needs matplotlib (plot extra)."""
     import matplotlib
@@ -179,5 +179,5 @@ def plot_fig4(results: Sequence[BatchResult], path: str, title: str = "") -> Non
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=dpi, pil_kwargs={"optimize": True})
     plt.close(fig)
