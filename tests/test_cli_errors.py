@@ -133,7 +133,9 @@ PRELOAD = ("numpy", "pydantic", "zenoh", "mcap.reader", "qubot_fleet.messages", 
 def drive(path: str) -> None:
     import importlib
 
-    import qubot_fleet.cli  # noqa: F401  (imported once, before forking)
+    from qubot_fleet.cli import build_parser
+
+    build_parser()  # every command module imported once, before forking
 
     for name in PRELOAD:  # imports only: the driver never opens a zenoh session
         try:
