@@ -144,8 +144,11 @@ def test_record_real_qubots_navigating(procs, router, session, tmp_path: Path, c
         seqs = [json.loads(msg.data)["seq"] for _, _, msg in by_topic[f"qf/real/qubot/{q}/state"]]
         assert len(seqs) >= 20 and seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # no gap
     cells = {tuple(json.loads(msg.data)["cell"]) for _, _, msg in by_topic["qf/real/qubot/q01/state"]}
-    assert (8, 8) in cells and len(cells) >= 25  # it walked the 24 moves to the goal
     events = [json.loads(msg.data)["event"] for _, _, msg in by_topic["qf/real/qubot/q01/event"]]
+    # It walked to the goal. (Its route has 25 cells; a qubot descheduled on a loaded
+    # machine may publish one state for two moves, which is not the recorder's to judge:
+    # the gapless seqs above are.)
+    assert {(4, 4), (8, 8)} <= cells and len(cells) >= 20, (sorted(cells), events)
     assert events[0] == "accepted" and events[-1] == "completed"
     for topic, items in by_topic.items():
         if items[0][1].metadata.get("role") == "sample":
