@@ -24,7 +24,6 @@ except ImportError as exc:  # pragma: no cover - exercised when gymnasium is abs
         "qubot_fleet.learning.gym_env needs gymnasium: pip install 'qubot-fleet[gym]'"
     ) from exc
 
-import numpy as np
 
 from qubot_fleet.learning.rewards import DEFAULT_REWARDS, Rewards
 from qubot_fleet.learning.train import DEFAULT_MAX_STEPS
