@@ -103,3 +103,13 @@ def test_planted_field_is_seeded(rooms: World) -> None:
     for d in a.dipoles:
         assert rooms.is_free((int(d.cell[0]), int(d.cell[1])))
         assert np.linalg.norm(a.anomaly_at(d.cell)) > 10e-9  # well above a Hall sensor's floor
+
+
+def test_gym_env_without_gymnasium_says_how_to_install(monkeypatch) -> None:
+    import importlib
+    import sys
+
+    monkeypatch.setitem(sys.modules, "gymnasium", None)  # makes `import gymnasium` fail
+    monkeypatch.delitem(sys.modules, "qubot_fleet.learning.gym_env", raising=False)
+    with pytest.raises(ImportError, match=r"qubot-fleet\[gym\]"):
+        importlib.import_module("qubot_fleet.learning.gym_env")
