@@ -30,6 +30,7 @@ def test_amplify_matches_reference_from_arbitrary_states(n: int) -> None:
         good = int(rng.integers(n))
         j = int(rng.integers(0, 12))
         np.testing.assert_allclose(amplify(psi, good, j, about), _reference(psi, good, j, about), atol=1e-12)
+        np.testing.assert_allclose(amplify(psi, good, j), _reference(psi, good, j, np.ones(n)), atol=1e-12)
         real = amplify(psi.real, good, j)
         assert real.dtype == np.float64
         np.testing.assert_allclose(real, _reference(psi.real, good, j, np.ones(n)), atol=1e-12)
@@ -41,6 +42,13 @@ def test_amplify_about_parallel_to_good() -> None:
     about = np.zeros(6)
     about[2] = 1.0
     np.testing.assert_allclose(amplify(psi, 2, 3, about), _reference(psi, 2, 3, about), atol=1e-12)
+
+
+def test_amplify_uniform_closed_form_for_many_iterations() -> None:
+    """Far beyond the cap the closed form still tracks the step-by-step product."""
+    rng = np.random.default_rng(3)
+    psi = rng.normal(size=50) + 1j * rng.normal(size=50)
+    np.testing.assert_allclose(amplify(psi, 7, 333), _reference(psi, 7, 333, np.ones(50)), atol=1e-11)
 
 
 def test_amplify_broadcasts_over_leading_axes() -> None:

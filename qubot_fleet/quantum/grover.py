@@ -84,6 +84,43 @@ def _matrix_power_2x2(m: np.ndarray, power: np.ndarray) -> np.ndarray:
     return result
 
 
+def _rotation_powers(n: int, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos/sin of 2 j theta, sin theta = 1/sqrt(n), for every entry of j.
+
+    About the uniform state G is a rotation by 2 theta in the plane (|g>, |e2>),
+    e2 the uniform state on the other n - 1 basis states, so G^j is the rotation
+    by 2 j theta: a' = cos(2j theta) a + sin(2j theta) b, b' = -sin a + cos b.
+    """
+    theta = math.asin(1.0 / math.sqrt(n))
+    ang = 2.0 * theta * j
+    return np.cos(ang), np.sin(ang)
+
+
+def _amplify_uniform(psi: np.ndarray, g: np.ndarray, j: np.ndarray, lead: tuple[int, ...], n: int, dtype: type) -> np.ndarray:
+    """amplify() about the uniform state: a few vector operations per register."""
+    rows = int(np.prod(lead, dtype=np.int64))
+    x = np.broadcast_to(psi, lead + (n,)).reshape(rows, n).astype(dtype)  # a fresh copy
+    gg = np.broadcast_to(g, lead).reshape(rows)
+    jj = np.broadcast_to(j, lead).reshape(rows)
+    norm = np.linalg.norm(x, axis=1)
+    if np.any(norm == 0) or not np.all(np.isfinite(norm)):
+        raise ValueError("amplitudes must be finite with nonzero norm in every register")
+    x /= norm[:, None]
+    r = np.arange(rows)
+    a = x[r, gg]  # <g|psi>
+    c = 1.0 / math.sqrt(n - 1)  # every entry of e2 but the g-th
+    b = (x.sum(axis=1) - a) * c  # <e2|psi>
+    cos, sin = _rotation_powers(n, jj)
+    a_new = cos * a + sin * b
+    b_new = -sin * a + cos * b
+    sign = 1.0 - 2.0 * (jj & 1)  # the rest of the register picks up (-1)^j
+    x *= sign[:, None]
+    x += ((b_new - sign * b) * c)[:, None]
+    x[r, gg] = a_new
+    x /= np.linalg.norm(x, axis=1)[:, None]
+    return x.reshape(lead + (n,))
+
+
 def amplify(
     amplitudes: np.ndarray,
     good: np.ndarray | int,
@@ -125,6 +162,8 @@ def amplify(
     dtype = np.complex128 if complex_out else np.float64
 
     lead = np.broadcast_shapes(psi.shape[:-1], g.shape, j.shape, s.shape[:-1])
+    if about is None and n > 1:
+        return _amplify_uniform(psi, g, j, lead, n, dtype)
     psi = np.broadcast_to(psi, lead + (n,)).astype(dtype)  # a fresh copy
     s = np.broadcast_to(s, lead + (n,)).astype(dtype)
     g = np.broadcast_to(g, lead)
