@@ -9,7 +9,7 @@ messages.
 - Error correction: the BBBSS parity-bisection method (Bennett, Bessette, Brassard,
   Salvail, Smolin 1992, the direct predecessor of Cascade): in each of `EC_PASSES`
   passes both sides permute the key with a shared seed, compare the parities of blocks
-  (first block size k1 ~ 0.73/QBER, then 2 k1), and in every block whose parities
+  (first block size k1 ~ 0.73/QBER, then 2 k1, then 4 k1), and in every block whose parities
   differ find one error by binary search on sub-block parities (BINARY); more passes
   follow until three in a row find no error (at most 24).  Every parity
   disclosed is counted as leaked.  A final SHA-256 comparison of the corrected keys

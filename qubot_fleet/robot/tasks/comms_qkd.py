@@ -237,7 +237,9 @@ def _shared_state(robot: Qubot) -> dict[str, dict]:
     comm = robot.mqcu.communication
     state = getattr(comm, "bb84", None)
     if not isinstance(state, dict):
-        state = {"sessions": {}, "finished": {}}
+        # its own random stream (Bob's bases), so answering BB84 never shifts the draws of
+        # whatever task the robot is running
+        state = {"sessions": {}, "finished": {}, "rng": np.random.default_rng([int(robot.seed), 0xBB84])}
         comm.bb84 = state
     return state
 
@@ -253,7 +255,7 @@ class Bb84Responder(Responder):
         shared = _shared_state(robot)
         self.sessions: dict[tuple[str, str], _BobSession] = shared["sessions"]
         self.finished: dict[tuple[str, str], list[Outgoing]] = shared["finished"]  # last answer of ended sessions
-        self.rng = robot.task_rng
+        self.rng: np.random.Generator = shared["rng"]
 
     def handle(self, message: Incoming, outbox: list[Outgoing]) -> None:
         key = (message.sender, message.session)
@@ -369,7 +371,7 @@ class Bb84Responder(Responder):
         assert s.key is not None
         s.pass_no = p
         s.perm = permutation(s.seed, p, s.key.size)
-        size = min(s.key.size, s.k << min(p, 1))
+        size = min(s.key.size, s.k << min(p, 2))
         s.asked = [(lo, hi) for lo, hi in blocks(s.key.size, size)]
         s.searching = False
         s.fixed = 0
