@@ -145,10 +145,10 @@ def test_record_real_qubots_navigating(procs, router, session, tmp_path: Path, c
         assert len(seqs) >= 20 and seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # no gap
     cells = {tuple(json.loads(msg.data)["cell"]) for _, _, msg in by_topic["qf/real/qubot/q01/state"]}
     events = [json.loads(msg.data)["event"] for _, _, msg in by_topic["qf/real/qubot/q01/event"]]
-    # It walked to the goal. (Its route has 25 cells; a qubot descheduled on a loaded
-    # machine may publish one state for two moves, which is not the recorder's to judge:
-    # the gapless seqs above are.)
-    assert {(4, 4), (8, 8)} <= cells and len(cells) >= 20, (sorted(cells), events)
+    # It walked the 24 moves to the goal: 25 cells, or 24 when the assignment reached it
+    # before its first tick (its first state, seq 0, is then already one move on).
+    first = json.loads(by_topic["qf/real/qubot/q01/state"][0][2].data)
+    assert first["seq"] == 0 and (8, 8) in cells and len(cells) >= (24 if first["cell"] != [4, 4] else 25)
     assert events[0] == "accepted" and events[-1] == "completed"
     for topic, items in by_topic.items():
         if items[0][1].metadata.get("role") == "sample":
