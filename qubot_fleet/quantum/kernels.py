@@ -19,6 +19,7 @@ import numpy as np
 
 __all__ = ["apply_matrix_inplace", "classify"]
 
+_HADAMARD = np.array([[1, 1], [1, -1]]) / np.sqrt(2)
 _SMALL = 1 << 12  # up to this many amplitudes per-call overhead, not bandwidth, dominates
 
 
@@ -28,6 +29,8 @@ def classify(m: np.ndarray) -> str:
         return "diag"
     if m.shape == (2, 2) and m[0, 0] == 0 and m[1, 1] == 0:
         return "antidiag"
+    if m.shape == (2, 2) and np.allclose(m, _HADAMARD, rtol=0, atol=1e-15):
+        return "hadamard"
     return "general"
 
 
@@ -73,6 +76,8 @@ def apply_matrix_inplace(
     t_axes = [free.index(axis_of[n - 1 - t]) for t in targets]
     k = len(targets)
     dim = 1 << k
+    if kind == "hadamard" and flat.size <= _SMALL:
+        kind = "general"  # the small-register matmul is cheaper still
     if k == 1 and kind == "general" and flat.size <= _SMALL:
         # small registers: one matmul over the target axis beats six ufunc calls
         moved = np.moveaxis(view, t_axes[0], -2) if view.ndim > 1 else view
@@ -105,6 +110,14 @@ def apply_matrix_inplace(
             slices[0] *= m[0, 1]
         if m[1, 0] != 1:
             slices[1] *= m[1, 0]
+        return
+    if kind == "hadamard":  # (a, b) -> ((a + b), (a - b)) / sqrt 2, in place, real scalars
+        s0, s1 = slices
+        s0 += s1
+        s1 *= -2.0
+        s1 += s0
+        s0 *= _HADAMARD[0, 0]
+        s1 *= _HADAMARD[0, 0]
         return
     if k == 1:  # one half-size temporary, everything else in place
         s0, s1 = slices
