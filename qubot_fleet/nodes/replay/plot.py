@@ -103,9 +103,10 @@ def draw(data: PlotData, png: str, title: str) -> None:
         ax_map.plot(xs[0], ys[0], "o", color=colour, markersize=7)
         ax_map.plot(xs[-1], ys[-1], "s", color=colour, markersize=7, markeredgecolor="k")
     if data.paths:
-        ax_map.legend(loc="upper right", fontsize=8, framealpha=0.9)
+        ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=min(4, n), fontsize=8,
+                      frameon=False)  # below the map: paths run along its edges
     ax_map.set_aspect("equal")
-    ax_map.set_xlabel("column")
+    ax_map.set_xlabel("column  (o start, square end)")
     ax_map.set_ylabel("row")
 
     t0 = data.start_ns or 0
@@ -129,5 +130,5 @@ def draw(data: PlotData, png: str, title: str) -> None:
     ax_time.legend(handles, list(STATE_COLOURS), loc="lower right", fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(png, dpi=110)
+    fig.savefig(png, dpi=110, bbox_inches="tight")  # keeps the legend under the map
     plt.close(fig)
