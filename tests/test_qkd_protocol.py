@@ -59,3 +59,18 @@ def test_toeplitz_hash_matches_the_matrix_and_lengths_follow_the_entropy_bound()
     assert final_length(1000, 0.0, 10) == 1000 - 10 - 32
     assert final_length(1000, 0.11, 10) < 1000 * 0.5  # h(0.11) ~ 0.5
     assert key_digest(key) != key_digest(key ^ np.eye(1, 300, 7, dtype=np.int64)[0])
+
+
+def test_a_second_run_is_authenticated_under_the_first_key_and_refuses_forgeries() -> None:
+    from qubot_fleet.robot.tasks.base import Outgoing
+
+    h = Harness(QuantumNetwork(np.random.default_rng(5)), {"qrx": Bb84Responder, "bb84.": Bb84Responder})
+    first = h.run("q01", Qkd(h.context("q01", "t1"), {"peer": "q02", "bits": 1024})).result
+    assert first["authenticated"] is False and first["keys_equal"]
+    old = keystore(h.robots["q02"]).get("q01")
+    h._arrive("q01", Outgoing("q02", "bb84.sift", "t2", {"bases": "00", "sample": []}))  # no MAC: refused
+    assert keystore(h.robots["q02"]).rejected == {"unauthenticated": 1}
+    second = h.run("q01", Qkd(h.context("q01", "t2"), {"peer": "q02", "bits": 1024})).result
+    assert second["authenticated"] is True and second["keys_equal"] and not second["aborted"]
+    new = keystore(h.robots["q02"]).get("q01")
+    assert new == keystore(h.robots["q01"]).get("q02") and new != old  # renewed on both sides

@@ -120,6 +120,9 @@ class KeyStore:
     def get(self, peer: str) -> tuple[str, bytes] | None:
         return self.keys.get(peer)
 
+    def forget(self, peer: str) -> None:
+        self.keys.pop(peer, None)
+
     def reject(self, reason: str, sender: str, channel: str) -> None:
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
         log.warning("rejected %s message from %s on %s (total rejected %d)", reason, sender, channel,

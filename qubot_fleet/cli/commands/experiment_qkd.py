@@ -66,10 +66,12 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"BB84 q01 -> q02, {args.bits} qubits, eavesdropper {'on' if args.eavesdrop else 'off'}, "
           f"depolarize {args.depolarize:g}, loss {args.loss:g}")
-    print(f"{'run':>3}  {'arrived':>7}  {'sifted':>6}  {'sample':>6}  {'QBER':>7}  {'leaked':>6}  {'final':>5}  aborted")
+    print(f"{'run':>3}  {'arrived':>7}  {'sifted':>6}  {'sample':>6}  {'QBER':>7}  {'leaked':>6}  {'final':>5}  "
+          f"{'aborted':>7}  authenticated (under the previous run's key)")
     for i, r in enumerate(results, 1):
         print(f"{i:>3}  {r.get('arrived', 0):>7}  {r.get('sifted_length', 0):>6}  {r.get('sample_size', 0):>6}  "
-              f"{r['qber']:>7.4f}  {r.get('leaked_bits', '-'):>6}  {r['final_length']:>5}  {r['aborted']}")
+              f"{r['qber']:>7.4f}  {r.get('leaked_bits', '-'):>6}  {r['final_length']:>5}  {str(r['aborted']):>7}  "
+              f"{r.get('authenticated')}")
     print(f"QBER {mean:.4f} +- {summary['qber_sigma']:.4f} (1 sigma, pooled sample of {n_sample}); "
           f"abort threshold 0.11; {summary['aborted']}/{args.runs} aborted")
     return 0

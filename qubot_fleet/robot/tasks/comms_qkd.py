@@ -32,6 +32,7 @@ from qubot_fleet.robot.comms_keys import (
 )
 from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.tasks.base import Estimate, Executor, Incoming, Outgoing, Responder, Step, TaskContext
+from qubot_fleet.robot.tasks.comms_teleport import accept, signed
 
 __all__ = ["Qkd", "Bb84Responder", "pack", "unpack"]
 
@@ -80,7 +81,8 @@ class Qkd(Executor):
         self.last_heard = time.monotonic()
         self.key: np.ndarray | None = None
         self.leaked = 0
-        self.result: dict[str, Any] = {"peer": self.peer, "bits": self.n}
+        self.result: dict[str, Any] = {"peer": self.peer, "bits": self.n,
+                                       "authenticated": keystore(ctx.robot).get(self.peer) is not None}
         self.last_sent: list[Outgoing] = []
         self.last_resend = time.monotonic()
         self.answers: dict[int, list[int]] = {}  # EC round -> parities sent (a repeat leaks nothing new)
@@ -91,7 +93,10 @@ class Qkd(Executor):
         return Estimate(start=None, work=10.0 + int(params.get("bits", 1024)) / 500.0)
 
     def _send(self, channel: str, body: dict[str, Any], keep: bool = False) -> None:
-        out = Outgoing(self.peer, channel, self.ctx.task_id, body)
+        # The discussion is authenticated under an earlier key with the peer, if any (key
+        # renewal); the qubits themselves go through qnet and carry no MAC.
+        out = (Outgoing(self.peer, channel, self.ctx.task_id, body) if channel == "qtx" else
+               signed(self.ctx.robot, self.ctx.qubot_id, self.peer, channel, self.ctx.task_id, body))
         if not keep:
             self.last_sent = []
         self.last_sent.append(out)
@@ -109,7 +114,7 @@ class Qkd(Executor):
     def tick(self) -> Step:
         while self.ctx.inbox:
             msg = self.ctx.inbox.popleft()
-            if msg.sender != self.peer:
+            if msg.sender != self.peer or not accept(self.ctx.robot, self.ctx.qubot_id, msg)[0]:
                 continue
             self.last_heard = time.monotonic()
             try:
@@ -120,7 +125,13 @@ class Qkd(Executor):
                 return step
         now = time.monotonic()
         if now - self.last_heard > TIMEOUT_S:
-            return Step.fail(f"peer {self.peer} did not answer within {TIMEOUT_S:g} s (phase {self.phase})")
+            why = f"peer {self.peer} did not answer within {TIMEOUT_S:g} s (phase {self.phase})"
+            if self.result["authenticated"]:
+                # the peer may have lost our key (a restart): forget it, so the next run
+                # bootstraps a fresh one over the mesh's own (TLS) authentication
+                keystore(self.ctx.robot).forget(self.peer)
+                why += f"; forgot the key shared with {self.peer}, the next qkd starts afresh"
+            return Step.fail(why)
         if now - max(self.last_heard, self.last_resend) > RESEND_S and self.last_sent:
             self.ctx.outbox.extend(self.last_sent)
             self.last_resend = now
@@ -263,7 +274,8 @@ class Bb84Responder(Responder):
             self._handle(key, message, outbox)
         except (KeyError, ValueError, TypeError, IndexError) as exc:
             self.sessions.pop(key, None)
-            outbox.append(Outgoing(message.sender, "bb84.abort", message.session, {"reason": f"bad {message.channel}: {exc}"}))
+            outbox.append(signed(self.robot, self.qubot_id, message.sender, "bb84.abort", message.session,
+                                 {"reason": f"bad {message.channel}: {exc}"}))
         # forget sessions nobody finished
         for k in [k for k, s in self.sessions.items() if time.monotonic() - s.started > 600]:
             del self.sessions[k]
@@ -272,6 +284,8 @@ class Bb84Responder(Responder):
 
     def _handle(self, key: tuple[str, str], msg: Incoming, outbox: list[Outgoing]) -> None:
         body, ch = msg.body, msg.channel
+        if ch != "qrx" and not accept(self.robot, self.qubot_id, msg)[0]:
+            return  # logged and counted by accept
         if key in self.finished:  # a repeat after the end: answer as before
             if ch != "bb84.abort":
                 outbox.extend(self.finished[key])
@@ -280,7 +294,7 @@ class Bb84Responder(Responder):
         fresh: list[Outgoing] = []
 
         def reply(channel: str, payload: dict[str, Any]) -> None:
-            out = Outgoing(msg.sender, channel, msg.session, payload)
+            out = signed(self.robot, self.qubot_id, msg.sender, channel, msg.session, payload)
             fresh.append(out)
             outbox.append(out)
 
@@ -354,14 +368,14 @@ class Bb84Responder(Responder):
         elif ch == "bb84.pa" and s.key is not None:
             seed_bits = unpack(body["seed"], int(body["seed_len"]))
             final = toeplitz_hash(s.key, seed_bits, int(body["m"]))
+            del self.sessions[key]
+            self.finished[key] = []
+            reply("bb84.done", {"digest": key_digest(final)})  # under the old key, as Alice checks it
             keystore(self.robot).put(msg.sender, str(body["key_id"]), np.packbits(final.astype(np.uint8)).tobytes())
             import logging
 
             logging.getLogger("qubot_fleet.comms").info(
                 "qkd key %s with %s: %d bits, digest %s", body["key_id"], msg.sender, final.size, key_digest(final)[:16])
-            del self.sessions[key]
-            self.finished[key] = []
-            reply("bb84.done", {"digest": key_digest(final)})
         elif ch == "bb84.abort":
             del self.sessions[key]
             self.finished[key] = []

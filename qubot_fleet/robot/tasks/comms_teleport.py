@@ -38,18 +38,16 @@ def signed(robot: Qubot, me: str, to: str, channel: str, session: str, body: dic
     entry = keystore(robot).get(to)
     if entry is None:
         return Outgoing(to, channel, session, body)
-    body = dict(body, key_id=entry[0])
+    body = dict(body, mac_key_id=entry[0])
     return Outgoing(to, channel, session, body, mac=mac_of(entry[1], me, to, channel, session, body))
 
 
 def accept(robot: Qubot, me: str, msg: Incoming) -> tuple[bool, bool]:
-    """(accepted, authenticated): with a key for the sender a valid MAC is required."""
+    """(accepted, authenticated): with a key for the sender a valid MAC is required;
+    without one the message is accepted as unauthenticated."""
     store = keystore(robot)
     if store.get(msg.sender) is None:
-        if msg.mac:
-            store.reject("no-key", msg.sender, msg.channel)
-            return False, False
-        return True, False
+        return True, False  # no key shared (yet, or lost in a restart): nothing to check against
     ok = verify_mac(store, me, msg.sender, msg.channel, msg.session, msg.body, msg.mac)
     return ok, ok
 
