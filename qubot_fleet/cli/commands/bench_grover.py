@@ -79,17 +79,19 @@ def _aer_per_iteration(n: int, marked: int) -> float | None:
     # t(1 + extra) - t(1) cancels set-up, the H layer and the state read-out; enough
     # extra iterations that the difference is well above timer and scheduling noise
     extra = max(1, min(64, 1 << max(0, 22 - n)))
-    runs = 1 if n >= 24 else 2
-    times = []
-    for j in (1, 1 + extra):
-        tqc = transpile(circuit(j), sim)
-        best = math.inf
-        for _ in range(runs):
-            t = time.perf_counter()
-            sim.run(tqc).result()
-            best = min(best, time.perf_counter() - t)
-        times.append(best)
-    return max(times[1] - times[0], 1e-9) / extra
+    circuits = [transpile(circuit(j), sim) for j in (1, 1 + extra)]
+    for _ in range(3):  # under heavy machine load the difference can come out <= 0: measure again
+        times = []
+        for tqc in circuits:
+            best = math.inf
+            for _ in range(2):
+                t = time.perf_counter()
+                sim.run(tqc).result()
+                best = min(best, time.perf_counter() - t)
+            times.append(best)
+        if times[1] - times[0] > 0.05 * times[0]:
+            return (times[1] - times[0]) / extra
+    return None  # reported as '-': too noisy to separate one iteration from the set-up
 
 
 def _qulacs_per_iteration(n: int, marked: int, repeats: int) -> float | None:
