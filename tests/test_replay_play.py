@@ -80,3 +80,70 @@ def test_play_back_at_rate_1_and_4(procs, router, tmp_path: Path) -> None:
         live = Counter({(k.replace(f"qf/{FLEET}/", f"qf/{name}/", 1), kind): n
                         for (k, kind), n in qubot_liveliness(original).items()})
         assert qubot_liveliness(copy) == live
+
+
+class _FakeToken:
+    def __init__(self, log: list, key: str) -> None:
+        self.log, self.key = log, key
+        log.append(("declare", key))
+
+    def undeclare(self) -> None:
+        self.log.append(("undeclare", self.key))
+
+
+class _FakeSession:
+    """Stands in for a zenoh session: what the player puts and declares, in order."""
+
+    def __init__(self, stop, stop_after: int | None = None) -> None:
+        self.puts: list[tuple[str, bytes]] = []
+        self.tokens: list[tuple[str, str]] = []
+        self._stop, self._after = stop, stop_after
+
+    def put(self, key: str, data: bytes, encoding=None) -> None:
+        self.puts.append((key, data))
+        if self._after is not None and len(self.puts) >= self._after:
+            self._stop.set()
+
+    def liveliness(self):
+        return self
+
+    def declare_token(self, key: str) -> _FakeToken:
+        return _FakeToken(self.tokens, key)
+
+
+def test_player_offset_topics_fleet_and_loop(tmp_path: Path) -> None:
+    from qubot_fleet.nodes.lifecycle import StopFlag
+    from qubot_fleet.nodes.replay.play import PlayOptions, Player
+    from qubot_fleet.nodes.replay.reader import Recording, topic_filter
+    from test_replay_cli import make_recording
+
+    path = tmp_path / "story.mcap"
+    make_recording(path)  # 2 qubots at 10 Hz for 3 s, tasks, one undecodable payload
+    with Recording(str(path)) as rec:
+        stop = StopFlag(install=False)
+        session = _FakeSession(stop)
+        result = Player(session, rec, PlayOptions(rate=50, start_offset=1.0, topics=topic_filter("q02/state$|liveliness"),
+                                                  fleet="other"), stop).run()
+        states = [json.loads(d) for k, d in session.puts]
+        assert {k for k, _ in session.puts} == {"qf/other/qubot/q02/state"}
+        assert [s["seq"] for s in states] == list(range(10, 30))  # from 1.0 s on, in order
+        assert result.messages == 20 and result.loops == 1
+        # q02's token went up at 0 s, before the offset: its delete at 2.95 s withdraws nothing
+        assert session.tokens == []
+
+        stop = StopFlag(install=False)
+        one = _FakeSession(stop)
+        per_pass = Player(one, rec, PlayOptions(rate=100), stop).run().messages
+        assert one.tokens == [("declare", "qf/default/qubot/q01"), ("declare", "qf/default/qubot/q02"),
+                              ("undeclare", "qf/default/qubot/q02"), ("undeclare", "qf/default/qubot/q01")]
+        stop = StopFlag(install=False)
+        session = _FakeSession(stop, stop_after=per_pass + 10)
+        result = Player(session, rec, PlayOptions(rate=100, loop=True), stop).run()
+        assert result.messages == per_pass + 10 and result.loops == 2  # stopped in its second pass
+        assert session.puts[per_pass:] == one.puts[:10]  # the second pass starts the story again
+        keys = [k for k, _ in session.puts]
+        assert "qf/default/qubot/q01/state" in keys and not any(k.startswith("/") or "foxglove" in k for k in keys)
+        assert not any(k.endswith(("/query", "/reply")) for k in keys)  # conversations are not replayed
+        declared = [k for what, k in session.tokens if what == "declare"]
+        withdrawn = [k for what, k in session.tokens if what == "undeclare"]
+        assert declared.count("qf/default/qubot/q01") == 2 and sorted(declared) == sorted(withdrawn)  # all withdrawn
