@@ -205,10 +205,10 @@ def _foreign(path: Path, *, chunked: bool = True, summary: bool = True) -> None:
         w.finish()
 
 
-@pytest.mark.parametrize("chunked", [True, False])
-def test_foreign_files_are_read_and_unknown_channels_shown_raw(tmp_path, capsys, chunked) -> None:
+@pytest.mark.parametrize("chunked,summary", [(True, True), (False, True), (True, False)])
+def test_foreign_files_are_read_and_unknown_channels_shown_raw(tmp_path, capsys, chunked, summary) -> None:
     path = tmp_path / "foreign.mcap"
-    _foreign(path, chunked=chunked)
+    _foreign(path, chunked=chunked, summary=summary)
     code, out, _ = cli(capsys, "replay", "info", "--json", str(path))
     info = json.loads(out)
     assert code == 0 and {c["topic"]: c["count"] for c in info["channels"]} == {"/chatter": 10, "/pose": 10, "/notes": 10}
@@ -218,6 +218,8 @@ def test_foreign_files_are_read_and_unknown_channels_shown_raw(tmp_path, capsys,
     assert len(lines) == 20 and "[std_msgs/msg/String] <raw 8 bytes, cdr:" in lines[0] and '{"i":0}' in lines[1]
     code, out, _ = cli(capsys, "replay", "export", str(path), "--to", str(tmp_path / "x"), "--format", "jsonl")
     assert code == 0 and "foreign_std_msgs_msg_string.jsonl  10 rows" in out
+    code, out, _ = cli(capsys, "replay", "cat", "--json", str(path), "--start", "0.005")  # a seek, if indexed
+    assert code == 0 and len(out.splitlines()) == 15
 
 
 def test_bad_files_one_line_exit_2(tmp_path, capsys) -> None:

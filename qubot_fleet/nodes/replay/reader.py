@@ -171,7 +171,8 @@ class Recording:
 
     @property
     def indexed(self) -> bool:
-        return self.summary is not None and bool(self.summary.chunk_indexes)
+        """Chunk indexes and the channels they refer to: what reading through the index needs."""
+        return self.summary is not None and bool(self.summary.chunk_indexes) and bool(self.summary.channels)
 
     def close(self) -> None:
         self._f.close()
@@ -193,7 +194,7 @@ class Recording:
 
     def channels(self) -> list[ChannelInfo] | None:
         """All channels from the summary, or None when the file must be scanned to know."""
-        if self.summary is None:
+        if self.summary is None or not self.summary.channels:  # a summary may leave them out
             return None
         return [_channel_info(ch, self.summary.schemas.get(ch.schema_id)) for ch in self.summary.channels.values()]
 
