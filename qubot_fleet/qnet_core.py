@@ -33,6 +33,9 @@ from qubot_fleet.quantum import gates as g
 from qubot_fleet.quantum.density import DensityMatrix
 from qubot_fleet.quantum.protocols import bell_pair
 from qubot_fleet.quantum.state import fidelity
+from qubot_fleet.qnet_qubits import (  # noqa: F401  (re-exported: the channel's qubit helpers)
+    QubitError, _BB84, amps_from_pairs, amps_to_pairs, bb84_states, depolarize_batch, measure_bb84,
+)
 
 __all__ = [
     "QnetError", "QuantumNetwork", "LOCAL_GATES", "MAX_SYSTEM_QUBITS", "amps_from_pairs", "amps_to_pairs",
@@ -55,67 +58,6 @@ class QnetError(ValueError):
         super().__init__(f"{reason}: {detail}")
         self.reason = reason
         self.detail = detail
-
-
-def amps_from_pairs(state: Sequence[Sequence[float]]) -> np.ndarray:
-    """[[re, im], [re, im]] -> normalised 2 complex amplitudes (the wire's qubit form)."""
-    try:
-        a = np.array([complex(float(p[0]), float(p[1])) for p in state], dtype=np.complex128)
-    except (TypeError, ValueError, IndexError):
-        raise QnetError("bad-state", f"a qubit is two [re, im] pairs, got {state!r}"[:200]) from None
-    norm = float(np.linalg.norm(a)) if a.shape == (2,) else 0.0
-    if a.shape != (2,) or not math.isfinite(norm) or norm <= 1e-12:
-        raise QnetError("bad-state", f"a qubit is two finite, not both zero, [re, im] pairs, got {state!r}"[:200])
-    return a / norm
-
-
-def amps_to_pairs(a: np.ndarray) -> list[list[float]]:
-    return [[round(float(x.real), 15), round(float(x.imag), 15)] for x in np.asarray(a).reshape(-1)]
-
-
-# -- batches of single qubits ----------------------------------------------------------
-# Why batches: a BB84 run is thousands of independent single qubits, and one StateVector
-# per qubit costs far more in Python overhead than the physics.  These apply the same
-# operations (eigenstates from `protocols.bb84_prepare`, Born-rule projective
-# measurement, Pauli unravelling of the depolarizing channel) to an (N, 2) array.
-
-def bb84_states() -> np.ndarray:
-    """(bit, basis) -> amplitudes, from `protocols.bb84_prepare`: shape (2, 2, 2)."""
-    from qubot_fleet.quantum.protocols import bb84_prepare
-
-    out = np.zeros((2, 2, 2), dtype=np.complex128)
-    for bit in (0, 1):
-        for basis in (0, 1):
-            out[bit, basis] = bb84_prepare(bit, basis).amplitudes
-    return out
-
-
-_BB84 = bb84_states()
-
-
-def measure_bb84(amps: np.ndarray, bases: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Projective measurement of each qubit in basis 0 (Z) or 1 (X): the outcome bits.
-
-    P(bit 0) = |<e0|psi>|^2 with e0 the basis's bit-0 eigenstate (Born rule).
-    """
-    amps = np.asarray(amps, dtype=np.complex128).reshape(-1, 2)
-    e0 = _BB84[0, np.asarray(bases, dtype=np.int64)]
-    norm = np.sum(np.abs(amps) ** 2, axis=1)
-    p0 = np.abs(np.sum(e0.conj() * amps, axis=1)) ** 2 / norm
-    return (rng.random(amps.shape[0]) >= p0).astype(np.int64)
-
-
-_PAULIS = np.stack([g.I.matrix, g.X.matrix, g.Y.matrix, g.Z.matrix])
-
-
-def depolarize_batch(amps: np.ndarray, p: float, rng: np.random.Generator) -> tuple[np.ndarray, int]:
-    """With probability p apply a uniformly random Pauli (identity included) to each qubit,
-    the unravelling `quantum.density.depolarize_state` uses; returns (amps, how many hit)."""
-    amps = np.array(amps, dtype=np.complex128).reshape(-1, 2)
-    hit = rng.random(amps.shape[0]) < p
-    words = rng.integers(4, size=int(hit.sum()))
-    amps[hit] = np.einsum("nij,nj->ni", _PAULIS[words], amps[hit])
-    return amps, int(hit.sum())
 
 
 @dataclass
@@ -180,7 +122,10 @@ class QuantumNetwork:
         n = len(qubits)
         if n == 0:
             return []
-        amps = np.stack([amps_from_pairs(q) for q in qubits])
+        try:
+            amps = np.stack([amps_from_pairs(q) for q in qubits])
+        except QubitError as exc:
+            raise QnetError("bad-state", str(exc)) from None
         self.counters.transmitted += n
         lost = self.rng.random(n) < self.loss if self.loss else np.zeros(n, dtype=bool)
         self.counters.lost += int(lost.sum())
@@ -230,7 +175,10 @@ class QuantumNetwork:
     def prepare(self, holder: str, state: Sequence[Sequence[float]]) -> str:
         """A fresh qubit in `state`, remembered as the reference for later `fidelity`."""
         self._check_quota(holder, 1)
-        amps = amps_from_pairs(state)
+        try:
+            amps = amps_from_pairs(state)
+        except QubitError as exc:
+            raise QnetError("bad-state", str(exc)) from None
         (h,) = self._new_system(DensityMatrix.from_state(amps), [holder])
         self._references[h] = amps
         return h

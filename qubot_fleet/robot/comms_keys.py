@@ -38,7 +38,7 @@ log = logging.getLogger("qubot_fleet.comms")
 __all__ = [
     "EC_PASSES", "SECURITY_MARGIN", "binary_entropy", "first_block_size", "permutation",
     "block_parities", "parity_of", "toeplitz_hash", "final_length", "key_digest", "KeyStore",
-    "keystore", "mac_of", "verify_mac",
+    "keystore", "mac_of", "verify_mac", "pack", "unpack", "sifted_positions", "sample_indices", "as_bits",
 ]
 
 EC_PASSES = 4
@@ -177,3 +177,19 @@ def sample_indices(rng: np.random.Generator, n: int, fraction: float) -> np.ndar
 
 def as_bits(values: Sequence[int]) -> np.ndarray:
     return np.asarray(values, dtype=np.int64) & 1
+
+
+def pack(bits: np.ndarray) -> str:
+    return bits_to_hex(np.asarray(bits, dtype=np.int64))
+
+
+def unpack(text: str, n: int) -> np.ndarray:
+    raw = np.frombuffer(bytes.fromhex(text), dtype=np.uint8)
+    bits = np.unpackbits(raw)[:n].astype(np.int64)
+    if bits.size != n:
+        raise ValueError(f"expected {n} packed bits, got {bits.size}")
+    return bits
+
+
+def sifted_positions(a_bases: np.ndarray, b_bases: np.ndarray, arrived: np.ndarray) -> np.ndarray:
+    return np.flatnonzero((a_bases == b_bases) & arrived)
