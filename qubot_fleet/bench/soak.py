@@ -122,7 +122,7 @@ def recorded_events(paths: list[str]) -> set[tuple[Any, ...]]:
 def run_soak(n_qubots: int, n_tasks: int, kill_every: float, run_dir: Path, rate: float = 10.0,
              concurrency: int | None = None, world_name: str = "rooms_with_corridor", seed: int = 0,
              task_timeout: float = 300.0, sample_s: float = 5.0, ready_timeout: float = 300.0,
-             progress: Callable[[str], None] | None = None) -> SoakResult:
+             max_attempts: int = 3, progress: Callable[[str], None] | None = None) -> SoakResult:
     from qubot_fleet import messages as m
     from qubot_fleet.learning.world import load_world
     from qubot_fleet.mesh import rpc
@@ -138,7 +138,8 @@ def run_soak(n_qubots: int, n_tasks: int, kill_every: float, run_dir: Path, rate
     tag = f"{os.getpid()}-{time.time_ns() // 1_000_000}"
     record = run_dir / f"soak-{tag}.mcap"
     plan = FleetPlan(fleet=fleet_name, qubots=n_qubots, world=world_name, rate=rate, endpoint=endpoint,
-                     db=run_dir / f"soak-{tag}.db", record=record, qnet=False, seed=seed)
+                     db=run_dir / f"soak-{tag}.db", record=record, qnet=False, seed=seed,
+                     extra_mainframe=["--max-attempts", str(max_attempts)])
     specs = plan_processes(plan, world)
     names = [s.name for s in specs if s.name not in ("router", "mainframe", "qnet")]
     conc = concurrency or 2 * n_qubots

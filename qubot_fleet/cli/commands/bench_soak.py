@@ -25,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=float, default=10.0, help="qubot tick rate, Hz (default 10)")
     parser.add_argument("--map", default="rooms_with_corridor", help="shipped world name or map file")
     parser.add_argument("--seed", type=int, default=0, help="seed of goals and kill choices (default 0)")
+    parser.add_argument("--max-attempts", type=int, default=3, metavar="N",
+                        help="the mainframe's --max-attempts: a task whose qubot dies N times fails, and counts as lost (default 3)")
     parser.add_argument("--sample", type=float, default=5.0, metavar="S", help="memory sample period (default 5 s)")
     parser.add_argument("--run-dir", default=None, help="keep logs, ledger and recording here (default: temporary)")
     parser.add_argument("--json", metavar="FILE", default=None, help="also write the figures as JSON")
@@ -48,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--kill-every must be >= 0 seconds, got {args.kill_every:g}")
     if args.concurrency is not None and args.concurrency < 1:
         raise CliError("--concurrency must be positive")
+    if args.max_attempts < 1:
+        raise CliError(f"--max-attempts must be >= 1, got {args.max_attempts}")
     try:
         load_world(args.map)
     except (ValueError, OSError) as exc:
@@ -69,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         r = run_soak(args.qubots, args.tasks, args.kill_every, run_dir, rate=args.rate,
                      concurrency=args.concurrency, world_name=args.map, seed=args.seed,
-                     sample_s=args.sample, progress=bar.update)
+                     sample_s=args.sample, max_attempts=args.max_attempts, progress=bar.update)
     except RuntimeError as exc:  # a process that would not start: its log says why
         raise CliError(str(exc).splitlines()[0]) from None
     finally:
