@@ -12,7 +12,7 @@ import sys
 import uuid
 
 COMMAND = ("task", "submit")
-HELP = "submit a task (navigate, learn, survey, qkd, teleport) to the mainframe"
+HELP = "submit a task (navigate, learn, survey, qkd, teleport, superdense) to the mainframe"
 
 
 def _cell(text: str) -> list[int]:
@@ -81,6 +81,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="the two amplitudes, e.g. 0.6 0.8j")
     _common(p)
 
+    p = kinds.add_parser("superdense", help="send 2-bit messages to a peer qubot, one qubit each (superdense coding)")
+    p.add_argument("--peer", required=True, metavar="ID")
+    p.add_argument("--messages", type=int, nargs="+", default=None, metavar="M", help="2-bit values 0-3 (default 0 1 2 3)")
+    _common(p)
+
 
 _PARAM_FLAGS = {
     "navigate": ("goal",),
@@ -88,6 +93,7 @@ _PARAM_FLAGS = {
     "survey": ("cells", "sensor"),
     "qkd": ("peer", "bits"),
     "teleport": ("peer", "state"),
+    "superdense": ("peer", "messages"),
 }
 
 

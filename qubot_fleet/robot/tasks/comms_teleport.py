@@ -91,7 +91,9 @@ class Teleport(Executor):
                 return step
         now = time.monotonic()
         if now - self.last > TIMEOUT_S:
-            return Step.fail(f"no answer within {TIMEOUT_S:g} s (phase {self.phase})")
+            who = "qnet" if self.phase in ("setup", "bsm") else f"peer {self.peer}"
+            return Step.fail(f"{who} did not answer within {TIMEOUT_S:g} s (phase {self.phase}; is qnet running?)"
+                             if who == "qnet" else f"{who} did not answer within {TIMEOUT_S:g} s (phase {self.phase})")
         if now - max(self.last, self.last_resend) > RESEND_S and self.last_sent is not None:
             self.ctx.outbox.append(self.last_sent)
             self.last_resend = now
