@@ -20,10 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start-rate", type=float, default=1000.0, help="first rate, messages/s (default 1000)")
     parser.add_argument("--factor", type=float, default=2.0, help="rate multiplier per step (default 2)")
     parser.add_argument("--max-rate", type=float, default=256000.0, help="stop ramping above this (default 256000)")
-    parser.add_argument("--seconds", type=float, default=2.0, help="seconds per step (default 2)")
+    parser.add_argument("--seconds", type=float, default=1.0, help="seconds per step (default 1)")
     parser.add_argument("--grace", type=float, default=1.0,
                         help="seconds after a step for the sink to finish writing (default 1)")
-    parser.add_argument("--refine", type=int, default=2, help="bisection steps after the first loss (default 2)")
+    parser.add_argument("--refine", type=int, default=1, help="bisection steps after the first loss (default 1)")
     parser.add_argument("--qubots", type=int, default=8, help="stand-in qubots (keys) the load is spread over (default 8)")
     parser.add_argument("--writer-messages", type=int, default=20000,
                         help="messages for the in-process mcap Writer and Recorder yardsticks (default 20000)")
