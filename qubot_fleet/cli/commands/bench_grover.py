@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from typing import Callable
@@ -136,6 +137,14 @@ def run(args: argparse.Namespace) -> int:
 
     if any(not 2 <= n <= 30 for n in args.qubits):
         raise CliError(f"--qubits must be in 2..30, got {args.qubits}")
+    try:
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        avail = None
+    need = 3 * 16 * (1 << max(args.qubits))  # copy source, copy target, dense vector
+    if avail is not None and need > 0.8 * avail:
+        raise CliError(f"--qubits {max(args.qubits)} needs about {need / 2**30:.1f} GiB, "
+                       f"only {avail / 2**30:.1f} GiB free")
     if args.repeats < 1:
         raise CliError(f"--repeats must be >= 1, got {args.repeats}")
     external = not args.no_external
