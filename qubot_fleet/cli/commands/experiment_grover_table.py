@@ -76,8 +76,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--trials must be >= 1, got {args.trials}")
     if args.states < 1:
         raise CliError(f"--states must be >= 1, got {args.states}")
-    if not 0 <= args.dense_max_qubits <= 30:
-        raise CliError(f"--dense-max-qubits must be in 0..30, got {args.dense_max_qubits}")
+    if not 0 <= args.dense_max_qubits <= 26:  # a dense row holds ~4 vectors: 4 GiB at 26 qubits
+        raise CliError(f"--dense-max-qubits must be in 0..26, got {args.dense_max_qubits}")
     out = Path(args.out)
     if out.parent and not out.parent.exists():
         raise CliError(f"--out folder {out.parent} does not exist")
