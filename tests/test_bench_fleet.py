@@ -16,7 +16,7 @@ import pytest
 def test_bench_fleet_smoke(tmp_path) -> None:
     out = subprocess.run(
         [sys.executable, "-m", "qubot_fleet", "bench", "fleet", "--qubots", "2", "--seconds", "0.5",
-         "--yardstick-seconds", "0.3", "--run-dir", str(tmp_path)],
+         "--yardstick-seconds", "0.3", "--run-dir", str(tmp_path), "--plot", str(tmp_path / "fleet.png")],
         capture_output=True, text=True, timeout=140,
     )
     assert out.returncode == 0, out.stdout + out.stderr
@@ -26,6 +26,7 @@ def test_bench_fleet_smoke(tmp_path) -> None:
     assert "goal 2 qubots at 10 Hz" in out.stdout
     assert "bench fleet:" in out.stderr  # progress lines
     assert (tmp_path / "fleet2.mcap").stat().st_size > 0
+    assert (tmp_path / "fleet.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_bench_fleet_rejects_bad_size(capsys) -> None:

@@ -17,7 +17,7 @@ def test_bench_recorder_smoke(tmp_path) -> None:
     out = subprocess.run(
         [sys.executable, "-m", "qubot_fleet", "bench", "recorder", "--seconds", "0.3", "--start-rate", "200",
          "--max-rate", "200", "--refine", "0", "--grace", "1", "--writer-messages", "200", "--qubots", "2",
-         "--out-dir", str(tmp_path)],
+         "--out-dir", str(tmp_path), "--plot", str(tmp_path / "recorder.png")],
         capture_output=True, text=True, timeout=110,
     )
     assert out.returncode == 0, out.stdout + out.stderr
@@ -28,6 +28,7 @@ def test_bench_recorder_smoke(tmp_path) -> None:
         assert row in out.stdout
     assert "bench recorder:" in out.stderr  # progress lines
     assert list(tmp_path.glob("recorder_*.mcap")), "the recorder sink wrote no file"
+    assert (tmp_path / "recorder.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_bench_recorder_rejects_bad_factor(capsys) -> None:

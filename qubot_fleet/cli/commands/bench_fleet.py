@@ -32,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds of the bare-subscriber flood (default 2)")
     parser.add_argument("--per-qubot", action="store_true", help="print a row per qubot (always for N <= 8)")
     parser.add_argument("--run-dir", default=None, help="keep logs and recordings here (default: a temporary folder)")
+    parser.add_argument("--plot", default=None, metavar="PNG", help="also draw latency and RSS per fleet size")
     parser.add_argument("--ready-timeout", type=float, default=300.0,
                         help="seconds for all qubots to print their ready line (default 300)")
 
@@ -96,6 +97,10 @@ def run(args: argparse.Namespace) -> int:
                         [[f.qubot, f.published if f.published is not None else "?", f.recorded,
                           f.lost if f.lost is not None else "?", f.gaps, f.first_seq, f.rate_hz, f.rss_max / MB]
                          for f in r.figures]))
+    if args.plot:
+        from qubot_fleet.bench.plots import plot_fleet
+
+        print(f"plot: {plot_fleet(runs, Path(args.plot))}")
     print("\nlost = published (the qubot's own count) - recorded; gaps = missing between its first and last"
           " recorded state (loss while running, not at start or stop)")
     for r in runs:

@@ -27,6 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--qubots", type=int, default=8, help="stand-in qubots (keys) the load is spread over (default 8)")
     parser.add_argument("--writer-messages", type=int, default=20000,
                         help="messages for the in-process mcap Writer and Recorder yardsticks (default 20000)")
+    parser.add_argument("--plot", default=None, metavar="PNG", help="also draw written vs sent for both sinks")
     parser.add_argument("--out-dir", default=None, help="keep the recordings here (default: a temporary folder)")
 
 
@@ -94,6 +95,10 @@ def run(args: argparse.Namespace) -> int:
         ["Recorder.record_sample (in-process)", calls, ratio(calls), calls / writer, float("nan")],
         ["bare mcap Writer (in-process)", writer, ratio(writer), 1.0, float("nan")],
     ]))
+    if args.plot:
+        from qubot_fleet.bench.plots import plot_recorder
+
+        print(f"plot: {plot_recorder([bare, rec], Path(args.plot))}")
     goal = ratio(rec.max_rate)
     print(f"goal: recorder >= 0.8 x bare subscriber: {goal:.3g} -> {'met' if goal >= 0.8 else 'MISSED'}")
     return 0
