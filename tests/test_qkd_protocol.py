@@ -74,3 +74,14 @@ def test_a_second_run_is_authenticated_under_the_first_key_and_refuses_forgeries
     assert second["authenticated"] is True and second["keys_equal"] and not second["aborted"]
     new = keystore(h.robots["q02"]).get("q01")
     assert new == keystore(h.robots["q01"]).get("q02") and new != old  # renewed on both sides
+
+
+def test_a_requeued_attempt_of_the_same_task_runs_a_fresh_protocol() -> None:
+    from qubot_fleet.robot.tasks.base import TaskContext
+
+    h = Harness(QuantumNetwork(np.random.default_rng(5)), {"qrx": Bb84Responder, "bb84.": Bb84Responder})
+    first = h.run("q01", Qkd(h.context("q01", "t1"), {"peer": "q02", "bits": 512})).result
+    again = h.run("q01", Qkd(TaskContext("q01", h.robots["q01"], "t1", 2), {"peer": "q02", "bits": 512})).result
+    assert first["keys_equal"] and again["keys_equal"] and again["key_id"] == "t1-2"
+    assert again["key_digest"] != first["key_digest"]  # Bob did not answer from attempt 1's memory
+    assert keystore(h.robots["q02"]).get("q01") == keystore(h.robots["q01"]).get("q02")

@@ -71,6 +71,16 @@ class Qkd(Executor):
         self.answers: dict[int, list[int]] = {}  # EC round -> parities sent (a repeat leaks nothing new)
         self.resent = 0
 
+    @property
+    def session(self) -> str:
+        """The protocol session: task and attempt, so a requeued attempt never meets the
+        peer's (or qnet's) memory of an earlier one."""
+        return f"{self.ctx.task_id}.{self.ctx.attempt}"
+
+    @property
+    def sessions(self) -> set[str]:
+        return {self.session}
+
     @classmethod
     def estimate(cls, robot: Qubot, params: dict[str, Any]) -> Estimate:
         return Estimate(start=None, work=10.0 + int(params.get("bits", 1024)) / 500.0)
@@ -78,8 +88,8 @@ class Qkd(Executor):
     def _send(self, channel: str, body: dict[str, Any], keep: bool = False) -> None:
         # The discussion is authenticated under an earlier key with the peer, if any (key
         # renewal); the qubits themselves go through qnet and carry no MAC.
-        out = (Outgoing(self.peer, channel, self.ctx.task_id, body) if channel == "qtx" else
-               signed(self.ctx.robot, self.ctx.qubot_id, self.peer, channel, self.ctx.task_id, body))
+        out = (Outgoing(self.peer, channel, self.session, body) if channel == "qtx" else
+               signed(self.ctx.robot, self.ctx.qubot_id, self.peer, channel, self.session, body))
         if not keep:
             self.last_sent = []
         self.last_sent.append(out)

@@ -41,6 +41,16 @@ class Superdense(Executor):
         self.last = self.last_resend = time.monotonic()
         self.last_sent: Outgoing | None = None
 
+    @property
+    def session(self) -> str:
+        """The protocol session: task and attempt, so a requeued attempt never meets the
+        peer's (or qnet's) memory of an earlier one."""
+        return f"{self.ctx.task_id}.{self.ctx.attempt}"
+
+    @property
+    def sessions(self) -> set[str]:
+        return {self.session}
+
     @classmethod
     def estimate(cls, robot: Qubot, params: dict[str, Any]) -> Estimate:
         return Estimate(start=None, work=5.0)
@@ -50,7 +60,7 @@ class Superdense(Executor):
         self.ctx.outbox.append(out)
 
     def start(self) -> None:
-        self._out(Outgoing("qnet", "ops", self.ctx.task_id, {
+        self._out(Outgoing("qnet", "ops", self.session, {
             "ops": [{"op": "pair", "peer": self.peer, "count": len(self.messages)}], "reply": "dense.qnet", "ref": "pairs"}))
 
     def tick(self) -> Step:
@@ -86,13 +96,13 @@ class Superdense(Executor):
                     if b1:
                         ops.append({"op": "gate", "gate": "z", "handles": [h]})
                 ops.append({"op": "send", "peer": self.peer, "handles": self.mine})
-                self._out(Outgoing("qnet", "ops", self.ctx.task_id, {"ops": ops, "reply": "dense.qnet", "ref": "encode"}))
+                self._out(Outgoing("qnet", "ops", self.session, {"ops": ops, "reply": "dense.qnet", "ref": "encode"}))
                 self.phase = "encode"
             elif body.get("ref") == "encode" and self.phase == "encode":
                 lost = body["results"][-1]["lost"]
                 self.lost = sum(bool(x) for x in lost)
                 pairs = [[a, b] for a, b, gone in zip(self.mine, self.theirs, lost) if not gone]
-                self._out(signed(self.ctx.robot, self.ctx.qubot_id, self.peer, "dense.pairs", self.ctx.task_id,
+                self._out(signed(self.ctx.robot, self.ctx.qubot_id, self.peer, "dense.pairs", self.session,
                                  {"pairs": pairs, "lost": lost}))
                 self.phase = "sent"
             return None

@@ -72,12 +72,22 @@ class Teleport(Executor):
         self.last_sent = out
         self.ctx.outbox.append(out)
 
+    @property
+    def session(self) -> str:
+        """The protocol session: task and attempt, so a requeued attempt never meets the
+        peer's (or qnet's) memory of an earlier one."""
+        return f"{self.ctx.task_id}.{self.ctx.attempt}"
+
+    @property
+    def sessions(self) -> set[str]:
+        return {self.session}
+
     @classmethod
     def estimate(cls, robot: Qubot, params: dict[str, Any]) -> Estimate:
         return Estimate(start=None, work=5.0)
 
     def _qnet(self, ref: str, ops: list[dict[str, Any]]) -> None:
-        self._out(Outgoing("qnet", "ops", self.ctx.task_id, {"ops": ops, "reply": "tele.qnet", "ref": ref}))
+        self._out(Outgoing("qnet", "ops", self.session, {"ops": ops, "reply": "tele.qnet", "ref": ref}))
 
     def start(self) -> None:
         self._qnet("setup", [{"op": "prepare", "state": self.state}, {"op": "pair", "peer": self.peer}])
@@ -116,7 +126,7 @@ class Teleport(Executor):
             elif body.get("ref") == "bsm" and self.phase == "bsm":
                 m1, m2 = res[2]["bits"]
                 self.result["bits"] = [m1, m2]
-                out = signed(self.ctx.robot, self.ctx.qubot_id, self.peer, "tele.bits", self.ctx.task_id,
+                out = signed(self.ctx.robot, self.ctx.qubot_id, self.peer, "tele.bits", self.session,
                              {"pair": self.theirs, "m1": m1, "m2": m2, "reference": self.msg_handle})
                 self.result["authenticated"] = out.mac is not None
                 self._out(out)
