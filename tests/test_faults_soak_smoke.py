@@ -20,19 +20,19 @@ pytestmark = pytest.mark.slow
 
 def test_bench_soak_smoke(tmp_path) -> None:
     out = tmp_path / "soak.json"
-    res = subprocess.run([sys.executable, "-m", "qubot_fleet", "bench", "soak", "--qubots", "2", "--tasks", "8",
-                          "--kill-every", "2", "--sample", "1",
+    res = subprocess.run([sys.executable, "-m", "qubot_fleet", "bench", "soak", "--qubots", "3", "--tasks", "12",
+                          "--kill-every", "3", "--sample", "1",
                           # kills this often may hit one task 3 times: that is the bound, not a loss
                           "--max-attempts", "20", "--json", str(out), "--run-dir", str(tmp_path / "run")],
                          capture_output=True, text=True, timeout=110, cwd=str(ROOT))
     assert res.returncode == 0, res.stdout + res.stderr[-2000:]
     fig = json.loads(out.read_text())
-    assert fig["submitted"] == 8 and fig["states"] == {"completed": 8}
+    assert fig["submitted"] == 12 and fig["states"] == {"completed": 12}
     assert fig["lost"] == 0 and fig["run_twice"] == 0
-    assert fig["kills"] >= 1 and fig["kills_holding_a_task"] >= 1  # 8 tasks take > 2 s on 2 qubots
+    assert fig["kills"] >= 1 and fig["kills_holding_a_task"] >= 1  # 12 tasks take > 3 s on 3 qubots
     assert fig["restarts"] >= 1
-    assert sum(fig["attempts"].values()) == 8 and "2" in fig["attempts"]  # a kill cost an attempt
+    assert sum(fig["attempts"].values()) == 12 and any(int(k) > 1 for k in fig["attempts"])  # a kill cost an attempt
     rec = fig["recorder"]
-    assert rec["events_heard"] >= 8 * 4 and rec["events_missing"] == 0
+    assert rec["events_heard"] >= 12 * 4 and rec["events_missing"] == 0
     assert fig["memory"]["peak_mb"] > 10
     assert "tasks lost (must be 0)" in res.stdout

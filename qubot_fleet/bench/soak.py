@@ -5,7 +5,8 @@ recording, N qubots as clients; launcher `Fleet` + `plan_processes`), supervised
 restart on failure, so a killed qubot comes back (with a new process, `seq` from 0).
 This process, a client, keeps `concurrency` navigate tasks in flight until `tasks`
 have been submitted, and every `kill_every` seconds SIGKILLs one qubot, preferring one
-that holds a task, so the kill always costs an attempt.
+that holds a task, so the kill costs an attempt; only qubots that have been up for a whole
+period are chosen, so a restarted qubot gets its chance to finish something.
 
 What it measures, all from the wire and the files, never from the mainframe's word:
 - lost: a submitted task that is not `completed` at the end (failed past its attempts,
@@ -227,11 +228,14 @@ def run_soak(n_qubots: int, n_tasks: int, kill_every: float, run_dir: Path, rate
                 for note in fl.poll():
                     if "restarted" in note:
                         result.restarts += 1
-                if kill_every > 0 and now >= next_kill and len(ids) < n_tasks:
+                if kill_every > 0 and now >= next_kill and in_flight:
                     next_kill = now + kill_every
+                    # only qubots up for a whole period: a restarted one gets the chance to finish
+                    # something, or a fast schedule would kill one task's every attempt
+                    up = {q for q in names if fl.child(q).alive() and now - fl.child(q).started_at >= kill_every}
                     holding = sorted({r.qubot for r in records.values() if r.state in ("assigned", "underway")
-                                      and r.qubot in names and fl.child(r.qubot).alive()})
-                    alive = [q for q in names if fl.child(q).alive()]
+                                      and r.qubot in up})
+                    alive = sorted(up)
                     pool = holding or alive
                     if pool:
                         victim = pool[int(rng.integers(0, len(pool)))]
