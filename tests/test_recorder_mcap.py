@@ -42,11 +42,12 @@ def test_layout_schemas_stamps_and_attachments(tmp_path: Path) -> None:
     path = tmp_path / "a.mcap"
     rec = Recorder(str(path), "default", {"config.db": "fleet.db"}, world=world)
     t = 1_700_000_000_000_000_000
+    step = 150_000_000  # log time between states: over the 100 ms draw limit
     for i in range(20):  # moving: every state is drawn
-        rec.record_sample(KEY, encode(_state(i, t + i, (4, 4 + i % 2))), t + 1000 + i)
+        rec.record_sample(KEY, encode(_state(i, t + i, (4, 4 + i % 2))), t + i * step)
     for i in range(20, 30):  # standing still for 0.9 s: drawn once, not ten times
-        rec.record_sample(KEY, encode(_state(i, t + i, (5, 5))), t + (i - 19) * 100_000_000)
-    rec.record_sample(KEY, b"\xff not json", t + 5000)
+        rec.record_sample(KEY, encode(_state(i, t + i, (5, 5))), t + 19 * step + (i - 19) * 100_000_000)
+    rec.record_sample(KEY, b"\xff not json", t + 5_000_000_000)
     task = m.TaskRecord(task_id="t-1", request_id="r", kind="navigate", params={"goal": [8, 8]},
                         state="queued", created_ns=t, updated_ns=t + 7)
     rec.record_sample("qf/default/task/t-1", encode(task), t + 6000)
@@ -80,7 +81,7 @@ def test_layout_schemas_stamps_and_attachments(tmp_path: Path) -> None:
     states = [msg for topic, _, msg in msgs if topic == KEY]
     assert [s.sequence for s in states] == list(range(30))
     assert [s.publish_time for s in states] == [t + i for i in range(30)]  # the message's own stamp
-    assert [s.log_time for s in states[:20]] == [t + 1000 + i for i in range(20)]  # when it was received
+    assert [s.log_time for s in states[:20]] == [t + i * step for i in range(20)]  # when it was received
     task_msg = next(msg for topic, _, msg in msgs if topic == "qf/default/task/t-1")
     assert task_msg.publish_time == t + 7  # TaskRecord has no stamp_ns: updated_ns
 
@@ -227,3 +228,23 @@ def test_record_command_refuses_bad_arguments_in_one_line(tmp_path: Path, capsys
             main(["record", "--out", str(tmp_path / "c.mcap"), *bad])
         assert exc.value.code == 2
         assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_a_burst_is_drawn_at_most_ten_times_a_second_ending_where_it_ended(tmp_path: Path) -> None:
+    path = tmp_path / "burst.mcap"
+    rec = Recorder(str(path), "default", {})
+    t = time.time_ns()
+    for i in range(10):  # ten moves in 9 ms of log time
+        rec.record_sample(KEY, encode(_state(i, t, (1, i))), t + i * 1_000_000)
+    time.sleep(0.7)  # the flusher (every 0.5 s) draws what the limit held back
+    rec.record_sample(KEY, encode(_state(10, t, (2, 9))), t + 500_000_000)  # 0.5 s later: drawn at once
+    rec.close()
+    with open(path, "rb") as f:
+        draws = [(msg.log_time, e["spheres"][0]["pose"]["position"])
+                 for _s, _c, msg in make_reader(f).iter_messages(topics=["/foxglove/scene"])
+                 for e in json.loads(msg.data)["entities"] if e["id"] == "qubot/q01"]
+    assert [(ns - t, (p["x"], -p["y"])) for ns, p in draws] == [
+        (0, (0.0, 1.0)),               # the first move, at once
+        (9_000_000, (9.0, 1.0)),       # the burst's end, with its own log time
+        (500_000_000, (9.0, 2.0)),     # the next change, past the limit
+    ]

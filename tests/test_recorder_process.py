@@ -82,7 +82,13 @@ def test_record_a_fleet_every_seq_every_schema(procs, router, tmp_path: Path) ->
     live = [json.loads(msg.data) for _, _, msg in by_topic[f"qf/{FLEET}/liveliness"]]
     qubot_live = Counter((c["key"], c["kind"]) for c in live if "/qubot/" in c["key"])
     assert qubot_live == Counter({(f"qf/{FLEET}/qubot/q{q:02d}", k): 1 for q in range(1, QUBOTS + 1) for k in ("put", "delete")})
-    assert len(by_topic["/foxglove/scene"]) >= QUBOTS * STATES
+    # At 20 Hz a qubot is drawn at most every 100 ms; its last position is always drawn.
+    scenes = [json.loads(msg.data) for _, _, msg in by_topic["/foxglove/scene"]]
+    assert len(scenes) >= QUBOTS * STATES // 4
+    for q in range(1, QUBOTS + 1):
+        last = json.loads(by_topic[f"qf/{FLEET}/qubot/q{q:02d}/state"][-1][2].data)["cell"]
+        drawn = [e["spheres"][0]["pose"]["position"] for s in scenes for e in s["entities"] if e["id"] == f"qubot/q{q:02d}"]
+        assert drawn and (drawn[-1]["x"], -drawn[-1]["y"]) == (last[1], last[0])
 
     # An independent reader sees the same messages per channel.
     ours = {topic: len(items) for topic, items in by_topic.items()}

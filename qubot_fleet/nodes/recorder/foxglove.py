@@ -20,7 +20,8 @@ except ImportError:  # pragma: no cover - depends on the environment
 
 FRAME = "map"
 WALL_REFRESH_NS = 5_000_000_000  # walls re-sent so a seek in Foxglove still shows the map
-QUBOT_REFRESH_NS = 1_000_000_000  # an unchanged qubot is re-drawn at most once a second
+QUBOT_REFRESH_NS = 1_000_000_000  # an unchanged qubot is re-drawn once a second
+QUBOT_MIN_NS = 100_000_000  # and a changing one at most ten times a second (a viewer gains nothing more)
 
 LOG_DEBUG, LOG_INFO, LOG_WARNING, LOG_ERROR = 1, 2, 3, 4
 
@@ -85,11 +86,13 @@ class SceneBuilder:
         self._last_walls_ns: int | None = None
         self._goals: set[str] = set()
         self._drawn: dict[str, tuple[Any, int]] = {}  # qubot -> (what was drawn, when)
+        self._pending: dict[str, tuple[m.QubotState, int]] = {}  # changed too soon after a draw
 
     def reset(self) -> None:
         """A new file starts: the walls and every qubot are drawn again in it."""
         self._last_walls_ns = None
         self._drawn.clear()
+        self._pending.clear()
 
     def _maybe_load_world(self, name: str | None) -> None:
         if self.world is not None or not name or name in self._world_tried:
@@ -142,12 +145,34 @@ class SceneBuilder:
         walls = self.walls_due(ns)
         if walls is not None:
             out.append(walls)
-        # Drawing costs more than recording: a qubot is re-drawn when it changes, and
-        # otherwise once a second, so a seek in Foxglove finds it within a second.
+        # Drawing costs more than recording: a qubot is re-drawn when it changes (at most
+        # every 100 ms; a change that comes sooner waits in `pending`, drawn by the next
+        # state or by `take_pending` at the recorder's next flush), and otherwise once a
+        # second, so a seek in Foxglove finds it within a second.
         look = (tuple(state.cell), state.status, state.task_id, tuple(state.goal) if state.goal else None)
         drawn = self._drawn.get(state.id)
-        if drawn is not None and drawn[0] == look and ns - drawn[1] < QUBOT_REFRESH_NS and walls is None:
-            return out
+        if walls is None and drawn is not None:
+            since = ns - drawn[1]
+            if drawn[0] == look and since < QUBOT_REFRESH_NS:
+                self._pending.pop(state.id, None)  # back where it was drawn: nothing to catch up
+                return out
+            if since < QUBOT_MIN_NS:
+                self._pending[state.id] = (state, ns)
+                return out
+        out.append(self._draw(state, ns, look))
+        return out
+
+    def take_pending(self) -> list[tuple[dict[str, Any], int]]:
+        """The draws held back by the rate limit, each with its state's log time."""
+        pending, self._pending = self._pending, {}
+        out = []
+        for state, ns in pending.values():
+            look = (tuple(state.cell), state.status, state.task_id, tuple(state.goal) if state.goal else None)
+            out.append((self._draw(state, ns, look), ns))
+        return out
+
+    def _draw(self, state: m.QubotState, ns: int, look: Any) -> dict[str, Any]:
+        self._pending.pop(state.id, None)
         self._drawn[state.id] = (look, ns)
         r, c = state.cell
         rgba = _STATUS_COLOURS.get(state.status, _STATUS_COLOURS["offline"])
@@ -171,12 +196,12 @@ class SceneBuilder:
         elif goal_id in self._goals:
             self._goals.discard(goal_id)
             deletions.append({"timestamp": stamp(ns), "type": 0, "id": goal_id})
-        out.append({"deletions": deletions, "entities": entities})
-        return out
+        return {"deletions": deletions, "entities": entities}
 
     def on_qubot_gone(self, qubot: str, ns: int) -> dict[str, Any]:
         self._goals.discard(f"goal/{qubot}")
         self._drawn.pop(qubot, None)
+        self._pending.pop(qubot, None)
         return {
             "deletions": [{"timestamp": stamp(ns), "type": 0, "id": f"qubot/{qubot}"},
                           {"timestamp": stamp(ns), "type": 0, "id": f"goal/{qubot}"}],

@@ -20,9 +20,11 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
+from pydantic import BaseModel
+
 from qubot_fleet import __version__
 from qubot_fleet import messages as m
-from qubot_fleet.mesh.codec import DecodeError, decode, decode_object, encode, to_bytes
+from qubot_fleet.mesh.codec import MAX_PAYLOAD, DecodeError, decode, decode_object, encode, to_bytes
 from qubot_fleet.mesh.keys import check_id
 from qubot_fleet.nodes.recorder import channels as ch
 from qubot_fleet.nodes.recorder.foxglove import (
@@ -41,6 +43,18 @@ def _version(dist: str) -> str:
         return importlib_metadata.version(dist)
     except importlib_metadata.PackageNotFoundError:
         return "unknown"
+
+
+def _validate(data: bytes, model: type[BaseModel]) -> BaseModel:
+    """The contract's decode (mesh.codec), by its fast path: pydantic parses the JSON itself
+    (about half the time of json.loads + validate); on any failure the codec decides, so
+    what counts as undecodable and why is exactly what every other node says."""
+    if len(data) <= MAX_PAYLOAD:
+        try:
+            return model.model_validate_json(data)
+        except (ValueError, TypeError, RecursionError):
+            pass
+    return decode(data, model)
 
 
 def split_path(base: Path, index: int) -> Path:
@@ -145,6 +159,7 @@ class Recorder:
             self._split_ns is not None and f.first_log_ns is not None and log_ns - f.first_log_ns >= self._split_ns
         )
         if too_big or too_long:
+            self._draw_pending()
             self._log(log_ns, LOG_INFO, "recording continues in the next file", "recorder")
             f.finish()
             self._open(len(self._paths), log_ns)
@@ -154,6 +169,7 @@ class Recorder:
             with self._lock:
                 if self._closed:
                     return
+                self._draw_pending()
                 if self._file.dirty:
                     try:
                         self._file.flush()
@@ -161,6 +177,12 @@ class Recorder:
                         self._error("flush", exc)
 
     # ---- writing -------------------------------------------------------------------
+
+    def _draw_pending(self) -> None:
+        """Qubots whose last change waited for the draw rate limit: drawn now, so a burst's
+        final position is always in the file."""
+        for update, ns in self._scene.take_pending():
+            self._derived(ch.scene_channel(), update, ns)
 
     def _error(self, what: str, exc: Exception) -> None:
         self._counts["errors"] += 1
@@ -233,7 +255,7 @@ class Recorder:
                 self._write(spec, data, log_time_ns, log_time_ns, 0)
                 return
             try:
-                message = decode(data, spec.model)
+                message = _validate(data, spec.model)
             except DecodeError as exc:
                 self._undecodable(key, key, "sample", data, log_time_ns, str(exc))
                 return
@@ -291,7 +313,7 @@ class Recorder:
             self._write(spec, data, log_ns, log_ns, 0)
             return
         try:
-            message = decode(data, spec.model)
+            message = _validate(data, spec.model)
         except DecodeError as exc:
             self._undecodable(spec.topic, key, part, data, log_ns, str(exc))
             return
@@ -321,6 +343,7 @@ class Recorder:
         with self._lock:
             if self._closed:
                 return
+            self._draw_pending()
             if self._file.messages:
                 self._log(self._last_log_ns, LOG_INFO, "recording finished", "recorder")
             self._closed = True
