@@ -6,7 +6,8 @@ and liveliness tokens; the qubot's qcomm inbox) gets random bytes, invalid JSON,
 the wrong schema, valid messages with a required field taken out, huge payloads, and
 keys or selector parameters that break the contract. What must hold:
 
-- nothing crashes: both processes are alive at the end and still answer;
+- nothing crashes: both processes are alive at the end and still answer, and the
+  mainframe's recorder (subscribed to everything) stores undecodable payloads as such;
 - every bad input is answered (a query gets exactly one reply, an error) and counted,
   exactly once, in what the process publishes (MainframeState.rejected,
   QubotState.rejected), and logged in one `rejected <reason> on <key>` line;
@@ -54,7 +55,9 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
     try:
         router = start_router(procs)
         q = start_qubot(procs, "q01", "0,0", router.mesh_args, rate=5, seed=1)
-        mf = start_mainframe(procs, tmp_path_factory.mktemp("fuzz") / "fleet.db", router.mesh_args)
+        folder = tmp_path_factory.mktemp("fuzz")
+        # with a recording: its subscriber (to everything) meets every bad payload too
+        mf = start_mainframe(procs, folder / "fleet.db", router.mesh_args, record=folder / "fuzz.mcap")
         with open_session(MeshOptions(mode="peer", connect=[router.endpoint])) as session:
             heard, subs = observe(session)
             mf.wait_for("mainframe ready", 60)
@@ -181,7 +184,7 @@ def test_fuzzed_input_is_refused_counted_and_logged_while_valid_traffic_flows(li
     seq_start = max(s.seq for _, s in live.heard.qubot_states() if s.id == "q01")
     during = submit(live.session, (12, 12))  # 24 moves at 5 Hz: runs through the fuzzing
 
-    @settings(max_examples=100, deadline=None, database=None,
+    @settings(max_examples=150, deadline=None, database=None,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.large_base_example])
     @given(case=st.one_of(payload_case(), bad_key_case()))
     def fuzz(case: tuple[str, str, bytes, str]) -> None:
@@ -211,6 +214,8 @@ def test_fuzzed_input_is_refused_counted_and_logged_while_valid_traffic_flows(li
         assert logged == want[who], f"{child.name}: {logged} 'rejected' log lines for {want[who]} rejections"
         assert "Traceback" not in child.output(), child.output()[-3000:]
 
+    rec_stats = live.heard.mainframe_states()[-1].recorder
+    assert rec_stats["errors"] == 0 and rec_stats["undecodable"] > 0, rec_stats  # kept as raw, not a crash
     assert wait_task(live.session, during.task_id, lambda r: r.state in m.FINAL_STATES, 40, "final").state == "completed"
     after = wait_task(live.session, submit(live.session, (0, 0)).task_id, lambda r: r.state in m.FINAL_STATES, 40, "final")
     assert after.state == "completed", after.history
