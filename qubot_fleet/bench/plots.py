@@ -16,24 +16,23 @@ def _pyplot() -> Any:
 
 
 def plot_recorder(ramps: Sequence[Any], path: Path) -> Path:
-    """Written vs sent per ramp step, one line per sink: where a sink leaves the diagonal it loses."""
+    """Share of what was sent that each sink had written in time, per ramp step: a sink
+    sustains a rate while its line stays at 1."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    top = 1.0
     for r in ramps:
         steps = sorted(r.steps, key=lambda s: s.achieved)
-        xs = [s.achieved for s in steps]
-        ys = [s.written / (s.sent / s.achieved) if s.sent else 0.0 for s in steps]  # written per second
-        top = max([top, *xs, *ys])
-        ax.plot(xs, ys, "o-", label=f"{r.mode} (max without loss {r.max_rate:,.0f}/s)")
-    ax.plot([1, top], [1, top], ":", color="grey", label="no loss")
+        line = ax.plot([s.achieved for s in steps], [s.written / s.sent if s.sent else 0.0 for s in steps], "o-",
+                       label=f"{r.mode}: max without loss {r.max_rate:,.0f} msg/s")
+        if r.max_rate:
+            ax.axvline(r.max_rate, color=line[0].get_color(), linestyle=":", alpha=0.7)
     ax.set_xscale("log")
-    ax.set_yscale("log")
+    ax.set_ylim(0, 1.05)
     ax.set_xlabel("messages/s sent")
-    ax.set_ylabel("messages/s written within the grace period")
+    ax.set_ylabel("written / sent (within the grace period)")
     ax.set_title("bench recorder: bare zenoh subscriber vs recorder")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
