@@ -53,7 +53,7 @@ def test_a_seed_is_the_same_alone_or_in_a_batch(second: World, algorithm: str) -
 
 # Shipped map: (algorithm, alpha, pinned seeds, episode budget).  From the 20-seed,
 # 400-episode runs in docs/learning.md (a seed's run is the same alone or in a batch):
-#   qrl 0.2: seeds 0, 1, 2 settle after 179, 188, 169 episodes -> budget 250 (margin 62)
+#   qrl 0.2 (lambda 1): seeds 0, 1, 2 settle after 170, 163, 211 episodes -> budget 250 (margin 39)
 #   q-learning 0.1: seeds 2, 3, 4 after 59, 45, 45 -> budget 100 (margin 41)
 #   q-learning-softmax 0.1: seeds 0, 2, 3 after 32, 22, 25 -> budget 60 (margin 28)
 #   sarsa-softmax 0.5: seeds 0, 1, 4 after 81, 74, 68 -> budget 120 (margin 39)

@@ -55,10 +55,10 @@ ALGORITHMS: tuple[str, ...] = ("qrl", "qrl-grover", "q-learning", "sarsa")
 EXPLORATIONS: tuple[str, ...] = ("epsilon", "softmax")
 
 # Defaults per algorithm (alpha is always passed explicitly); the same for every seed
-# and map.  lam = 0.05 beat 0.01 and 0.3 on the shipped map (docs/learning.md); k,
+# and map.  lam = 1.0 from a sweep of 0.01 ... 3 on the shipped map (docs/learning.md); k,
 # epsilon and tau are common textbook-scale values, not tuned.
 DEFAULT_HYPER: dict[str, dict[str, float]] = {
-    "qrl": {"gamma": 0.99, "lam": 0.05},
+    "qrl": {"gamma": 0.99, "lam": 1.0},
     "qrl-grover": {"gamma": 0.99, "k": 0.05},
     "q-learning": {"gamma": 0.99, "epsilon": 0.1, "tau": 2.0},
     "sarsa": {"gamma": 0.99, "epsilon": 0.1, "tau": 2.0},
@@ -215,7 +215,7 @@ class QRL(_ValueLearner):
 
     name = "qrl"
 
-    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float | Sequence[float], gamma: float = 0.99, lam: float = 0.05) -> None:
+    def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float | Sequence[float], gamma: float = 0.99, lam: float = 1.0) -> None:
         super().__init__(n_states, n_actions, seeds, alpha, gamma)
         if not np.isfinite(lam) or lam <= 0:
             raise ValueError(f"lam (lambda) must be > 0, got {lam!r}")

@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal-reward", type=float, default=None, help="reward for entering the goal (default 100)")
     parser.add_argument("--step-reward", type=float, default=None, help="reward for an ordinary move (default 0)")
     parser.add_argument("--blocked-reward", type=float, default=None, help="reward for a blocked move (default -1)")
-    parser.add_argument("--lam", type=float, default=None, help="qrl amplitude rate lambda (default 0.05)")
+    parser.add_argument("--lam", type=float, default=None, help="qrl amplitude rate lambda (default 1.0)")
     parser.add_argument("--k", type=float, default=None, help="qrl-grover iteration factor k (default 0.05)")
     parser.add_argument("--csv", metavar="FILE", help="write every episode of every seed as CSV")
     parser.add_argument("--plot", metavar="PNG", help="draw the figure (needs the plot extra)")
