@@ -292,6 +292,7 @@ class Recorder:
             kind_of = ch.key_kind(str(key))
             if kind == "delete" and kind_of == "qubot_token":
                 qubot = str(key).rsplit("/", 1)[-1]
+                self._draw_pending()  # its last move, if the rate limit held it back, comes first
                 self._derived(ch.scene_channel(), self._scene.on_qubot_gone(qubot, log_time_ns), log_time_ns)
 
     def record_exchange(self, key: str, request: bytes, reply: bytes, ok: bool, log_time_ns: int) -> None:
