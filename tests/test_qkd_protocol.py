@@ -44,7 +44,7 @@ def test_eve_gives_a_quarter_qber_and_the_task_aborts() -> None:
 
 
 def test_a_lossy_mesh_only_costs_retransmissions(monkeypatch) -> None:
-    monkeypatch.setattr(comms_qkd, "RESEND_S", 0.0)  # resend on the first silent tick
+    monkeypatch.setattr(comms_qkd.Qkd, "resend_s", 0.0)  # resend on the first silent tick
     h, res = run_qkd(1024, drop=0.2, depolarize=0.06)
     assert h.dropped > 0 and res["resent"] > 0
     assert res["keys_equal"] and keystore(h.robots["q01"]).get("q02") == keystore(h.robots["q02"]).get("q01")

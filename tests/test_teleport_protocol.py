@@ -41,7 +41,7 @@ def test_keyed_peers_reject_bad_and_missing_macs_and_accept_good_ones(monkeypatc
     tampered = dict(body, pair="h0.2", m1=1)  # the MAC was made for m1=0
     h._arrive("q01", Outgoing("q02", "tele.bits", "s3", tampered, mac=good))
     assert keystore(h.robots["q02"]).rejected == {"bad-mac": 2, "unauthenticated": 1}
-    monkeypatch.setattr(comms_teleport, "RESEND_S", 0.0)
+    monkeypatch.setattr(comms_teleport.Teleport, "resend_s", 0.0)
     h.drop = 0.2
     step = h.run("q01", Teleport(h.context("q01", "t9"), {"peer": "q02", "state": [[1, 0], [1, 0]]}))
     assert step.error is None, step.error

@@ -19,7 +19,6 @@ The methods are named in comms_keys.
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -32,7 +31,8 @@ from qubot_fleet.robot.comms_keys import (
 )
 from qubot_fleet.robot.tasks.comms_bb84_bob import Bb84Responder
 from qubot_fleet.robot.mqcu import Qubot
-from qubot_fleet.robot.tasks.base import Estimate, Executor, Incoming, Outgoing, Step, TaskContext
+from qubot_fleet.robot.tasks.base import Estimate, Incoming, Outgoing, Step, TaskContext
+from qubot_fleet.robot.tasks.conversation import Conversation
 from qubot_fleet.robot.tasks.comms_teleport import accept, signed
 
 __all__ = ["Qkd", "Bb84Responder"]
@@ -40,46 +40,27 @@ __all__ = ["Qkd", "Bb84Responder"]
 BB84 = bb84_states()
 CHUNK = 2000  # qubits per quantum-channel message (about 90 kB of JSON)
 SAMPLE_FRACTION = 0.25
-TIMEOUT_S = 30.0  # no answer from the peer for this long: the task fails
-RESEND_S = 1.0  # no answer for this long: send the last messages again (the mesh may drop
-# samples, e.g. while links come up); the peer recognises repeats and answers them again
 
 
-class Qkd(Executor):
+class Qkd(Conversation):
     """Alice's side of BB84; the result names sifted length, QBER, final length, aborted."""
 
     kind = "qkd"
+    timeout_s = 30.0
 
     def __init__(self, ctx: TaskContext, params: dict[str, Any]) -> None:
         super().__init__(ctx, params)
-        self.peer = str(params["peer"])
-        if self.peer == ctx.qubot_id:
-            raise ValueError("params.peer must be another qubot, not this one")
         self.n = int(params.get("bits", 1024))
         rng = ctx.robot.task_rng
         self.rng = rng
         self.bits = rng.integers(2, size=self.n)
         self.bases = rng.integers(2, size=self.n)
         self.phase = "sent"
-        self.last_heard = time.monotonic()
         self.key: np.ndarray | None = None
         self.leaked = 0
         self.result: dict[str, Any] = {"peer": self.peer, "bits": self.n,
                                        "authenticated": keystore(ctx.robot).get(self.peer) is not None}
-        self.last_sent: list[Outgoing] = []
-        self.last_resend = time.monotonic()
         self.answers: dict[int, list[int]] = {}  # EC round -> parities sent (a repeat leaks nothing new)
-        self.resent = 0
-
-    @property
-    def session(self) -> str:
-        """The protocol session: task and attempt, so a requeued attempt never meets the
-        peer's (or qnet's) memory of an earlier one."""
-        return f"{self.ctx.task_id}.{self.ctx.attempt}"
-
-    @property
-    def sessions(self) -> set[str]:
-        return {self.session}
 
     @classmethod
     def estimate(cls, robot: Qubot, params: dict[str, Any]) -> Estimate:
@@ -90,10 +71,7 @@ class Qkd(Executor):
         # renewal); the qubits themselves go through qnet and carry no MAC.
         out = (Outgoing(self.peer, channel, self.session, body) if channel == "qtx" else
                signed(self.ctx.robot, self.ctx.qubot_id, self.peer, channel, self.session, body))
-        if not keep:
-            self.last_sent = []
-        self.last_sent.append(out)
-        self.ctx.outbox.append(out)
+        self._out(out, keep)
 
     def start(self) -> None:
         chunks = max(1, -(-self.n // CHUNK))
@@ -104,32 +82,17 @@ class Qkd(Executor):
             self._send("qtx", {"proto": "bb84", "qubits": qubits, "chunk": c, "chunks": chunks,
                                "offset": lo, "n": self.n}, keep=c > 0)
 
-    def tick(self) -> Step:
-        while self.ctx.inbox:
-            msg = self.ctx.inbox.popleft()
-            if msg.sender != self.peer or not accept(self.ctx.robot, self.ctx.qubot_id, msg)[0]:
-                continue
-            self.last_heard = time.monotonic()
-            try:
-                step = self._on(msg)
-            except (KeyError, ValueError, TypeError, IndexError) as exc:
-                return Step.fail(f"bad {msg.channel} message from {self.peer}: {exc}")
-            if step is not None:
-                return step
-        now = time.monotonic()
-        if now - self.last_heard > TIMEOUT_S:
-            why = f"peer {self.peer} did not answer within {TIMEOUT_S:g} s (phase {self.phase})"
-            if self.result["authenticated"]:
-                # the peer may have lost our key (a restart): forget it, so the next run
-                # bootstraps a fresh one over the mesh's own (TLS) authentication
-                keystore(self.ctx.robot).forget(self.peer)
-                why += f"; forgot the key shared with {self.peer}, the next qkd starts afresh"
-            return Step.fail(why)
-        if now - max(self.last_heard, self.last_resend) > RESEND_S and self.last_sent:
-            self.ctx.outbox.extend(self.last_sent)
-            self.last_resend = now
-            self.resent += 1
-        return Step()
+    def _accepts(self, msg: Incoming) -> bool:
+        return msg.sender == self.peer and accept(self.ctx.robot, self.ctx.qubot_id, msg)[0]
+
+    def _timed_out(self) -> Step:
+        why = f"peer {self.peer} did not answer within {self.timeout_s:g} s (phase {self.phase})"
+        if self.result["authenticated"]:
+            # the peer may have lost our key (a restart): forget it, so the next run
+            # bootstraps a fresh one over the mesh's own (TLS) authentication
+            keystore(self.ctx.robot).forget(self.peer)
+            why += f"; forgot the key shared with {self.peer}, the next qkd starts afresh"
+        return Step.fail(why)
 
     def _on(self, msg: Incoming) -> Step | None:
         body = msg.body

@@ -15,70 +15,33 @@ when they share one.  Without noise every message is recovered.
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.tasks.comms_teleport import accept, signed
-from qubot_fleet.robot.tasks.base import Estimate, Executor, Incoming, Outgoing, Responder, Step, TaskContext
+from qubot_fleet.robot.tasks.base import Estimate, Incoming, Outgoing, Responder, Step, TaskContext
+from qubot_fleet.robot.tasks.conversation import Conversation
 
 __all__ = ["Superdense", "SuperdenseResponder"]
 
-TIMEOUT_S = 20.0
-RESEND_S = 1.0
 
 
-class Superdense(Executor):
+class Superdense(Conversation):
     kind = "superdense"
+    qnet_phases = frozenset({"pairs", "encode"})
 
     def __init__(self, ctx: TaskContext, params: dict[str, Any]) -> None:
         super().__init__(ctx, params)
-        self.peer = str(params["peer"])
-        if self.peer == ctx.qubot_id:
-            raise ValueError("params.peer must be another qubot, not this one")
         self.messages = [int(x) for x in params.get("messages") or [0, 1, 2, 3]]
         self.phase = "pairs"
-        self.last = self.last_resend = time.monotonic()
-        self.last_sent: Outgoing | None = None
-
-    @property
-    def session(self) -> str:
-        """The protocol session: task and attempt, so a requeued attempt never meets the
-        peer's (or qnet's) memory of an earlier one."""
-        return f"{self.ctx.task_id}.{self.ctx.attempt}"
-
-    @property
-    def sessions(self) -> set[str]:
-        return {self.session}
 
     @classmethod
     def estimate(cls, robot: Qubot, params: dict[str, Any]) -> Estimate:
         return Estimate(start=None, work=5.0)
 
-    def _out(self, out: Outgoing) -> None:
-        self.last_sent = out
-        self.ctx.outbox.append(out)
-
     def start(self) -> None:
         self._out(Outgoing("qnet", "ops", self.session, {
             "ops": [{"op": "pair", "peer": self.peer, "count": len(self.messages)}], "reply": "dense.qnet", "ref": "pairs"}))
-
-    def tick(self) -> Step:
-        while self.ctx.inbox:
-            msg = self.ctx.inbox.popleft()
-            self.last = time.monotonic()
-            step = self._on(msg)
-            if step is not None:
-                return step
-        now = time.monotonic()
-        if now - self.last > TIMEOUT_S:
-            who = "qnet" if self.phase in ("pairs", "encode") else f"peer {self.peer}"
-            return Step.fail(f"{who} did not answer within {TIMEOUT_S:g} s (phase {self.phase}; is qnet running?)"
-                             if who == "qnet" else f"{who} did not answer within {TIMEOUT_S:g} s (phase {self.phase})")
-        if now - max(self.last, self.last_resend) > RESEND_S and self.last_sent is not None:
-            self.ctx.outbox.append(self.last_sent)
-            self.last_resend = now
-        return Step()
 
     def _on(self, msg: Incoming) -> Step | None:
         body = msg.body
@@ -111,7 +74,7 @@ class Superdense(Executor):
                 return None
             if body.get("error"):
                 return Step.fail(f"peer {self.peer}: {body['error']}")
-            lost = self.last_sent.body["lost"] if self.last_sent else []
+            lost = self.last_sent[-1].body["lost"] if self.last_sent else []
             sent = [w for w, gone in zip(self.messages, lost) if not gone]
             decoded = [int(x) for x in body["decoded"]]
             return Step.complete({"peer": self.peer, "sent": self.messages, "decoded": decoded, "lost": self.lost,

@@ -18,19 +18,16 @@ rejects (logs and counts) any tele.* message whose MAC is missing or wrong.
 from __future__ import annotations
 
 import logging
-import time
 from typing import Any
 
 from qubot_fleet.robot.comms_keys import keystore, mac_of, verify_mac
 from qubot_fleet.robot.mqcu import Qubot
-from qubot_fleet.robot.tasks.base import Estimate, Executor, Incoming, Outgoing, Responder, Step, TaskContext
+from qubot_fleet.robot.tasks.base import Estimate, Incoming, Outgoing, Responder, Step, TaskContext
+from qubot_fleet.robot.tasks.conversation import Conversation
 
 __all__ = ["Teleport", "TeleportResponder", "signed"]
 
 log = logging.getLogger("qubot_fleet.comms")
-TIMEOUT_S = 20.0
-RESEND_S = 1.0  # silence for this long: send the last message again (qnet answers a
-# repeated ref from its memo, the peer answers a repeated tele.bits from its own)
 
 
 def signed(robot: Qubot, me: str, to: str, channel: str, session: str, body: dict[str, Any]) -> Outgoing:
@@ -52,35 +49,16 @@ def accept(robot: Qubot, me: str, msg: Incoming) -> tuple[bool, bool]:
     return ok, ok
 
 
-class Teleport(Executor):
+class Teleport(Conversation):
     kind = "teleport"
+    qnet_phases = frozenset({"setup", "bsm"})
 
     def __init__(self, ctx: TaskContext, params: dict[str, Any]) -> None:
         super().__init__(ctx, params)
-        self.peer = str(params["peer"])
-        if self.peer == ctx.qubot_id:
-            raise ValueError("params.peer must be another qubot, not this one")
         self.state = [[float(x) for x in pair] for pair in params["state"]]
         self.phase = "setup"
-        self.last = time.monotonic()
         self.result: dict[str, Any] = {"peer": self.peer}
-        self.last_sent: Outgoing | None = None
-        self.last_resend = time.monotonic()
-        self.resent = 0
 
-    def _out(self, out: Outgoing) -> None:
-        self.last_sent = out
-        self.ctx.outbox.append(out)
-
-    @property
-    def session(self) -> str:
-        """The protocol session: task and attempt, so a requeued attempt never meets the
-        peer's (or qnet's) memory of an earlier one."""
-        return f"{self.ctx.task_id}.{self.ctx.attempt}"
-
-    @property
-    def sessions(self) -> set[str]:
-        return {self.session}
 
     @classmethod
     def estimate(cls, robot: Qubot, params: dict[str, Any]) -> Estimate:
@@ -91,24 +69,6 @@ class Teleport(Executor):
 
     def start(self) -> None:
         self._qnet("setup", [{"op": "prepare", "state": self.state}, {"op": "pair", "peer": self.peer}])
-
-    def tick(self) -> Step:
-        while self.ctx.inbox:
-            msg = self.ctx.inbox.popleft()
-            self.last = time.monotonic()
-            step = self._on(msg)
-            if step is not None:
-                return step
-        now = time.monotonic()
-        if now - self.last > TIMEOUT_S:
-            who = "qnet" if self.phase in ("setup", "bsm") else f"peer {self.peer}"
-            return Step.fail(f"{who} did not answer within {TIMEOUT_S:g} s (phase {self.phase}; is qnet running?)"
-                             if who == "qnet" else f"{who} did not answer within {TIMEOUT_S:g} s (phase {self.phase})")
-        if now - max(self.last, self.last_resend) > RESEND_S and self.last_sent is not None:
-            self.ctx.outbox.append(self.last_sent)
-            self.last_resend = now
-            self.resent += 1
-        return Step()
 
     def _on(self, msg: Incoming) -> Step | None:
         body = msg.body
