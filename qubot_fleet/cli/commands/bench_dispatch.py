@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 
 from qubot_fleet.cli import CliError
+from qubot_fleet.cli.commands.bench_common import check_map, work_dir
 
 COMMAND = ("bench", "dispatch")
 HELP = "navigate tasks through the real mainframe: submit->assigned and ->completed p50/p99, tasks/s"
@@ -33,8 +34,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import tempfile
-    from pathlib import Path
 
     from qubot_fleet.bench.dispatch import pct, run_dispatch
     from qubot_fleet.bench.measure import machine_line, table
@@ -44,30 +43,15 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--qubots, --tasks, --rate and --echo-queries must be positive")
     if args.concurrency is not None and args.concurrency < 1:
         raise CliError("--concurrency must be positive")
-    from qubot_fleet.learning.world import load_world
-
-    try:  # before any process starts: a bad map is one line, not a traceback from a child
-        load_world(args.map)
-    except (ValueError, OSError) as exc:
-        raise CliError(f"--map {args.map}: {exc}") from None
-    tmp = None
-    if args.run_dir:
-        run_dir = Path(args.run_dir)
-        run_dir.mkdir(parents=True, exist_ok=True)
-    else:
-        tmp = tempfile.TemporaryDirectory(prefix="bench-dispatch-")
-        run_dir = Path(tmp.name)
+    check_map(args.map)
     print(machine_line(), flush=True)
     bar = Progress("bench dispatch")
-    try:
+    with work_dir(args.run_dir, "bench-dispatch-") as run_dir:
         r = run_dispatch(args.qubots, args.tasks, run_dir, rate=args.rate, concurrency=args.concurrency,
                          world_name=args.map, seed=args.seed, task_timeout=args.task_timeout,
                          echo_queries=args.echo_queries, progress=bar.update,
                          qubot_mode=args.qubot_mode)
         bar.done()
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
     echo50, echo99 = pct(r.echo_ms, 50), pct(r.echo_ms, 99)
     print(f"yardstick: bare query round trip to an echo queryable: p50 {echo50:.2f} ms, p99 {echo99:.2f} ms "
           f"({len(r.echo_ms)} queries, same run)")

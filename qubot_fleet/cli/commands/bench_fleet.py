@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from qubot_fleet.cli import CliError
+from qubot_fleet.cli.commands.bench_common import check_map, work_dir
 
 COMMAND = ("bench", "fleet")
 HELP = "N qubot processes at R Hz recorded by `record`: loss, latency, RSS, CPU vs a bare subscriber"
@@ -38,7 +39,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import tempfile
     from pathlib import Path
 
     from qubot_fleet.bench.fleet import latency, run_fleet
@@ -50,23 +50,11 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--qubots, --rate, --seconds and --yardstick-seconds must be positive")
     if max(args.qubots) > 999:
         raise CliError("--qubots: at most 999 processes")
-    from qubot_fleet.learning.world import load_world
-
-    try:  # before any process starts: a bad map is one line, not a traceback from a child
-        load_world(args.map)
-    except (ValueError, OSError) as exc:
-        raise CliError(f"--map {args.map}: {exc}") from None
-    tmp = None
-    if args.run_dir:
-        run_dir = Path(args.run_dir)
-        run_dir.mkdir(parents=True, exist_ok=True)
-    else:
-        tmp = tempfile.TemporaryDirectory(prefix="bench-fleet-")
-        run_dir = Path(tmp.name)
+    check_map(args.map)
     print(machine_line(), flush=True)
     bar = Progress("bench fleet")
     runs = []
-    try:
+    with work_dir(args.run_dir, "bench-fleet-") as run_dir:
         bar.update("yardstick: bare zenoh subscriber, flooded", force=True)
         bare, sent = bare_receive_rate(args.yardstick_seconds)
         say(f"yardstick: bare zenoh subscriber receives {bare:,.0f} msg/s (publisher sent {sent:,.0f}/s)")
@@ -74,9 +62,6 @@ def run(args: argparse.Namespace) -> int:
             runs.append(run_fleet(n, args.rate, args.seconds, run_dir, args.map,
                                   progress=lambda t: bar.update(t), qubot_mode=args.qubot_mode))
         bar.done()
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
 
     print(f"yardstick: bare zenoh subscriber process receives {bare:,.0f} msg/s on this machine (same run)")
     rows = []

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from qubot_fleet.cli import CliError
+from qubot_fleet.cli.commands.bench_common import work_dir
 
 COMMAND = ("bench", "recorder")
 HELP = "ramp the recorder until it loses messages; vs a bare zenoh subscriber and a bare mcap Writer"
@@ -32,7 +33,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import tempfile
     from pathlib import Path
 
     from qubot_fleet.bench.measure import machine_line, table
@@ -44,13 +44,6 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--start-rate, --seconds, --qubots and --writer-messages must be positive and --factor > 1")
     if args.max_rate < args.start_rate:
         raise CliError("--max-rate must be at least --start-rate")
-    tmp = None
-    if args.out_dir:
-        workdir = Path(args.out_dir)
-        workdir.mkdir(parents=True, exist_ok=True)
-    else:
-        tmp = tempfile.TemporaryDirectory(prefix="bench-recorder-")
-        workdir = Path(tmp.name)
     print(machine_line(), flush=True)
     bar = Progress("bench recorder")
 
@@ -58,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
         bar.update(f"{mode}: {s.target:,.0f}/s asked, {s.achieved:,.0f}/s sent, {s.sent - s.lost}/{s.sent} written"
                    f"{' LOSS' if s.lost else ''}", force=True)
 
-    try:
+    with work_dir(args.out_dir, "bench-recorder-") as workdir:
         say(f"bench recorder: {args.qubots} stand-in qubots, {args.seconds:g} s steps from {args.start_rate:g}/s x{args.factor:g}")
         bar.update("bare mcap Writer")
         writer = mcap_writer_rate(args.writer_messages, args.qubots)
@@ -71,9 +64,6 @@ def run(args: argparse.Namespace) -> int:
                 ramps[mode] = ramp(procs, mode, endpoint, args.start_rate, args.factor, args.max_rate, args.seconds,
                                    args.qubots, args.grace, args.refine, workdir, on_step)
         bar.done()
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
     bare, rec = ramps["bare"], ramps["recorder"]
     base = bare.max_rate
     steps = [[r.mode, s.target, s.achieved, s.sent, s.written, s.lost, s.sink_cpu_us] for r in ramps.values() for s in r.steps]

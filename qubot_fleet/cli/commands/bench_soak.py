@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from qubot_fleet.cli import CliError
+from qubot_fleet.cli.commands.bench_common import check_map, work_dir
 
 COMMAND = ("bench", "soak")
 HELP = "soak the fleet: tasks while qubots are SIGKILLed; lost, run twice, mainframe memory, recorder loss"
@@ -35,12 +36,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import json
-    import tempfile
     from pathlib import Path
 
     from qubot_fleet.bench.measure import machine_line
     from qubot_fleet.bench.progress import Progress
-    from qubot_fleet.learning.world import load_world
 
     if args.qubots < 1 or args.tasks < 1 or args.rate <= 0 or args.sample <= 0:
         raise CliError("--qubots, --tasks, --rate and --sample must be positive")
@@ -52,34 +51,23 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--concurrency must be positive")
     if args.max_attempts < 1:
         raise CliError(f"--max-attempts must be >= 1, got {args.max_attempts}")
-    try:
-        load_world(args.map)
-    except (ValueError, OSError) as exc:
-        raise CliError(f"--map {args.map}: {exc}") from None
+    check_map(args.map)
     for flag, value in (("--json", args.json), ("--plot", args.plot)):
         if value is not None and not Path(value).resolve().parent.is_dir():
             raise CliError(f"{flag}: folder {Path(value).resolve().parent} does not exist")
     from qubot_fleet.bench.soak import plot, render, run_soak
 
-    tmp = None
-    if args.run_dir:
-        run_dir = Path(args.run_dir)
-        run_dir.mkdir(parents=True, exist_ok=True)
-    else:
-        tmp = tempfile.TemporaryDirectory(prefix="bench-soak-")
-        run_dir = Path(tmp.name)
     print(machine_line(), flush=True)
     bar = Progress("bench soak")
-    try:
-        r = run_soak(args.qubots, args.tasks, args.kill_every, run_dir, rate=args.rate,
-                     concurrency=args.concurrency, world_name=args.map, seed=args.seed,
-                     sample_s=args.sample, max_attempts=args.max_attempts, progress=bar.update)
-    except RuntimeError as exc:  # a process that would not start: its log says why
-        raise CliError(str(exc).splitlines()[0]) from None
-    finally:
-        bar.done()
-        if tmp is not None:
-            tmp.cleanup()
+    with work_dir(args.run_dir, "bench-soak-") as run_dir:
+        try:
+            r = run_soak(args.qubots, args.tasks, args.kill_every, run_dir, rate=args.rate,
+                         concurrency=args.concurrency, world_name=args.map, seed=args.seed,
+                         sample_s=args.sample, max_attempts=args.max_attempts, progress=bar.update)
+        except RuntimeError as exc:  # a process that would not start: its log says why
+            raise CliError(str(exc).splitlines()[0]) from None
+        finally:
+            bar.done()
     print(f"bench soak --qubots {args.qubots} --tasks {args.tasks} --kill-every {args.kill_every:g} "
           f"--rate {args.rate:g} --seed {args.seed}")
     print(render(r))
