@@ -26,6 +26,15 @@ from qubot_fleet import __version__
 
 
 _LEVELS = ["debug", "info", "warning", "error"]
+_GROUPS = {
+    "task": "submit, list, show, cancel and watch tasks (a client of the mainframe)",
+    "replay": "read, analyse, export, plot, recover and play back MCAP recordings",
+    "experiment": "the paper's experiments: Table 1, Fig. 4, CHSH, QKD, teleportation, cooperation",
+    "bench": "benchmarks, each beside a yardstick measured in the same run",
+    "quantum": "the quantum core's tools (OpenQASM export)",
+    "deploy": "certificates, zenoh configs and systemd units for a secure multi-host fleet",
+    "protocols": "the wire contract for outsiders (JSON Schemas, key table)",
+}
 
 
 class CliError(Exception):
@@ -67,7 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
         for depth in range(1, len(path)):
             prefix = path[:depth]
             if prefix not in groups:
-                group = groups[prefix[:-1]].add_parser(prefix[-1], help=f"{prefix[-1]} commands")
+                text = _GROUPS.get(prefix[-1], f"{prefix[-1]} commands")
+                group = groups[prefix[:-1]].add_parser(prefix[-1], help=text, description=text)
                 groups[prefix] = group.add_subparsers(
                     dest=f"sub_{depth}", metavar="COMMAND", parser_class=_Parser
                 )
