@@ -67,7 +67,7 @@ class NavigateParams(Message):
 
 
 class LearnParams(Message):
-    algorithm: Literal["qrl", "qrl-grover", "q-learning", "sarsa"] = "qrl"
+    algorithm: Literal["qrl", "qrl-grover", "qrl-grover-aa", "q-learning", "sarsa"] = "qrl"
     episodes: int = Field(200, ge=1, le=100_000)
     alpha: float = Field(0.05, gt=0.0, le=1.0)
     start: Cell | None = None

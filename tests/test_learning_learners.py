@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qubot_fleet.learning.learners import QRL, QRLGrover, make_learner, parse_algorithm
+from qubot_fleet.learning.learners import QRL, QRLGrover, QRLGroverAA, make_learner, parse_algorithm
 from qubot_fleet.learning.train import converged_episode, greedy_lengths, greedy_path, train, train_batch
 from qubot_fleet.learning.world import World, load_world, parse_map
 
@@ -38,7 +38,7 @@ def second() -> World:
     return world
 
 
-ALL = ["qrl", "qrl-grover", "q-learning", "q-learning-softmax", "sarsa", "sarsa-softmax"]
+ALL = ["qrl", "qrl-grover", "qrl-grover-aa", "q-learning", "q-learning-softmax", "sarsa", "sarsa-softmax"]
 
 
 @pytest.mark.parametrize("algorithm", ALL)
@@ -57,13 +57,15 @@ def test_a_seed_is_the_same_alone_or_in_a_batch(second: World, algorithm: str) -
 #   q-learning 0.1: seeds 2, 3, 4 after 59, 45, 45 -> budget 100 (margin 41)
 #   q-learning-softmax 0.1: seeds 0, 2, 3 after 32, 22, 25 -> budget 60 (margin 28)
 #   sarsa-softmax 0.5: seeds 0, 1, 4 after 81, 74, 68 -> budget 120 (margin 39)
-# sarsa with epsilon-greedy and qrl-grover do not settle on this map with the default
+#   qrl-grover-aa 0.2 (k 0.25): seeds 1, 5, 7 after 76, 80, 78 -> budget 120 (margin 40)
+# sarsa with epsilon-greedy and qrl-grover (the 2008 rule as written) do not settle on this map with the default
 # rewards (documented); they are checked on the second map and by their mechanism.
 SHIPPED_BUDGETS = [
     ("qrl", 0.2, [0, 1, 2], 250),
     ("q-learning", 0.1, [2, 3, 4], 100),
     ("q-learning-softmax", 0.1, [0, 2, 3], 60),
     ("sarsa-softmax", 0.5, [0, 1, 4], 120),
+    ("qrl-grover-aa", 0.2, [1, 5, 7], 120),
 ]
 
 
@@ -128,6 +130,38 @@ def test_qrl_grover_trains_but_does_not_settle(second: World) -> None:
     assert np.allclose(np.sum(res.amplitudes**2, axis=-1), 1.0)
     assert np.any(res.table.max(axis=-1) > 0.999)
     assert all(c is None for c in res.converged())
+
+
+def test_qrl_grover_aa_amplifies_from_the_current_state_and_demotes() -> None:
+    """Promotion reflects about the current register with the cap from |C_a| (no
+    over-rotation: a certain action stays certain); a negative TD error demotes."""
+    learner = QRLGroverAA(3, 4, seeds=[0], alpha=0.5, gamma=1.0, k=0.25)
+    idx, s, nxt, live = np.array([0]), np.array([0]), np.array([1]), np.array([False])
+    learner.update(idx, s, np.array([2]), np.array([40.0]), nxt, live)  # delta 40 -> L = min(10, cap 1)
+    assert learner.table()[0, 0] == pytest.approx([0, 0, 1, 0], abs=1e-12)
+    learner.V[0, 0] = 0.0
+    learner.update(idx, s, np.array([2]), np.array([40.0]), nxt, live)  # certain: cap 0, unchanged
+    assert learner.table()[0, 0] == pytest.approx([0, 0, 1, 0], abs=1e-12)
+    # From a register that is not uniform the rotation is about that register:
+    # |C_a| = sin(phi) -> sin((2L + 1) phi) with L = int(pi/(4 phi) - 1/2) = 3 here (k delta = 10).
+    psi = np.array([0.8, 0.2, 0.4, 0.4])
+    psi /= np.linalg.norm(psi)
+    learner.amp[0, 2] = psi
+    learner.V[0, 2] = 0.0
+    learner.update(idx, np.array([2]), np.array([1]), np.array([40.0]), nxt, live)
+    phi = np.arcsin(psi[1])
+    assert int(np.pi / (4 * phi) - 0.5) == 3
+    assert abs(learner.amplitudes()[0, 2, 1]) == pytest.approx(np.sin(7 * phi), abs=1e-12)
+    # Demotion: a certain action with delta <= -1/k goes back to probability 1/4.
+    learner.V[0, 0] = 10.0
+    learner.update(idx, s, np.array([2]), np.array([-1.0]), nxt, live)  # delta = -1 + V(s') - 10 < -4
+    assert learner.table()[0, 0] == pytest.approx([0.25] * 4, abs=1e-12)
+    # and a demotion never raises the action (rotating past zero is refused).
+    before = learner.table()[0, 0].copy()
+    learner.V[0, 0] = 10.0
+    learner.update(idx, s, np.array([2]), np.array([-1.0]), nxt, live)
+    assert learner.table()[0, 0][2] <= before[2] + 1e-12
+    assert np.allclose(learner.table().sum(axis=-1), 1.0)
 
 
 def test_qrl_update_is_the_papers_rule() -> None:

@@ -11,7 +11,7 @@ from qubot_fleet.cli import CliError
 COMMAND = ("experiment", "qrl")
 HELP = "the paper's Fig. 4: QRL steps per episode per stepsize, beside tuned classical baselines"
 
-_DEFAULT_ALGORITHMS = ["qrl", "qrl-grover", "q-learning", "q-learning-softmax", "sarsa", "sarsa-softmax"]
+_DEFAULT_ALGORITHMS = ["qrl", "qrl-grover", "qrl-grover-aa", "q-learning", "q-learning-softmax", "sarsa", "sarsa-softmax"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=400, help="episodes per run (default: %(default)s)")
     parser.add_argument("--max-steps", type=int, default=None, help="moves before an episode is cut off (default: 1000)")
     parser.add_argument("--algorithms", nargs="+", default=_DEFAULT_ALGORITHMS, metavar="ALG",
-                        help="qrl qrl-grover q-learning[-softmax] sarsa[-softmax] (default: all)")
+                        help="qrl qrl-grover qrl-grover-aa q-learning[-softmax] sarsa[-softmax] (default: all)")
     parser.add_argument("--sweep-baselines", action="store_true",
                         help="run the baselines at every --alphas too, instead of their tuned alpha")
     parser.add_argument("--goal-reward", type=float, default=None, help="reward for entering the goal (default 100)")
@@ -30,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--blocked-reward", type=float, default=None, help="reward for a blocked move (default -1)")
     parser.add_argument("--lam", type=float, default=None, help="qrl amplitude rate lambda (default 1.0)")
     parser.add_argument("--k", type=float, default=None, help="qrl-grover iteration factor k (default 0.05)")
+    parser.add_argument("--k-aa", type=float, default=None, help="qrl-grover-aa iteration factor k (default 0.25)")
     parser.add_argument("--csv", metavar="FILE", help="write every episode of every seed as CSV")
     parser.add_argument("--plot", metavar="PNG", help="draw the figure (needs the plot extra)")
 
@@ -98,6 +99,8 @@ def run(args: argparse.Namespace) -> int:
         hyper["qrl"] = {"lam": args.lam}
     if args.k is not None:
         hyper["qrl-grover"] = {"k": args.k}
+    if args.k_aa is not None:
+        hyper["qrl-grover-aa"] = {"k": args.k_aa}
     started = time.monotonic()
     try:
         results = run_experiment(world, runs, list(range(args.seeds)), args.episodes,
