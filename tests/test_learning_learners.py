@@ -164,6 +164,22 @@ def test_qrl_grover_aa_amplifies_from_the_current_state_and_demotes() -> None:
     assert np.allclose(learner.table().sum(axis=-1), 1.0)
 
 
+def test_sarsa_blocked_move_bootstraps_from_its_own_state() -> None:
+    """docs/learning.md finding 7: a wall bump's SARSA target is -1 + gamma Q(s, a') with
+    a' the next action in the same state, so Q(s, wall) ends just below the state's best
+    action (and exploration noise can lift it above); the goal move's target is r alone."""
+    sarsa = make_learner("sarsa", 3, 4, [0], 0.5, epsilon=0.0)
+    idx, s = np.array([0]), np.array([0])
+    sarsa.Q[0, 0] = [50.0, 10.0, 20.0, 30.0]
+    sarsa.update(idx, s, np.array([1]), np.array([-1.0]), s, np.array([False]))  # bump: s' = s
+    assert sarsa.Q[0, 0, 1] == pytest.approx(10.0 + 0.5 * (-1.0 + 0.99 * 50.0 - 10.0))
+    assert sarsa.act(idx, s)[0] == 0  # the next action is the one bootstrapped from
+    sarsa.Q[0, 2] = [0.0, 0.0, 0.0, 5.0]
+    sarsa.Q[0, 1] = 40.0  # s' is terminal here: its row must not enter the target
+    sarsa.update(idx, np.array([2]), np.array([3]), np.array([100.0]), np.array([1]), np.array([True]))
+    assert sarsa.Q[0, 2, 3] == pytest.approx(5.0 + 0.5 * (100.0 - 5.0))  # terminal: no bootstrap
+
+
 def test_qrl_update_is_the_papers_rule() -> None:
     q = QRL(3, 4, seeds=[0], alpha=0.5, gamma=0.9, lam=0.1)
     q.V[0, 1] = 2.0
