@@ -175,9 +175,13 @@ def test_sarsa_blocked_move_bootstraps_from_its_own_state() -> None:
     assert sarsa.Q[0, 0, 1] == pytest.approx(10.0 + 0.5 * (-1.0 + 0.99 * 50.0 - 10.0))
     assert sarsa.act(idx, s)[0] == 0  # the next action is the one bootstrapped from
     sarsa.Q[0, 2] = [0.0, 0.0, 0.0, 5.0]
-    sarsa.Q[0, 1] = 40.0  # s' is terminal here: its row must not enter the target
     sarsa.update(idx, np.array([2]), np.array([3]), np.array([100.0]), np.array([1]), np.array([True]))
-    assert sarsa.Q[0, 2, 3] == pytest.approx(5.0 + 0.5 * (100.0 - 5.0))  # terminal: no bootstrap
+    assert sarsa.Q[0, 2, 3] == pytest.approx(5.0 + 0.5 * (100.0 - 5.0))  # Q(G, .) = 0: target is r
+    # and Q(G, .) does stay 0 in training: episodes end on entering G, so it is never updated.
+    world = parse_map(SECOND_MAP, "room_with_door")
+    res = train_batch(world, "sarsa", 20, 0.5, seeds=[0, 1], max_steps=200)
+    assert np.all(res.table[:, world.goal[0], world.goal[1]] == 0.0)
+    assert np.any(res.table > 0)
 
 
 def test_qrl_update_is_the_papers_rule() -> None:
