@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import re
 import time
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal, Union, get_args
 
 from pydantic import (
     AfterValidator,
@@ -47,6 +47,8 @@ Cell = Annotated[
 Nanos = Annotated[int, Field(ge=0, description="nanoseconds since the Unix epoch")]
 
 TaskKind = Literal["navigate", "learn", "survey", "qkd", "teleport", "superdense"]
+LearnAlgorithm = Literal["qrl", "qrl-grover", "qrl-grover-aa", "q-learning", "sarsa"]
+LEARN_ALGORITHMS: tuple[str, ...] = get_args(LearnAlgorithm)
 TASK_KINDS: tuple[str, ...] = ("navigate", "learn", "survey", "qkd", "teleport", "superdense")
 TaskState = Literal["queued", "assigned", "underway", "completed", "failed", "canceled"]
 FINAL_STATES = frozenset({"completed", "failed", "canceled"})
@@ -67,7 +69,7 @@ class NavigateParams(Message):
 
 
 class LearnParams(Message):
-    algorithm: Literal["qrl", "qrl-grover", "qrl-grover-aa", "q-learning", "sarsa"] = "qrl"
+    algorithm: LearnAlgorithm = "qrl"
     episodes: int = Field(200, ge=1, le=100_000)
     alpha: float = Field(0.05, gt=0.0, le=1.0)
     start: Cell | None = None

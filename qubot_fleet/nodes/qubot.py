@@ -177,6 +177,18 @@ class QubotNode:
             log.exception("tick %d failed", self.state_seq)
         self._publish_state(session)
 
+    def _await_listener(self, session: Any, stop: StopFlag, timeout: float = 1.0) -> None:
+        """Hold the first state until a subscriber for it is known (bounded), so a recorder
+        that is already up sees seq 0: a put made before the router has told this new
+        session about the subscriber would be lost, and the recording would start at seq 1."""
+        publisher = session.declare_publisher(self.keys.qubot_state(self.config.qubot_id))
+        try:
+            deadline = time.monotonic() + timeout
+            while not publisher.matching_status.matching and time.monotonic() < deadline and not stop.is_set():
+                stop.wait(0.01)
+        finally:
+            publisher.undeclare()
+
     def run(self, mesh: MeshOptions, stop: StopFlag) -> int:
         cfg = self.config
         period = 1.0 / cfg.rate_hz
@@ -192,6 +204,7 @@ class QubotNode:
             log.info("qubot %s at cell %s on %s, %g Hz, seed %d (%s)", cfg.qubot_id, list(self.robot.cell),
                      self.robot.world.name, cfg.rate_hz, cfg.seed, describe(mesh))
             print(f"qubot {cfg.qubot_id} ready", flush=True)
+            self._await_listener(session, stop)
             next_t = time.monotonic()
             try:
                 while not stop.is_set():

@@ -11,14 +11,14 @@ import argparse
 from qubot_fleet.cli import CliError
 
 COMMAND = ("bench", "qrl")
-HELP = "episodes/s of qrl, qrl-grover, q-learning and sarsa across N seeds vs a random walk"
+HELP = "episodes/s of qrl, qrl-grover(-aa), q-learning and sarsa across N seeds vs a random walk"
 
-DEFAULT_ALGORITHMS = ["qrl", "qrl-grover", "q-learning", "sarsa"]
+DEFAULT_ALGORITHMS = ["qrl", "qrl-grover", "qrl-grover-aa", "q-learning", "sarsa"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algorithms", nargs="+", default=DEFAULT_ALGORITHMS, metavar="NAME",
-                        help="learners to time (default: qrl qrl-grover q-learning sarsa)")
+                        help="learners to time (default: qrl qrl-grover qrl-grover-aa q-learning sarsa)")
     parser.add_argument("--seeds", type=int, default=20, help="seeds trained together (default 20)")
     parser.add_argument("--episodes", type=int, default=30, help="episodes per seed (default 30)")
     parser.add_argument("--alpha", type=float, default=0.05, help="learning rate (default 0.05)")

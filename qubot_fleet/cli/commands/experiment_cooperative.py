@@ -22,12 +22,13 @@ HELP = "cooperative learning: N learner processes share value tables/amplitudes;
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from qubot_fleet.messages import LEARN_ALGORITHMS
     from qubot_fleet.mesh.session import add_mesh_arguments
 
     parser.add_argument("--qubots", type=int, nargs="+", default=[1, 2, 4], help="fleet sizes (default 1 2 4)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1], help="seeds, one run per seed and size (default 1)")
     parser.add_argument("--map", default="rooms_with_corridor", metavar="NAME|FILE", help="world (default rooms_with_corridor)")
-    parser.add_argument("--algorithm", default="q-learning", choices=["qrl", "qrl-grover", "q-learning", "sarsa"],
+    parser.add_argument("--algorithm", default="q-learning", choices=LEARN_ALGORITHMS,
                         help="learning rule (default q-learning; qrl shares V and the amplitudes)")
     parser.add_argument("--alpha", type=float, default=0.1, help="learning rate (default 0.1)")
     parser.add_argument("--sync-every", type=int, default=5, help="episodes between table exchanges (default 5)")
