@@ -54,7 +54,7 @@ class QRLGrover(_ValueLearner):
         return self.amp.copy()
 
 
-class QRLGroverAA(_ValueLearner):
+class QRLGroverAA(QRLGrover):
     """Amplitude amplification from the register's current state, with demotion.
 
     Why a variant: ``qrl-grover`` reflects about the uniform state with a cap fixed for
@@ -85,17 +85,8 @@ class QRLGroverAA(_ValueLearner):
     name = "qrl-grover-aa"
 
     def __init__(self, n_states: int, n_actions: int, seeds: Sequence[int], alpha: float | Sequence[float], gamma: float = 0.99, k: float = 0.25) -> None:
-        super().__init__(n_states, n_actions, seeds, alpha, gamma)
-        if not np.isfinite(k) or k <= 0:
-            raise ValueError(f"k must be > 0, got {k!r}")
-        self.k = float(k)
-        self.demote_cap = grover_iterations_cap(self.n_actions)
-        self.amp = np.full((self.n_seeds, self.n_states, self.n_actions), 1.0 / np.sqrt(self.n_actions))
-        self.iterations_applied = 0  # promotions + demotions: the oracle cost
-
-    def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
-        u = self.rng.uniform(idx, 1)[:, 0]
-        return _sample(self.amp[idx, s] ** 2, u)
+        super().__init__(n_states, n_actions, seeds, alpha, gamma, k)
+        self.demote_cap = self.cap  # iterations_applied counts promotions + demotions
 
     @staticmethod
     def promotion_cap(c: np.ndarray) -> np.ndarray:
@@ -130,12 +121,3 @@ class QRLGroverAA(_ValueLearner):
         if np.any(go) or np.any(dn):
             self.amp[idx, s] = row
             self.iterations_applied += int(up.sum() + down.sum())
-
-    def table(self) -> np.ndarray:
-        return self.amp**2
-
-    def _scores(self, rows: np.ndarray | slice) -> np.ndarray:
-        return np.abs(self.amp[rows])
-
-    def amplitudes(self) -> np.ndarray:
-        return self.amp.copy()
