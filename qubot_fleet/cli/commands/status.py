@@ -89,7 +89,7 @@ class FleetView:
 
 
 def render(snap: dict[str, Any]) -> str:
-    from qubot_fleet.cli.client import ago, short, table
+    from qubot_fleet.cli.client import ago, table
 
     now = snap["stamp_ns"]
     rows = []
@@ -108,7 +108,7 @@ def render(snap: dict[str, Any]) -> str:
                      f"heartbeat {mf['seq']} ({ago(mf['stamp_ns'], now)})")
         rejected = mf.get("rejected") or {}
         lines.append("rejected:  " + (" ".join(f"{k} {v}" for k, v in sorted(rejected.items())) or "none"))
-        lines.append("recorder:  " + (short(mf.get("recorder"), 200) if mf.get("recorder") else "not recording"))
+        lines.append("recorder:  " + (_recorder_line(mf["recorder"]) if mf.get("recorder") else "not recording"))
     return "\n".join(lines)
 
 
@@ -155,3 +155,17 @@ def _show(view: FleetView, args: argparse.Namespace, stop: Any) -> int:
         view.pump(1.0, early=False)
         if stop.is_set():
             return 0
+
+
+def _recorder_line(stats: dict) -> str:
+    """The recorder's counters in words; unknown shapes fall back to the raw JSON."""
+    try:
+        text = (f"{int(stats['messages']):,} messages, {int(stats['bytes']) / 2**20:.1f} MiB, "
+                f"{int(stats['channels'])} channels, {int(stats.get('undecodable', 0))} undecodable, "
+                f"{int(stats.get('errors', 0))} errors -> {stats.get('path', '?')}")
+        files = int(stats.get("files", 1))
+        return text + (f" (file {files})" if files > 1 else "")
+    except (KeyError, TypeError, ValueError):
+        from qubot_fleet.cli.client import short
+
+        return short(stats, 200)
