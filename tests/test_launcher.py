@@ -68,3 +68,10 @@ def test_plan_spreads_qubots_over_distinct_free_cells() -> None:
     assert all(world.is_free(c) for c in starts)
     specs = plan_processes(FleetPlan(qubots=3, qnet=False), world)
     assert [s.name for s in specs] == ["router", "mainframe", "q01", "q02", "q03"]
+
+
+def test_plan_hands_noise_and_eavesdropper_to_qnet() -> None:
+    world = load_world("rooms_with_corridor")
+    plan = FleetPlan(qubots=2, qnet_args=["--depolarize", "0.1", "--eavesdrop", "q01,q02"])
+    (qnet,) = [s for s in plan_processes(plan, world) if s.name == "qnet"]
+    assert qnet.args[:2] == ["qnet", "--fleet"] and "--depolarize" in qnet.args and "q01,q02" in qnet.args

@@ -20,6 +20,7 @@ class FleetPlan:
     db: Path | None = None
     record: Path | None = None
     qnet: bool = True
+    qnet_args: list[str] = field(default_factory=list)  # e.g. ["--loss", "0.1", "--eavesdrop", "q01,q02"]
     seed: int = 0
     anomalies: int = 0
     site_seed: int = 0
@@ -62,7 +63,7 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
         mainframe += ["--record", str(plan.record), "--map", plan.world]
     specs.append(ProcessSpec("mainframe", mainframe + plan.extra_mainframe, ready="mainframe ready", critical=True))
     if plan.qnet and has_command("qnet"):
-        specs.append(ProcessSpec("qnet", ["qnet", "--fleet", plan.fleet, *mesh], ready="qnet ready"))
+        specs.append(ProcessSpec("qnet", ["qnet", "--fleet", plan.fleet, *plan.qnet_args, *mesh], ready="qnet ready"))
     ids = plan.qubot_ids or qubot_ids(plan.qubots)
     default_starts = spread_starts(world, len(ids))
     for i, qid in enumerate(ids):

@@ -32,6 +32,9 @@ def add_fleet_arguments(parser: argparse.ArgumentParser, qubots: int = 4) -> Non
     parser.add_argument("--anomalies", type=int, default=0, help="dipole anomalies planted in the site's field")
     parser.add_argument("--site-seed", type=int, default=0, help="seed of the planted anomalies (one site, all qubots)")
     parser.add_argument("--no-qnet", action="store_true", help="do not start the quantum-network process")
+    parser.add_argument("--loss", type=float, default=None, metavar="P", help="qnet: qubit loss probability")
+    parser.add_argument("--depolarize", type=float, default=None, metavar="P", help="qnet: depolarizing probability")
+    parser.add_argument("--eavesdrop", default=None, metavar="FROM,TO", help="qnet: intercept-resend on this link")
     parser.add_argument("--manifest", default=None, help="fleet manifest file (deploy/fleet.example.toml)")
 
 
@@ -50,6 +53,14 @@ def prepare(args: argparse.Namespace) -> tuple["FleetPlan", list["ProcessSpec"],
 
     if args.qubots < 0 or args.qubots > 256:
         raise CliError(f"--qubots must be between 0 and 256, not {args.qubots}")
+    qnet_args: list[str] = []
+    for flag, value in (("--loss", args.loss), ("--depolarize", args.depolarize)):
+        if value is not None:
+            if not 0.0 <= value <= 1.0:
+                raise CliError(f"{flag} must be a probability in [0, 1], not {value:g}")
+            qnet_args += [flag, f"{value:g}"]
+    if args.eavesdrop is not None:
+        qnet_args += ["--eavesdrop", args.eavesdrop]  # qnet checks the ids and says so in one line
     if args.rate <= 0 or args.rate > 1000:
         raise CliError(f"--rate must be in (0, 1000] Hz, not {args.rate:g}")
     run_dir = Path(args.run_dir or Path("runs") / time.strftime("%Y%m%d-%H%M%S"))
@@ -62,6 +73,7 @@ def prepare(args: argparse.Namespace) -> tuple["FleetPlan", list["ProcessSpec"],
         db=Path(args.db) if args.db else run_dir / "fleet.db",
         record=Path(args.record) if args.record else run_dir / "fleet.mcap",
         qnet=not args.no_qnet, seed=args.seed, anomalies=args.anomalies, site_seed=args.site_seed,
+        qnet_args=qnet_args,
     )
     if args.manifest:
         from qubot_fleet.nodes.manifest import apply_manifest
