@@ -51,6 +51,7 @@ LearnAlgorithm = Literal["qrl", "qrl-grover", "qrl-grover-aa", "q-learning", "sa
 LEARN_ALGORITHMS: tuple[str, ...] = get_args(LearnAlgorithm)
 TASK_KINDS: tuple[str, ...] = ("navigate", "learn", "survey", "qkd", "teleport", "superdense")
 TaskState = Literal["queued", "assigned", "underway", "completed", "failed", "canceled"]
+TASK_STATES: tuple[str, ...] = get_args(TaskState)
 FINAL_STATES = frozenset({"completed", "failed", "canceled"})
 QubotStatus = Literal["idle", "busy", "offline"]
 

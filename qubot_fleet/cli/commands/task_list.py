@@ -7,13 +7,11 @@ import argparse
 COMMAND = ("task", "list")
 HELP = "list the mainframe's tasks, optionally only those in one state"
 
-STATES = ("queued", "assigned", "underway", "completed", "failed", "canceled")
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.client import add_client_arguments
+    from qubot_fleet.messages import TASK_STATES
 
-    parser.add_argument("--state", choices=STATES, default=None, help="only tasks in this state")
+    parser.add_argument("--state", choices=TASK_STATES, default=None, help="only tasks in this state")
     parser.add_argument("--limit", type=int, default=500, metavar="N", help="the latest N tasks (default: 500)")
     add_client_arguments(parser, json_help="print one JSON TaskList object")
 

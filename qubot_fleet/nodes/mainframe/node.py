@@ -13,7 +13,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import logging
 import queue
-import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -28,7 +27,7 @@ from qubot_fleet.nodes.mainframe.ledger import Ledger
 
 log = logging.getLogger("qubot_fleet.mainframe")
 
-STATES = ("queued", "assigned", "underway", "completed", "failed", "canceled")
+STATES = m.TASK_STATES
 _LEVELS = {"debug": logging.DEBUG, "info": logging.INFO, "warning": logging.WARNING, "error": logging.ERROR}
 
 
