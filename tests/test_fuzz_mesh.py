@@ -63,6 +63,8 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
             mf.wait_for("mainframe ready", 60)
             q.wait_for("qubot q01 ready", 60)
             wait_until(lambda: any("q01" in s.qubots for s in heard.mainframe_states()), 20, "q01 seen")
+            # its token comes before its first state: wait for the state stream itself
+            wait_until(lambda: any(s.id == "q01" for _, s in heard.qubot_states()), 20, "q01 states heard")
             yield Live(session, heard, mf, q)
             for sub in subs:
                 sub.undeclare()
