@@ -156,3 +156,26 @@ def session(router: Router) -> Iterator[object]:
 
     with open_session(MeshOptions(mode="peer", connect=[router.endpoint])) as s:
         yield s
+
+
+class CliRun:
+    """What an in-process `qubot-fleet` command returned and printed."""
+
+    def __init__(self, returncode: int, stdout: str, stderr: str) -> None:
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def run_cli(*args: str) -> CliRun:
+    """Run a `qubot-fleet` command in this process (only for commands that open no zenoh session)."""
+    import contextlib
+    import io
+
+    from qubot_fleet.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(list(args))
+        except SystemExit as exc:
+            rc = int(exc.code or 0)
+    return CliRun(rc, out.getvalue(), err.getvalue())

@@ -2,31 +2,15 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 from pathlib import Path
 
-from conftest import ROOT
-from qubot_fleet.cli import main
+from conftest import ROOT, run_cli
 from qubot_fleet.nodes.manifest import load_manifest
 
 EXAMPLE = ROOT / "deploy" / "fleet.example.toml"
 
 
-class _Run:
-    def __init__(self, returncode: int, stdout: str, stderr: str) -> None:
-        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
-
-
-def _cli(*args: str) -> _Run:
-    """Run a `qubot-fleet` command in this process (these commands open no zenoh session)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            rc = main(list(args))
-        except SystemExit as exc:
-            rc = int(exc.code or 0)
-    return _Run(rc, out.getvalue(), err.getvalue())
+_cli = run_cli
 
 
 def _env(path: Path) -> dict[str, str]:

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 from pathlib import Path
 
 import pytest
 
-from conftest import ROOT
-from qubot_fleet.cli import main
+from conftest import ROOT, run_cli
 
 zenoh = pytest.importorskip("zenoh")
 pytest.importorskip("cryptography")
@@ -26,20 +23,7 @@ def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder
 
 
-class _Run:
-    def __init__(self, returncode: int, stdout: str, stderr: str) -> None:
-        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
-
-
-def _cli(*args: str) -> _Run:
-    """Run a `qubot-fleet` command in this process (these commands open no zenoh session)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            rc = main(list(args))
-        except SystemExit as exc:
-            rc = int(exc.code or 0)
-    return _Run(rc, out.getvalue(), err.getvalue())
+_cli = run_cli
 
 
 def test_certificates_name_their_process_and_chain_to_the_ca(certs: Path) -> None:
