@@ -16,7 +16,7 @@ _STUDY = ("preset", "worlds", "slip", "jobs", "summary_json", "cooperative", "wi
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from qubot_fleet.experiments.qrl_study import PRESETS, STUDY_ALGORITHMS
+    from qubot_fleet.experiments.qrl_config import PRESETS, STUDY_ALGORITHMS
 
     a = parser.add_argument
     a("--map", default="rooms_with_corridor", help="Fig. 4: shipped world, map FILE or maze-RxC-SEED")
@@ -61,8 +61,8 @@ def _progress():
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.experiments.qrl import fig4_main, rewards_from
+    from qubot_fleet.experiments.qrl_config import PRESETS, with_overrides
     from qubot_fleet.experiments.qrl_report import StudyOutputs, run_and_report
-    from qubot_fleet.experiments.qrl_study import PRESETS, with_overrides
 
     rewards = rewards_from(args.goal_reward, args.step_reward, args.blocked_reward)
     try:
