@@ -78,7 +78,6 @@ class StudyConfig:
         default_factory=lambda: {a: v for a, (_, v) in EXPLORATION.items()}
     )
     tuning_world: str = "rooms_with_corridor"
-    tuning_alphas: tuple[float, ...] = (0.1, 0.3, 0.7)  # amendment 1 (docs/learning.md)
     check_world: str = "rooms_with_corridor"
     check_slips: tuple[float, ...] = (0.0, 0.2)
     check_alphas: tuple[float, ...] = (0.1, 0.5)
@@ -104,8 +103,8 @@ class StudyConfig:
             resolve_world(w)
         if not self.worlds or not self.algorithms or not self.alphas or not self.slips:
             raise ValueError("the study needs at least one world, algorithm, alpha and slip")
-        if any(not 0 < a <= 1 for a in (*self.alphas, *self.tuning_alphas)):
-            raise ValueError(f"every alpha must be in (0, 1], got {self.alphas} (tuning {self.tuning_alphas})")
+        if any(not 0 < a <= 1 for a in self.alphas):
+            raise ValueError(f"every alpha must be in (0, 1], got {self.alphas}")
         if any(not 0 <= p <= 1 for p in self.slips):
             raise ValueError(f"every slip must be in [0, 1], got {self.slips}")
         if self.seeds < 1 or self.episodes < 1 or self.window < 1 or self.sync_every < 1:
@@ -127,7 +126,6 @@ PRESETS: dict[str, StudyConfig] = {
         window=30,
         tail=30,
         exploration=dict(_QUICK_EXPLORATION),
-        tuning_alphas=(0.5,),
         tuning_world="two_routes",
         check_world="two_routes",
         check_slips=(0.0,),

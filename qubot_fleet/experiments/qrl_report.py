@@ -171,7 +171,7 @@ def markdown_report(res: StudyResult, tests: list[TestResult], verdicts: Verdict
         f"{res.jobs} job(s) ({res.cpu_s:.0f} s of CPU in the jobs), load {res.load_before[0]:.2f} before, "
         f"{res.load_after[0]:.2f} after",
         "",
-        f"Tuned exploration ({cfg.tuning_world}, slip 0, alphas {', '.join(f'{a:g}' for a in cfg.tuning_alphas)}, "
+        f"Tuned exploration ({cfg.tuning_world}, slip 0, jointly with the alpha grid, "
         f"seeds {cfg.tuning_seed0}-{cfg.tuning_seed0 + cfg.seeds - 1}): "
         + "; ".join(f"{a} {p}={v:g}" for a, d in res.chosen.items() for p, v in d.items()),
         "",

@@ -190,7 +190,7 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
     total = 0  # planned units: every job known up front, submitted when ready
     for alg in cfg.algorithms:
         per = len(cfg.alphas) * cfg.seeds * cfg.episodes
-        total += len(cfg.tuning_alphas) * cfg.seeds * cfg.episodes * (len(cfg.exploration[alg]) if cfg.tune else 0)
+        total += per * (len(cfg.exploration[alg]) if cfg.tune else 0)  # tuned jointly with the alpha grid
         total += per * len(cfg.worlds) * len(cfg.slips)
         total += _check_units(cfg)  # an upper bound: only converged seeds are rerun
         if coop_needs.get(alg):
