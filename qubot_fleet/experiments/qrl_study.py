@@ -311,6 +311,8 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
         if pool is not None:
             pool.shutdown(cancel_futures=True)
             manager.shutdown()
+    if progress is not None:  # the check's planned units were an upper bound
+        progress(total, total, "done")
     order = {a: i for i, a in enumerate(cfg.algorithms)}
     result.summaries.sort(key=lambda s: (cfg.worlds.index(s.world), s.slip, order[s.algorithm], s.alpha))
     result.tuning.sort(key=lambda s: (order[s.algorithm], sorted(s.hyper.items()), s.alpha))
