@@ -223,3 +223,21 @@ def test_helpers_and_errors(rooms: World) -> None:
         make_learner("qrl", 4, 4, [0], 0.1, epsilon=0.2)
     with pytest.raises(ValueError, match="blocked"):
         train(rooms, "qrl", 1, 0.1, start=(1, 1))
+
+
+def test_closed_form_amplifications_match_amplify() -> None:
+    """The learners' closed forms are the same maps as quantum.grover.amplify (1e-12)."""
+    from qubot_fleet.learning.qrl_grover import amplify_about_self, grover_once_uniform
+    from qubot_fleet.quantum.grover import amplify
+
+    rng = np.random.default_rng(7)
+    for n_actions in (2, 4, 5, 8):
+        x = rng.normal(size=(200, n_actions))
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+        good = rng.integers(0, n_actions, size=200)
+        np.testing.assert_allclose(grover_once_uniform(x, good), amplify(x, good, 1), atol=1e-12)
+        # promotion: |x_good| <= 1/2 as the cap guarantees, 1-3 iterations
+        x[np.arange(200), good] *= 0.5 / np.maximum(0.5, np.abs(x[np.arange(200), good]))
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+        its = rng.integers(1, 4, size=200)
+        np.testing.assert_allclose(amplify_about_self(x, good, its), amplify(x, good, its, about=x), atol=1e-12)

@@ -15,7 +15,42 @@ import numpy as np
 from qubot_fleet.learning.base import ValueLearner, _sample, per_row
 from qubot_fleet.quantum.grover import amplify, grover_iterations_cap
 
-__all__ = ["QRLGrover", "QRLGroverAA"]
+__all__ = ["QRLGrover", "QRLGroverAA", "amplify_about_self", "grover_once_uniform"]
+
+
+# Closed forms of the two amplifications the rules run on every step.  Why not always
+# ``amplify``: it is general (complex, any reflection axis, broadcasting, checks) and
+# was half of the QRL study's CPU; these are the same maps for real, normalised
+# registers, checked against it to 1e-12 in tests/test_learning_learners.py.
+
+
+def grover_once_uniform(x: np.ndarray, good: np.ndarray) -> np.ndarray:
+    """One iteration U_u U_good about the uniform state: 2 mean(y) - y with y = U_good x.
+
+    x: (n, N) real normalised registers; good: (n,) action indices.  The map is
+    orthogonal, so the result stays normalised up to rounding (renormalised here, as
+    ``amplify`` does)."""
+    n = np.arange(x.shape[0])
+    y = x.copy()
+    y[n, good] *= -1.0
+    z = (2.0 / y.shape[1]) * y.sum(axis=1, keepdims=True) - y
+    return z / np.sqrt((z * z).sum(axis=1, keepdims=True))
+
+
+def amplify_about_self(x: np.ndarray, good: np.ndarray, iterations: np.ndarray) -> np.ndarray:
+    """(U_x U_good)^L x for real normalised x: a rotation by 2 theta per iteration in the
+    plane of |good> and the rest of x, sin(theta) = x_good (signed).
+
+    So the good amplitude becomes sin((2L + 1) theta) and every other one is scaled by
+    cos((2L + 1) theta) / cos(theta).  Callers keep |x_good| <= 1/2 where L > 0 (the
+    promotion cap), so cos(theta) >= 0.87 and the ratio is well conditioned."""
+    n = np.arange(x.shape[0])
+    c = np.clip(x[n, good], -1.0, 1.0)
+    theta = np.arcsin(c)
+    turned = (2.0 * iterations + 1.0) * theta
+    out = x * (np.cos(turned) / np.cos(theta))[:, None]
+    out[n, good] = np.sin(turned)
+    return out / np.sqrt((out * out).sum(axis=1, keepdims=True))
 
 
 class QRLGrover(ValueLearner):
@@ -49,7 +84,11 @@ class QRLGrover(ValueLearner):
         L = np.clip(np.floor(self.k[idx] * target), 0, self.cap).astype(np.int64)
         go = L > 0
         if np.any(go):
-            self.amp[idx[go], s[go]] = amplify(self.amp[idx[go], s[go]], a[go], L[go])
+            rows, states, acts = idx[go], s[go], a[go]
+            if self.cap == 1:  # four actions: L is 0 or 1, one iteration in closed form
+                self.amp[rows, states] = grover_once_uniform(self.amp[rows, states], acts)
+            else:
+                self.amp[rows, states] = amplify(self.amp[rows, states], acts, L[go])
             self.iterations_applied += int(L.sum())
 
     def table(self) -> np.ndarray:
@@ -115,25 +154,35 @@ class QRLGroverAA(QRLGrover):
     def update(self, idx, s, a, r, s2, done) -> None:
         delta = r + self.gamma * self.V[idx, s2] - self.V[idx, s]
         self._td_update(idx, s, r, s2, done)
-        n = np.arange(len(idx))
-        row = self.amp[idx, s]  # (n, A) copy
-        c = row[n, a]
-        up = np.minimum(np.floor(self.k[idx] * np.maximum(delta, 0.0)), self.promotion_cap(c)).astype(np.int64)
-        down = np.minimum(np.floor(self.k[idx] * np.maximum(-delta, 0.0)), self.demote_cap).astype(np.int64)
+        kd = self.k[idx] * delta
+        moving = np.nonzero(np.abs(kd) >= 1.0)[0]  # L = int(k |delta|) >= 1: most steps have none
+        if moving.size == 0:
+            return
+        rows, states, acts, kd = idx[moving], s[moving], a[moving], kd[moving]
+        n = np.arange(moving.size)
+        row = self.amp[rows, states]  # (n, A) copy
+        c = row[n, acts]
+        up = np.zeros(moving.size, dtype=np.int64)
+        pos = kd > 0
+        up[pos] = np.minimum(np.floor(kd[pos]), self.promotion_cap(c[pos])).astype(np.int64)
+        down = np.minimum(np.floor(np.maximum(-kd, 0.0)), self.demote_cap).astype(np.int64)
         go = up > 0
         if np.any(go):
-            row[go] = amplify(row[go], a[go], up[go], about=row[go])
+            row[go] = amplify_about_self(row[go], acts[go], up[go])
         dn = down > 0
         if np.any(dn):
             flip = row[dn].copy()
             m = np.arange(flip.shape[0])
-            flip[m, a[dn]] *= -1.0
-            new = amplify(flip, a[dn], down[dn])
-            new[m, a[dn]] *= -1.0
-            lower = np.abs(new[m, a[dn]]) < np.abs(row[dn][m, a[dn]]) - 1e-12
+            flip[m, acts[dn]] *= -1.0
+            if self.demote_cap == 1:
+                new = grover_once_uniform(flip, acts[dn])
+            else:
+                new = amplify(flip, acts[dn], down[dn])
+            new[m, acts[dn]] *= -1.0
+            lower = np.abs(new[m, acts[dn]]) < np.abs(row[dn][m, acts[dn]]) - 1e-12
             sel = np.nonzero(dn)[0]
             row[sel[lower]] = new[lower]
             down[sel[~lower]] = 0
         if np.any(go) or np.any(dn):
-            self.amp[idx, s] = row
+            self.amp[rows, states] = row
             self.iterations_applied += int(up.sum() + down.sum())
