@@ -77,6 +77,10 @@ def test_quick_study_end_to_end(tmp_path, capsys, jobs) -> None:
     assert all(c["seeds"] == 3 for c in coop)
     assert [r["slip_optimal_route"] for r in doc["slip_optimal"]] == [16, 16]
     assert doc["early_stop_check"] and all("seeds_that_differ" in r for r in doc["early_stop_check"])
+    pilot = {r["algorithm"]: r for r in doc["early_stop_pilot"]}
+    assert set(pilot) == {"qrl", "q-learning"}
+    for r in pilot.values():  # quick: 5 pilot seeds x 2 exploration values x 1 check cell
+        assert r["seed_runs"] == 10 and r["early_stop"] == (r["differ"] == 0) == (not r["runs_that_differ"])
     rows = list(csv.DictReader(cs.open()))
     assert len(rows) == 4 and {r["algorithm"] for r in rows} == {"qrl", "q-learning"}
     for name in ("s.png", "s-moves.png", "s-coop.png"):
@@ -141,3 +145,37 @@ def test_cooperative_fleets_share_one_table_and_count_per_qubot() -> None:
         assert (c.converged % 5 == 0).all()  # checked at merges, every 5 episodes
         assert np.all(c.fleet_moves[ok] == pytest.approx(c.moves_per_qubot[ok] * c.fleet))
         assert np.all(c.episodes_run >= c.converged + 10 - 5)  # held the optimum for the window
+
+
+def test_early_stop_is_kept_only_where_the_pilot_shows_it_changes_nothing() -> None:
+    """Amendment 3: a rule whose pilot has a run where the first 200-episode optimal
+    streak was not the final one runs every study seed to the horizon or the budget.
+    SARSA with epsilon-greedy on two_routes (quick preset) is such a rule: its greedy
+    route keeps drifting after a streak (4 of 10 pilot runs differed when this was
+    written; the test needs only one)."""
+    from qubot_fleet.experiments.qrl_config import PRESETS, with_overrides
+    from qubot_fleet.experiments.qrl_study import early_stop_holds, run_study
+
+    cfg = with_overrides(PRESETS["quick"], algorithms=("sarsa", "qrl"), slips=(0.0,), coop_sizes=())
+    res = run_study(cfg)
+    assert res.early_stop["sarsa"] is False
+    for alg, keep in res.early_stop.items():
+        runs = [o for o in res.pilot if o.algorithm == alg]
+        assert runs and keep == early_stop_holds(runs)
+        studied = [o for o in res.outcomes.values() if o.algorithm == alg]
+        if not keep:  # no seed stopped on convergence: all ran to the horizon or the budget
+            assert studied and all(stop != "converged" for o in studied for stop in o.stop)
+            assert not [c for c in res.check if c.algorithm == alg]  # nothing to check
+    sarsa = [o for o in res.pilot if o.algorithm == "sarsa"]
+    assert any((o.first_streak != o.converged).any() for o in sarsa)
+
+
+def test_first_streak_against_the_final_run() -> None:
+    """Hand-made greedy curves: where early stop would stop, and where the final run starts."""
+    from qubot_fleet.learning.train import converged_episode, first_streak
+
+    g = [5, 24, 24, 5, 24, 24, 24, 5, 24, 24, 24, 24]
+    assert first_streak(g, 24, 3) == 5 and converged_episode(g, 24, 3) == 9  # differ: early stop too early
+    assert first_streak(g, 24, 4) == 9 == converged_episode(g, 24, 4)  # the first 4-streak is the final one
+    assert first_streak(g, 24, 5) is None and converged_episode(g, 24, 5) is None
+    assert first_streak([24, 24], 24, 3) is None and first_streak([24] * 3, 24, 3) == 1

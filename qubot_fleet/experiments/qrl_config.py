@@ -81,6 +81,8 @@ class StudyConfig:
     check_world: str = "rooms_with_corridor"
     check_slips: tuple[float, ...] = (0.0, 0.2)
     check_alphas: tuple[float, ...] = (0.1, 0.5)
+    pilot_seed0: int = 2000  # the early-stop pilot's seeds: neither study nor tuning seeds
+    pilot_seeds: int = 10
     coop_sizes: tuple[int, ...] = (1, 2, 4, 8)
     coop_algorithms: tuple[str, ...] = ("qrl", "q-learning", "q-learning-softmax")
     coop_world: str = "rooms_with_corridor"
@@ -107,6 +109,8 @@ class StudyConfig:
             raise ValueError(f"every alpha must be in (0, 1], got {self.alphas}")
         if any(not 0 <= p <= 1 for p in self.slips):
             raise ValueError(f"every slip must be in [0, 1], got {self.slips}")
+        if self.pilot_seeds < 0:
+            raise ValueError("pilot-seeds must be >= 0 (0: no pilot, early stop for every rule)")
         if self.seeds < 1 or self.episodes < 1 or self.window < 1 or self.sync_every < 1:
             raise ValueError("seeds, episodes, window and sync-every must be >= 1")
         if any(n < 1 for n in self.coop_sizes):
@@ -130,6 +134,7 @@ PRESETS: dict[str, StudyConfig] = {
         check_world="two_routes",
         check_slips=(0.0,),
         check_alphas=(0.5,),
+        pilot_seeds=5,
         coop_sizes=(1, 2),
         coop_algorithms=("qrl", "q-learning"),
         coop_world="two_routes",

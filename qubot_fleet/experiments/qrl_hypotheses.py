@@ -19,7 +19,7 @@ from qubot_fleet.experiments.qrl_measures import SeedOutcomes, censored
 from qubot_fleet.experiments.qrl_study import StudyResult
 from qubot_fleet.experiments.stats import fisher_exact, holm, mann_whitney_u
 
-__all__ = ["LEVEL", "TestResult", "Verdicts", "early_stop_check", "run_tests"]
+__all__ = ["LEVEL", "TestResult", "Verdicts", "early_stop_check", "early_stop_pilot", "run_tests"]
 
 LEVEL = 0.05  # family-wise, after Holm
 H1_SMALL_MAX = 0.10
@@ -265,6 +265,41 @@ def early_stop_check(res: StudyResult) -> list[dict]:
                 "seeds_rerun": sorted(later),
                 "seeds_that_differ": differ,
                 "episodes_differ": {str(s): [mine[s], later[s]] for s in differ},
+            }
+        )
+    return rows
+
+
+def early_stop_pilot(res: StudyResult) -> list[dict]:
+    """Per rule: the pilot's seed runs whose first W-episode optimal streak was not the
+    final one (early stop would have called them converged too early), and what the
+    study then did (early stop only where there were none)."""
+    rows = []
+    for alg in res.config.algorithms:
+        runs = [o for o in res.pilot if o.algorithm == alg]
+        if not runs:
+            continue
+        differ = []
+        for o in runs:
+            for seed, early, full in zip(o.seeds, o.first_streak, o.converged):  # type: ignore[arg-type]
+                if int(early) != int(full):
+                    differ.append(
+                        {
+                            "slip": o.slip,
+                            "alpha": o.alpha,
+                            "hyper": o.hyper,
+                            "seed": int(seed),
+                            "early_stop": int(early),
+                            "full_horizon": int(full),
+                        }
+                    )
+        rows.append(
+            {
+                "algorithm": alg,
+                "seed_runs": sum(o.n for o in runs),
+                "differ": len(differ),
+                "early_stop": res.early_stop.get(alg, True),
+                "runs_that_differ": differ,
             }
         )
     return rows

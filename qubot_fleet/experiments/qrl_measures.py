@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from qubot_fleet.experiments.stats import bootstrap_ci, wilson_interval
-from qubot_fleet.learning.train import BatchResult
+from qubot_fleet.learning.train import BatchResult, first_streak
 
 __all__ = ["ConfigSummary", "SeedOutcomes", "censored", "outcomes_of", "summarise_config"]
 
@@ -28,7 +28,10 @@ class SeedOutcomes:
     none; moves_to_converge: environment steps in episodes 1..e (0 if not converged);
     lockin: ended not converged on a stable longer route; final_length: greedy route
     moves at the end (-1: does not reach the goal); behaviour: mean moves per episode
-    over the last ``tail`` episodes run; stop: why the seed stopped.
+    over the last ``tail`` episodes run; stop: why the seed stopped; first_streak:
+    episode at which the first W-episode optimal run began (0 if none), what early stop
+    would report: equal to ``converged`` for every seed unless early stop changes the
+    result (compared on the pilot's full-horizon runs).
     """
 
     algorithm: str
@@ -46,6 +49,7 @@ class SeedOutcomes:
     final_length: np.ndarray
     behaviour: np.ndarray
     stop: tuple[str, ...]
+    first_streak: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -74,7 +78,7 @@ def outcomes_of(result: BatchResult, world: str, window: int, tail: int, max_mov
         last = result.greedy[i, max(0, k - window) : k]
         lockin[i] = converged[i] == 0 and k >= window and final[i] > result.optimum and bool(np.all(last == final[i]))
         behaviour[i] = float(result.steps[i, max(0, k - tail) : k].mean()) if k else float("nan")
-        if converged[i]:
+        if converged[i] and k == converged[i] + window - 1:  # ended with its window: early stop
             stop.append(STOP_CONVERGED)
         elif max_moves is not None and moves_run[i] >= max_moves:
             stop.append(STOP_MOVES)
@@ -96,6 +100,10 @@ def outcomes_of(result: BatchResult, world: str, window: int, tail: int, max_mov
         final_length=final,
         behaviour=behaviour,
         stop=tuple(stop),
+        first_streak=np.array(
+            [first_streak(result.greedy[i, : int(ran[i])], result.optimum, window) or 0 for i in range(n)],
+            dtype=np.int64,
+        ),
     )
 
 

@@ -19,7 +19,13 @@ import numpy as np
 
 from qubot_fleet.experiments.coop_study import CoopOutcomes
 from qubot_fleet.experiments.qrl_config import StudyConfig
-from qubot_fleet.experiments.qrl_hypotheses import TestResult, Verdicts, early_stop_check, run_tests
+from qubot_fleet.experiments.qrl_hypotheses import (
+    TestResult,
+    Verdicts,
+    early_stop_check,
+    early_stop_pilot,
+    run_tests,
+)
 from qubot_fleet.experiments.qrl_measures import censored
 from qubot_fleet.experiments.qrl_plots import plot_study
 from qubot_fleet.experiments.qrl_study import StudyResult, run_study
@@ -137,6 +143,7 @@ def summary_json(res: StudyResult, tests: list[TestResult], verdicts: Verdicts) 
             "H3": {f"{w} slip {p:g}": v for (w, p), v in verdicts.h3.items()},
             "Q4": verdicts.q4,
         },
+        "early_stop_pilot": early_stop_pilot(res),
         "early_stop_check": early_stop_check(res),
         "slip_optimal": slip_optimal_routes(cfg),
         "cooperative": [coop_summary(c, cfg.resamples) for c in res.coop],
@@ -240,6 +247,17 @@ def markdown_report(res: StudyResult, tests: list[TestResult], verdicts: Verdict
                 )
                 + " |"
             )
+        out.append("")
+    for p in doc["early_stop_pilot"]:
+        out.append(
+            f"Early-stop pilot, {p['algorithm']}: {p['differ']} of {p['seed_runs']} full-horizon seed runs would "
+            + (
+                "differ: every seed of its tuning and study ran to the horizon."
+                if p["differ"]
+                else "differ: early stop kept."
+            )
+        )
+    if doc["early_stop_pilot"]:
         out.append("")
     checks = doc["early_stop_check"]
     if checks:

@@ -4,8 +4,10 @@ worlds, slips, tuned exploration, 20 seeds, early stop, then the cooperative fle
 Why a scheduler and not a loop: the study is a few hundred configurations of very
 different cost (a rule that never converges runs to the move budget), and the tuned
 exploration value of an algorithm must be known before its study runs; so every
-configuration is a ``Job`` (one numpy batch of alphas x seeds), an algorithm's study
-jobs are submitted as soon as its tuning jobs are done, the costly ones first, and a
+configuration is a ``Job`` (one numpy batch of alphas x seeds); an algorithm's pilot
+(does early stop change its verdicts? amendment 3 of the plan) comes first, its tuning
+as soon as the pilot is done, its study jobs as soon as its tuning is, the costly ones
+first, and a
 process pool (spawn context) keeps both cores busy.  ``jobs=1`` runs everything in
 this process.  Progress is counted in seed-episodes (a seed that stops early counts
 its remaining episodes as done).
@@ -29,7 +31,7 @@ from qubot_fleet.learning.train import train_sweep
 from qubot_fleet.world.catalog import resolve_world
 from qubot_fleet.world.rewards import Rewards
 
-__all__ = ["Job", "StudyResult", "best_cell", "run_job", "run_study"]
+__all__ = ["Job", "StudyResult", "best_cell", "early_stop_holds", "run_job", "run_study"]
 
 # Rough relative cost per seed, for submitting the slowest jobs first.
 _COST = {"qrl-grover": 8.0, "sarsa": 4.0, "qrl": 3.0, "qrl-grover-aa": 3.0, "sarsa-softmax": 2.0}
@@ -39,7 +41,7 @@ _COST = {"qrl-grover": 8.0, "sarsa": 4.0, "qrl": 3.0, "qrl-grover-aa": 3.0, "sar
 class Job:
     """One numpy batch: an algorithm on a world at some slips x alphas x seeds."""
 
-    phase: str  # "tune", "study" or "check" (the no-early-stop rerun)
+    phase: str  # "pilot" (early stop's validity), "tune", "study" or "check" (the no-early-stop rerun)
     algorithm: str
     world: str
     slips: tuple[float, ...]
@@ -120,6 +122,8 @@ class StudyResult:
     summaries: list[ConfigSummary] = field(default_factory=list)
     outcomes: dict[tuple[str, str, float, float], SeedOutcomes] = field(default_factory=dict)
     check: list[SeedOutcomes] = field(default_factory=list)
+    pilot: list[SeedOutcomes] = field(default_factory=list)
+    early_stop: dict[str, bool] = field(default_factory=dict)  # per rule, from its pilot
     coop: list[CoopOutcomes] = field(default_factory=list)
     elapsed_s: float = 0.0
     cpu_s: float = 0.0  # summed over the jobs: the wall time on one quiet core
@@ -193,6 +197,7 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
         total += per * (len(cfg.exploration[alg]) if cfg.tune else 0)  # tuned jointly with the alpha grid
         total += per * len(cfg.worlds) * len(cfg.slips)
         total += _check_units(cfg)  # an upper bound: only converged seeds are rerun
+        total += _pilot_units(cfg, alg)
         if coop_needs.get(alg):
             total += cfg.seeds * len(cfg.coop_sizes) * cfg.episodes
 
@@ -220,7 +225,8 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
 
     def submit_study(alg: str) -> None:
         hyper = result.chosen[alg]
-        submit([_job(cfg, "study", alg, w, cfg.slips, cfg.alphas, seeds, hyper) for w in cfg.worlds])
+        stop = result.early_stop[alg]
+        submit([_job(cfg, "study", alg, w, cfg.slips, cfg.alphas, seeds, hyper, stop) for w in cfg.worlds])
 
     def submit_check(outs: list[SeedOutcomes]) -> None:
         """The full-horizon rerun of the seeds that converged (and so stopped early).
@@ -231,6 +237,8 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
         """
         batch: list[Job | CoopJob] = []
         for o in outs:
+            if not result.early_stop[o.algorithm]:
+                continue  # it ran every seed to the horizon: nothing to check
             if o.world == cfg.check_world and o.slip in cfg.check_slips and o.alpha in cfg.check_alphas:
                 conv = tuple(int(x) for x, c in zip(o.seeds, o.converged) if c > 0)
                 if conv:
@@ -249,21 +257,24 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
                     )
         submit(batch)
 
+    def submit_tuning(alg: str) -> None:
+        param, _ = EXPLORATION[alg]
+        if cfg.tune:
+            values = tuple(cfg.exploration[alg])
+            stop = result.early_stop[alg]
+            submit([_job(cfg, "tune", alg, cfg.tuning_world, (0.0,), cfg.alphas, tuning_seeds, {param: values}, stop)])
+        else:
+            result.chosen[alg] = {param: _default_value(alg)}
+            submit_study(alg)
+
     tune_cells: dict[str, list[ConfigSummary]] = {a: [] for a in cfg.algorithms}
     try:
-        batch: list[Job | CoopJob] = []
-        for alg in cfg.algorithms:
-            param, _ = EXPLORATION[alg]
-            if cfg.tune:
-                values = tuple(cfg.exploration[alg])
-                batch.append(
-                    _job(cfg, "tune", alg, cfg.tuning_world, (0.0,), cfg.alphas, tuning_seeds, {param: values})
-                )
-        submit(batch)
-        for alg in cfg.algorithms:
-            if not cfg.tune:
-                result.chosen[alg] = {EXPLORATION[alg][0]: _default_value(alg)}
-                submit_study(alg)
+        pilots = [_pilot_job(cfg, alg) for alg in cfg.algorithms] if cfg.pilot_seeds else []
+        submit(list(pilots))
+        if not pilots:
+            for alg in cfg.algorithms:
+                result.early_stop[alg] = True
+                submit_tuning(alg)
         coop_waiting = {a for a in coop_algs if coop_needs[a]}
         while pending:
             finished, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
@@ -283,7 +294,11 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
                 if isinstance(task, CoopJob):
                     result.coop.extend(outs)
                     continue
-                if task.phase == "tune":
+                if task.phase == "pilot":
+                    result.pilot.extend(outs)
+                    result.early_stop[task.algorithm] = early_stop_holds(outs)
+                    submit_tuning(task.algorithm)
+                elif task.phase == "tune":
                     tune_cells[task.algorithm] += [summarise_config(o, cfg.resamples) for o in outs]
                     waiting_tune[task.algorithm] -= 1
                     if waiting_tune[task.algorithm] == 0:
@@ -320,6 +335,30 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
     result.elapsed_s = time.monotonic() - started
     result.load_after = os.getloadavg()
     return result
+
+
+def early_stop_holds(pilot: list[SeedOutcomes]) -> bool:
+    """True when, in every pilot run, the first W-episode optimal streak (where early
+    stop would end the seed) is also the final one (the full horizon's verdict)."""
+    return all(o.first_streak is not None and bool((o.first_streak == o.converged).all()) for o in pilot)
+
+
+def _pilot_cells(cfg: StudyConfig) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    return tuple(p for p in cfg.check_slips), tuple(a for a in cfg.check_alphas)
+
+
+def _pilot_job(cfg: StudyConfig, alg: str) -> Job:
+    """Full horizon, no early stop, every exploration value of the sweep: whichever the
+    tuning picks, the pilot has covered it."""
+    slips, alphas = _pilot_cells(cfg)
+    seeds = range(cfg.pilot_seed0, cfg.pilot_seed0 + cfg.pilot_seeds)
+    param, _ = EXPLORATION[alg]
+    return _job(cfg, "pilot", alg, cfg.check_world, slips, alphas, seeds, {param: tuple(cfg.exploration[alg])}, False)
+
+
+def _pilot_units(cfg: StudyConfig, alg: str) -> int:
+    slips, alphas = _pilot_cells(cfg)
+    return len(slips) * len(alphas) * len(cfg.exploration[alg]) * cfg.pilot_seeds * cfg.episodes
 
 
 def _check_units(cfg: StudyConfig) -> int:

@@ -30,6 +30,7 @@ __all__ = [
     "Episodes",
     "TrainResult",
     "converged_episode",
+    "first_streak",
     "greedy_lengths",
     "greedy_path",
     "run_episodes",
@@ -131,6 +132,21 @@ def converged_episode(greedy: np.ndarray, optimum: int, window: int | None = Non
     if window is not None and ok.size - first + 1 < window:
         return None
     return first
+
+
+def first_streak(greedy: np.ndarray, optimum: int, window: int) -> int | None:
+    """1-based episode at which the first run of ``window`` optimal greedy lengths began.
+
+    Why beside ``converged_episode``: this is what a run with early stop reports (it
+    stops at the end of that first run), so comparing the two on one full-horizon run
+    shows whether early stop would change the verdict, without a second run.
+    """
+    ok = (np.asarray(greedy) == optimum).astype(np.int64)
+    if ok.size < window:
+        return None
+    c = np.concatenate([[0], np.cumsum(ok)])
+    full = np.nonzero(c[window:] - c[:-window] == window)[0]  # windows starting at j, all optimal
+    return int(full[0]) + 1 if full.size else None
 
 
 def greedy_lengths(world: World, policy: np.ndarray, start: int, goal: int) -> np.ndarray:
