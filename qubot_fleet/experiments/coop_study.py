@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -125,7 +126,8 @@ def run_coop_job(job: CoopJob, progress: Callable[[int, int], None] | None = Non
             rows_seed += [s + j * MEMBER_STRIDE for j in range(size)]
         lo += len(job.seeds) * size
     n_rows = len(rows_seed)
-    learner = make_learner(job.algorithm, world.n_states, 4, rows_seed, job.alpha, **dict(job.hyper))
+    hyper: dict[str, Any] = dict(job.hyper)
+    learner = make_learner(job.algorithm, world.n_states, 4, rows_seed, job.alpha, **hyper)
     slip = np.full(n_rows, job.slip) if job.slip > 0 else None
     env = SeedStreams(rows_seed, salt=ENV_SALT) if slip is not None else None
     # per fleet (one per block x seed): index of its first row, its size

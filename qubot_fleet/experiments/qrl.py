@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -107,8 +108,9 @@ def run_experiment(
             def cb(done: int, total: int, _i=i, _alg=alg) -> None:
                 progress(_i + 1, len(runs), _alg, done, total)
 
-        extra = (hyper or {}).get(alg, {})
-        results.extend(train_sweep(world, alg, episodes, alphas, seeds, progress=cb, **train_kwargs, **extra))
+        extra: dict[str, Any] = dict((hyper or {}).get(alg, {}))
+        kwargs: dict[str, Any] = {**train_kwargs, **extra}
+        results.extend(train_sweep(world, alg, episodes, alphas, seeds, progress=cb, **kwargs))
     return results
 
 
@@ -126,9 +128,9 @@ def summarise(result: BatchResult, final_fraction: float = 0.1) -> Summary:
         alpha=result.alpha,
         seeds=len(result.seeds),
         converged=len(conv),
-        median_episodes=None if not conv else float(q[1]),
-        q1_episodes=None if not conv else float(q[0]),
-        q3_episodes=None if not conv else float(q[2]),
+        median_episodes=None if q[1] is None else float(q[1]),
+        q1_episodes=None if q[0] is None else float(q[0]),
+        q3_episodes=None if q[2] is None else float(q[2]),
         final_mean=float(final.mean()),
         final_sd=float(final.std()),
         optimum=result.optimum,

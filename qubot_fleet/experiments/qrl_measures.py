@@ -9,6 +9,7 @@ one place that the runner, the tests of hypotheses and the report all read.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -121,7 +122,7 @@ def _median_block(values: np.ndarray, converged: np.ndarray, resamples: int, see
     all_seeds = censored(values, converged)
     lo, hi = bootstrap_ci(all_seeds, resamples=resamples, seed=seed)
     ok = values[converged > 0].astype(float)
-    block = {
+    block: dict[str, Any] = {
         "median": _finite_or_none(float(np.median(all_seeds))),
         "ci": [_finite_or_none(lo), _finite_or_none(hi)],
         "median_converged": None,

@@ -109,10 +109,10 @@ def plot_study(res: StudyResult, doc: dict, path: str, dpi: int = 80) -> list[st
             for ax, key in zip(axes[0], ("episodes_per_qubot", "fleet_moves")):
                 pts = [(c["qubots"], c[key]["median"], c[key]["ci"]) for c in rows if c[key]["median"] is not None]
                 if pts:
-                    n, m, ci = zip(*pts)
-                    lo = [mm - (c[0] if c[0] is not None else mm) for mm, c in zip(m, ci)]
-                    hi = [(c[1] if c[1] is not None else mm) - mm for mm, c in zip(m, ci)]
-                    ax.errorbar(n, m, yerr=np.maximum(0, [lo, hi]), marker="o", capsize=3, label=a)
+                    sizes, meds, cis = (list(v) for v in zip(*pts))
+                    below = [mm - (c[0] if c[0] is not None else mm) for mm, c in zip(meds, cis)]
+                    above = [(c[1] if c[1] is not None else mm) - mm for mm, c in zip(meds, cis)]
+                    ax.errorbar(sizes, meds, yerr=np.maximum(0, [below, above]), marker="o", capsize=3, label=a)
                 ax.set_xscale("log", base=2)
                 ax.set_xlabel("qubots in the fleet")
                 ax.set_ylabel(key.replace("_", " ") + " to converge (median, 95% CI)")

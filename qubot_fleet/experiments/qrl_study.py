@@ -22,6 +22,7 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from multiprocessing import get_context
+from typing import Any
 
 from qubot_fleet.experiments.coop_study import CoopJob, CoopOutcomes, run_coop_job
 from qubot_fleet.experiments.qrl_config import EXPLORATION, StudyConfig
@@ -69,6 +70,7 @@ class Job:
 def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> list[SeedOutcomes]:
     """Train the job's batch and reduce it to per-seed outcomes (what crosses processes)."""
     world = resolve_world(job.world)
+    hyper: dict[str, Any] = dict(job.hyper)
     results = train_sweep(
         world,
         job.algorithm,
@@ -82,12 +84,12 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> lis
         window=job.window,
         max_moves=job.max_moves,
         stop_early=job.stop_early,
-        **dict(job.hyper),
+        **hyper,
     )
     return [outcomes_of(r, job.world, job.window, job.tail, job.max_moves) for r in results]
 
 
-def _pool_task(task: Job | CoopJob, key: int, progress_queue) -> tuple[int, list]:
+def _pool_task(task: Job | CoopJob, key: int, progress_queue: Any) -> tuple[int, list[Any], float]:
     """Runs in a worker process; reports progress at most twice a second."""
     last = [0.0]
 

@@ -35,6 +35,7 @@ Algorithms:
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 
@@ -75,11 +76,11 @@ def make_learner(
     Unknown hyperparameters are an error, not ignored.
     """
     base, explore = parse_algorithm(algorithm, exploration)
-    params = dict(DEFAULT_HYPER[base])
+    params: dict[str, Any] = dict(DEFAULT_HYPER[base])
     unknown = set(hyper) - set(params)
     if unknown:
         raise ValueError(f"{base} takes no hyperparameter(s) {sorted(unknown)}; it takes {sorted(params)}")
-    params.update({k: (v if np.ndim(v) else float(v)) for k, v in hyper.items()})
+    params.update({k: (v if np.ndim(v) else float(cast(float, v))) for k, v in hyper.items()})
     if base == "qrl":
         return QRL(n_states, n_actions, seeds, alpha, **params)
     if base in ("qrl-grover", "qrl-grover-aa"):

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 
@@ -262,7 +263,7 @@ def run_episodes(
     while idx.size:
         s = pos[idx]
         a = learner.act(idx, s)
-        x = a if slip is None else executed_actions(a, slip[idx], env.uniform(idx, 2), learner.n_actions)
+        x = a if slip is None or env is None else executed_actions(a, slip[idx], env.uniform(idx, 2), learner.n_actions)
         s2 = trans[s, x]
         done = done_of[s, x]
         learner.update(idx, s, a, reward_of[s, x], s2, done)
@@ -336,13 +337,13 @@ def train_sweep(
     seeds = [int(x) for x in seeds]
     if not alphas or not seeds or not slips:
         raise ValueError("need at least one alpha, one slip and one seed")
-    swept = {k: [float(x) for x in v] for k, v in hyper.items() if np.ndim(v)}
+    swept = {k: [float(x) for x in cast(Sequence[float], v)] for k, v in hyper.items() if np.ndim(v)}
     if len(swept) > 1 or any(not v for v in swept.values()):
         raise ValueError(f"at most one hyperparameter may be swept, with at least one value; got {sorted(swept)}")
     start = world.start if start is None else start
     goal = world.goal if goal is None else goal
     for label, cell in (("start", start), ("goal", goal)):
-        if not world.is_free(tuple(cell)):
+        if not world.is_free((int(cell[0]), int(cell[1]))):
             raise ValueError(f"{label} {tuple(cell)} is blocked or off the {world.rows}x{world.cols} grid")
     s0, g0 = world.index(start), world.index(goal)
     if s0 == g0:
@@ -352,11 +353,13 @@ def train_sweep(
     cells = [(v, p, a) for v in values for p in slips for a in alphas]  # value-, then slip-, then alpha-major
     n = len(seeds)
     row_seeds = seeds * len(cells)
-    fixed = {k: v for k, v in hyper.items() if k not in swept}
+    fixed: dict[str, Any] = {k: v for k, v in hyper.items() if k not in swept}
     if name is not None:
         fixed[name] = np.repeat([c[0] for c in cells], n)
     row_alpha = np.repeat([c[2] for c in cells], n)
-    learner = make_learner(algorithm, world.n_states, 4, row_seeds, row_alpha, exploration, **fixed)
+    learner = make_learner(
+        algorithm, world.n_states, 4, row_seeds, cast(Sequence[float], row_alpha), exploration, **fixed
+    )
     row_slip = np.repeat([c[1] for c in cells], n)
     slipping = bool(np.any(row_slip > 0))
     run = run_episodes(
