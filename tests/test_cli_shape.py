@@ -25,10 +25,7 @@ LIMIT = 100
 
 # Modules another piece of work is rewriting right now; each entry must still break the
 # rule it is excused from (checked below), so the list can only shrink.
-REWRITTEN_ELSEWHERE = {
-    "cli/commands/experiment/qrl.py": "the QRL study rebuilt (issue 13)",
-    "experiments/qrl.py": "the QRL study rebuilt (issue 13)",
-}
+REWRITTEN_ELSEWHERE: dict[str, str] = {}
 
 _ALIGNED_FIELD = re.compile(r"\{[^{}]*:[^{}]*[<>^](\d|\{)")  # {x:>7}, {x:<{width}}
 _CARRIAGE_RETURN = re.compile(r"(?<!\\)(?:\\\\)*\\r")  # the escape \r, not a shown "\\r"

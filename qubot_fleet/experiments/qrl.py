@@ -25,15 +25,18 @@ from qubot_fleet.world.rewards import DEFAULT_REWARDS, Rewards
 
 __all__ = [
     "FIG4_ALPHAS",
+    "TABLE_COLUMNS",
     "TUNED_BASELINES",
+    "Fig4Report",
     "Summary",
     "fig4_main",
-    "format_table",
     "plan",
     "plot_fig4",
     "rewards_from",
     "run_experiment",
     "summarise",
+    "table_note",
+    "table_rows",
     "write_csv",
 ]
 
@@ -137,24 +140,37 @@ def summarise(result: BatchResult, final_fraction: float = 0.1) -> Summary:
     )
 
 
-def format_table(rows: Sequence[Summary]) -> str:
-    """A plain-text table, one line per (algorithm, alpha)."""
-    head = f"{'algorithm':<20} {'alpha':>6} {'converged':>10} {'episodes to optimum':>24} {'final steps':>16}"
-    lines = [head, "-" * len(head)]
+TABLE_COLUMNS = ("algorithm", "alpha", "converged", "episodes to optimum", "final steps")
+
+
+def table_rows(rows: Sequence[Summary]) -> list[list[str]]:
+    """One row per (algorithm, alpha) under TABLE_COLUMNS; the terminal UI draws them."""
+    out = []
     for r in rows:
         if r.median_episodes is None:
             eps = "never"
         else:
             eps = f"{r.median_episodes:.0f} [{r.q1_episodes:.0f}-{r.q3_episodes:.0f}]"
-        conv = f"{r.converged}/{r.seeds}"
         final = f"{r.final_mean:.1f} +- {r.final_sd:.1f}"
-        lines.append(f"{r.algorithm:<20} {r.alpha:>6.2f} {conv:>10} {eps:>24} {final:>16}")
-    lines.append(
+        out.append([r.algorithm, f"{r.alpha:.2f}", f"{r.converged}/{r.seeds}", eps, final])
+    return out
+
+
+def table_note(optimum: int | str) -> str:
+    return (
         f"episodes to optimum: median [quartiles] over converged seeds of the episode after which the greedy "
-        f"policy takes the optimum ({rows[0].optimum if rows else '?'} moves) and keeps it; final steps: "
+        f"policy takes the optimum ({optimum} moves) and keeps it; final steps: "
         "behaviour moves per episode over the last 10% of episodes, all seeds."
     )
-    return "\n".join(lines)
+
+
+@dataclass
+class Fig4Report:
+    """What the Fig. 4 run prints: a line about the run, the table, then notes."""
+
+    intro: str
+    rows: list[list[str]]
+    notes: list[str]
 
 
 def write_csv(results: Sequence[BatchResult], stream: io.TextIOBase) -> None:
@@ -224,10 +240,10 @@ def fig4_main(
     csv_path: str | None = None,
     plot_path: str | None = None,
     progress: Callable[[int, int, str], None] | None = None,
-) -> list[str]:
+) -> Fig4Report:
     """The Fig. 4 run of ``experiment qrl`` without study options: train, tabulate, write.
 
-    Returns the lines to print; bad input is a ValueError with a one-line message.
+    Returns what to print; bad input is a ValueError with a one-line message.
     """
     world = resolve_world(map_name)
     if seeds < 1:
@@ -259,12 +275,12 @@ def fig4_main(
 
     started = time.monotonic()
     results = run_experiment(world, runs, list(range(seeds)), episodes, progress=on_run, hyper=hyper, **kwargs)
-    lines = [
+    intro = (
         f"world {world.name} ({world.rows}x{world.cols}), start {world.start}, goal {world.goal}, "
         f"optimum {world.optimal_moves()} moves; {seeds} seeds x {episodes} episodes; rewards goal "
-        f"{rewards.goal:g} step {rewards.step:g} blocked {rewards.blocked:g}; {time.monotonic() - started:.1f} s",
-        format_table([summarise(r) for r in results]),
-    ]
+        f"{rewards.goal:g} step {rewards.step:g} blocked {rewards.blocked:g}; {time.monotonic() - started:.1f} s"
+    )
+    lines = [table_note(world.optimal_moves())]
     if csv_path:
         try:
             with open(csv_path, "w", newline="", encoding="utf-8") as fh:
@@ -278,4 +294,4 @@ def fig4_main(
         except OSError as exc:
             raise ValueError(f"cannot write --plot {plot_path}: {exc}") from None
         lines.append(f"plot: {plot_path}")
-    return lines
+    return Fig4Report(intro=intro, rows=table_rows([summarise(r) for r in results]), notes=lines)

@@ -5,10 +5,8 @@ rules); with any study option (--preset, --worlds, --slip, --jobs, --summary-jso
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 
-from qubot_fleet.cli import CliError
+from qubot_fleet.cli import CliError, ui
 
 COMMAND = ("experiment", "qrl")
 HELP = "the paper's Fig. 4 (QRL per stepsize, classical baselines); with --preset paper-study the whole QRL study"
@@ -44,49 +42,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--max-moves", type=int, help="study: move budget per seed")
 
 
-def _progress():
-    tty, last = sys.stderr.isatty(), [0.0]
-
-    def show(done: int, total: int, label: str) -> None:
-        now = time.monotonic()
-        if done < total and now - last[0] < (0.2 if tty else 5.0):
-            return
-        last[0] = now
-        line = f"{label}: {done}/{total} episodes ({100 * done / max(total, 1):.0f}%)"
-        sys.stderr.write("\r" + line[:110].ljust(110) + ("\n" if done >= total else "") if tty else line + "\n")
-        sys.stderr.flush()
-
-    return show
-
-
 def run(args: argparse.Namespace) -> int:
-    from qubot_fleet.experiments.qrl import fig4_main, rewards_from
+    from qubot_fleet.experiments.qrl import TABLE_COLUMNS, fig4_main, rewards_from
     from qubot_fleet.experiments.qrl_config import PRESETS, with_overrides
     from qubot_fleet.experiments.qrl_report import StudyOutputs, run_and_report
 
     rewards = rewards_from(args.goal_reward, args.step_reward, args.blocked_reward)
     try:
-        if any(getattr(args, f) is not None for f in _STUDY):
-            if args.lam is not None or args.k is not None or args.k_aa is not None or args.sweep_baselines:
-                raise ValueError(
-                    "the study tunes every exploration parameter; --lam/--k/--k-aa/--sweep-baselines are Fig. 4 options"
-                )
-            cfg = with_overrides(
-                PRESETS[args.preset or "paper-study"], worlds=args.worlds and tuple(args.worlds),
-                slips=args.slip and tuple(args.slip), alphas=args.alphas and tuple(args.alphas), seeds=args.seeds,
-                episodes=args.episodes, max_steps=args.max_steps, algorithms=args.algorithms and tuple(args.algorithms),
-                coop_sizes=args.cooperative, window=args.window, max_moves=args.max_moves, rewards=rewards,
-            )  # fmt: skip
-            outputs = StudyOutputs(summary_json=args.summary_json, csv=args.csv, plot=args.plot)
-            lines = run_and_report(cfg, outputs, jobs=args.jobs or 1, progress=_progress())
-        else:
-            hyper = {k: {p: v} for k, p, v in (("qrl", "lam", args.lam), ("qrl-grover", "k", args.k), ("qrl-grover-aa", "k", args.k_aa)) if v is not None}  # fmt: skip
-            lines = fig4_main(
-                args.map, args.alphas, 20 if args.seeds is None else args.seeds, 400 if args.episodes is None else args.episodes,
-                args.algorithms or list(PRESETS["paper-study"].algorithms), args.sweep_baselines, rewards,
-                args.max_steps, hyper, args.csv, args.plot, progress=_progress(),
-            )  # fmt: skip
+        with ui.progress(None, "experiment qrl: episodes") as bar:
+
+            def progress(done: int, total: int, label: str) -> None:
+                bar.total = total
+                bar.update(done, text=label)
+
+            if any(getattr(args, f) is not None for f in _STUDY):
+                if args.lam is not None or args.k is not None or args.k_aa is not None or args.sweep_baselines:
+                    raise ValueError(
+                        "the study tunes every exploration parameter; --lam/--k/--k-aa/--sweep-baselines are Fig. 4 options"
+                    )
+                cfg = with_overrides(
+                    PRESETS[args.preset or "paper-study"], worlds=args.worlds and tuple(args.worlds),
+                    slips=args.slip and tuple(args.slip), alphas=args.alphas and tuple(args.alphas), seeds=args.seeds,
+                    episodes=args.episodes, max_steps=args.max_steps, algorithms=args.algorithms and tuple(args.algorithms),
+                    coop_sizes=args.cooperative, window=args.window, max_moves=args.max_moves, rewards=rewards,
+                )  # fmt: skip
+                outputs = StudyOutputs(summary_json=args.summary_json, csv=args.csv, plot=args.plot)
+                lines, report = run_and_report(cfg, outputs, jobs=args.jobs or 1, progress=progress), None
+            else:
+                hyper = {k: {p: v} for k, p, v in (("qrl", "lam", args.lam), ("qrl-grover", "k", args.k), ("qrl-grover-aa", "k", args.k_aa)) if v is not None}  # fmt: skip
+                report = fig4_main(
+                    args.map, args.alphas, 20 if args.seeds is None else args.seeds, 400 if args.episodes is None else args.episodes,
+                    args.algorithms or list(PRESETS["paper-study"].algorithms), args.sweep_baselines, rewards,
+                    args.max_steps, hyper, args.csv, args.plot, progress=progress,
+                )  # fmt: skip
     except ValueError as exc:
         raise CliError(str(exc)) from None
-    print("\n".join(lines))
+    if report is None:
+        ui.line("\n".join(lines))
+        return 0
+    ui.line(report.intro)
+    ui.table([TABLE_COLUMNS[0], *(ui.right(h) for h in TABLE_COLUMNS[1:])], report.rows, rule=True)
+    ui.line("\n".join(report.notes))
     return 0
