@@ -5,6 +5,11 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -179,3 +184,46 @@ def test_first_streak_against_the_final_run() -> None:
     assert first_streak(g, 24, 4) == 9 == converged_episode(g, 24, 4)  # the first 4-streak is the final one
     assert first_streak(g, 24, 5) is None and converged_episode(g, 24, 5) is None
     assert first_streak([24, 24], 24, 3) is None and first_streak([24] * 3, 24, 3) == 1
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as fh:
+                    if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.append(int(d))
+            except (OSError, IndexError, ValueError):
+                continue
+    return out
+
+
+def test_sigterm_stops_the_study_and_its_workers(tmp_path) -> None:
+    """A study with --jobs 2 killed by SIGTERM exits 143 and leaves no worker computing."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "qubot_fleet", "experiment", "qrl", "--preset", "quick", "--jobs", "2",
+         "--summary-json", str(tmp_path / "s.json")],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        workers: list[int] = []
+        while time.monotonic() < deadline and len(workers) < 2:  # the pool's two workers (and a manager)
+            workers = [c for c in _children(proc.pid) if "spawn_main" in open(f"/proc/{c}/cmdline").read()]
+            time.sleep(0.2)
+        assert len(workers) >= 2, "the pool never started"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 143
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(os.path.exists(f"/proc/{w}") for w in workers):
+            time.sleep(0.1)
+        alive = [
+            w for w in workers if os.path.exists(f"/proc/{w}") and open(f"/proc/{w}/stat").read().split()[2] != "Z"
+        ]
+        assert not alive, f"workers still running after SIGTERM: {alive}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert not (tmp_path / "s.json").exists()  # nothing half-written

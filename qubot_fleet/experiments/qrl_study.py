@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import os
 import queue as queue_mod
+import signal
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -210,6 +212,7 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
 
     pool = None
     if jobs > 1:
+        _terminate_as_exit()
         manager = get_context("spawn").Manager()
         progress_queue = manager.Queue()
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"))
@@ -337,6 +340,19 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
     result.elapsed_s = time.monotonic() - started
     result.load_after = os.getloadavg()
     return result
+
+
+def _terminate_as_exit() -> None:
+    """SIGTERM becomes SystemExit in the main thread, so the pool's workers are stopped
+    on the way out (the default action would leave them computing for a dead parent)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+
+        def stop(signum: int, frame: object) -> None:
+            raise SystemExit(128 + signum)
+
+        signal.signal(signal.SIGTERM, stop)
 
 
 def early_stop_holds(pilot: list[SeedOutcomes]) -> bool:
