@@ -61,7 +61,7 @@ def now_ns() -> int:
 class Message(BaseModel):
     """Base of every wire message: unknown fields ignored on read, none invented on write."""
 
-    model_config = ConfigDict(extra="ignore", frozen=False, populate_by_name=True)
+    model_config = ConfigDict(extra="ignore", frozen=False, populate_by_name=True, defer_build=True)
 
 
 Params = Annotated[

@@ -79,7 +79,7 @@ Amplitudes = tuple[tuple[float, float], tuple[float, float]]
 class TaskParams(BaseModel):
     """Base of every kind's params; ``kind`` names the kind (the registry is contract.tasks)."""
 
-    model_config = ConfigDict(extra="ignore", frozen=True)
+    model_config = ConfigDict(extra="ignore", frozen=True, defer_build=True)
     kind: ClassVar[str] = ""
 
     @classmethod
