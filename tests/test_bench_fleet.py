@@ -39,6 +39,7 @@ def test_bench_fleet_smoke(tmp_path) -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     assert "yardstick: bare zenoh subscriber" in out.stdout
     assert "x bare" in out.stdout and "p99 ms" in out.stdout
+    assert "cores per qubot" in out.stdout and "USS MB mean" in out.stdout and "Hz per qubot" in out.stdout
     assert "| q01 " in out.stdout and "| q02 " in out.stdout
     assert "goal 2 qubots at 10 Hz" in out.stdout
     assert "+1 Foxglove client" in out.stdout and "not measured" not in out.stdout, out.stdout

@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from qubot_fleet.bench.measure import CpuMeter, percentile, rss_bytes
+from qubot_fleet.bench.measure import CpuMeter, percentile, rss_bytes, uss_bytes
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes, router_spec
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.process import ProcessSpec
@@ -35,6 +35,7 @@ class QubotFigures:
     gaps: int  # seqs missing between the first and the last recorded one (loss while running)
     rate_hz: float  # recorded states per second of its own clock
     rss_max: int
+    uss: int = 0  # private (unshared) bytes at the end of the window: what the process alone costs
 
     @property
     def lost(self) -> int | None:
@@ -152,7 +153,7 @@ def run_fleet(
         fl.start(["router", "recorder"])
         t0 = time.monotonic()
         say(f"{n} qubots: starting")
-        fl.start_all_then_wait(names, ready_timeout=ready_timeout)
+        _start_in_waves(fl, names, ready_timeout, say)
         result.start_seconds = time.monotonic() - t0
         say(f"{n} qubots: all ready after {result.start_seconds:.1f} s; measuring {seconds:g} s")
         pids = {q: fl.child(q).pid for q in names}
@@ -171,6 +172,7 @@ def run_fleet(
                 f"{result.recorder_rss / 2**20:.0f} MB, qubot RSS max {max(rss.values()) / 2**20:.0f} MB"
             )
             time.sleep(min(1.0, max(0.0, end - time.monotonic())))
+        uss = {q: uss_bytes(pid or 0) for q, pid in pids.items()}
         result.recorder_cpu = rec_meter.stop()
         result.router_cpu = router_meter.stop()
         result.qubots_cpu = sum(m.stop() for m in q_meters)
@@ -200,10 +202,22 @@ def run_fleet(
                 gaps=(max(seqs) - min(seqs) + 1 - len(seqs)) if seqs else 0,
                 rate_hz=(len(stamps) - 1) / span_s if span_s > 0 else float("nan"),
                 rss_max=rss[q],
+                uss=uss.get(q, 0),
             )
         )
         result.latencies_ms.extend((l - p) / 1e6 for _s, p, l in rows)
     return result
+
+
+def _start_in_waves(fl: Fleet, names: list[str], ready_timeout: float, say: Callable[[str], None]) -> None:
+    """Start the qubots WAVE at a time, each wave once the one before is ready: 256 processes
+    importing at once on 2 cores would starve the ones already ticking (and the router)."""
+    deadline = time.monotonic() + ready_timeout
+    for i in range(0, len(names), WAVE):
+        wave = [fl.child(q).start() for q in names[i : i + WAVE]]
+        for child in wave:
+            child.wait_ready(max(1.0, deadline - time.monotonic()))
+        say(f"{len(names)} qubots: {min(i + WAVE, len(names))} ready")
 
 
 def _log_bytes(path: Path | None) -> bytes:
@@ -236,18 +250,22 @@ def latency(run: FleetRun, q: float) -> float:
 
 
 MB = 2**20
-RSS_GOAL = 80 * MB  # per qubot process
+RSS_GOAL = 45 * MB  # per qubot process (issue 20)
+WAVE = 16  # qubots started together (`_start_in_waves`)
 FLEET_HEADERS = (
     "qubots",
     "published",
     "recorded",
     "lost",
     "of which gaps",
+    "Hz per qubot",
     "min Hz",
     "p50 ms",
     "p99 ms",
     "RSS MB mean",
     "RSS MB max",
+    "USS MB mean",
+    "cores per qubot",
     "recorder cores",
     "+1 Foxglove client",
     "client msg/s",
@@ -278,11 +296,14 @@ def fleet_rows(runs: list[FleetRun], bare: float) -> list[list[object]]:
                 r.recorded,
                 r.lost if not r.unknown else f"{r.lost} (+{r.unknown} unknown)",
                 r.gaps,
+                sum(rates) / len(rates) if rates else float("nan"),
                 min(rates) if rates else float("nan"),
                 latency(r, 50),
                 latency(r, 99),
                 sum(rss) / len(rss) / MB,
                 max(rss) / MB,
+                sum(f.uss for f in r.figures) / len(r.figures) / MB,
+                r.qubots_cpu / r.qubots,
                 r.recorder_cpu,
                 r.live_cpu,
                 r.live_rate,

@@ -33,6 +33,21 @@ def rss_bytes(pid: int) -> int:
         return 0
 
 
+def uss_bytes(pid: int) -> int:
+    """Private (unshared) bytes of a process, from smaps_rollup: RSS counts the shared
+    library pages (zenoh's, numpy's, libpython's) in every process that maps them; USS is
+    what one more process adds to the machine (0 when it is gone)."""
+    total = 0
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as fh:
+            for line in fh:
+                if line.startswith(("Private_Clean:", "Private_Dirty:")):
+                    total += int(line.split()[1]) * 1024
+    except (OSError, IndexError, ValueError):
+        return 0
+    return total
+
+
 def cpu_seconds(pid: int) -> float:
     """User + system CPU time a process has used so far."""
     try:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import logging
 import pkgutil
 import re
@@ -60,9 +61,20 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _command_modules() -> list[ModuleType]:
+def _command_modules(only: str | None = None) -> list[ModuleType]:
+    """Every command module, or with `only` just that top-level command's module when it
+    is one: a process started as `qubot-fleet qubot` then imports the qubot's command and
+    no other's (256 qubots on 2 cores: each import of every command is 1.5 MB and 0.3 s
+    of CPU per process, see docs/performance.md)."""
     from qubot_fleet.cli import commands
 
+    if only is not None and re.fullmatch(r"[a-z][a-z_]*", only):
+        name = f"{commands.__name__}.{only}"
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.submodule_search_locations is None:  # a module, not a group
+            module = importlib.import_module(name)
+            if tuple(getattr(module, "COMMAND", ())) == (only,):
+                return [module]
     found = []
     for info in pkgutil.walk_packages(commands.__path__, prefix=f"{commands.__name__}."):
         module = importlib.import_module(info.name)
@@ -71,7 +83,19 @@ def _command_modules() -> list[ModuleType]:
     return sorted(found, key=lambda m: m.COMMAND)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _first_command(argv: Sequence[str]) -> str | None:
+    """The first word of a command line that is not an option (nor --log-level's value)."""
+    words = iter(argv)
+    for word in words:
+        if word == "--log-level":
+            next(words, None)
+        elif not word.startswith("-"):
+            return word
+    return None
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The whole command tree; with `argv`, only the branch it names when that is one command."""
     parser = _Parser(prog="qubot-fleet", description="Quantum robot fleet on a zenoh mesh.")
     parser.add_argument("--version", action="version", version=f"qubot-fleet {__version__}")
     parser.add_argument(
@@ -82,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     groups: dict[tuple[str, ...], argparse._SubParsersAction] = {}
     groups[()] = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for module in _command_modules():
+    for module in _command_modules(None if argv is None else _first_command(argv)):
         path: tuple[str, ...] = tuple(module.COMMAND)
         for depth in range(1, len(path)):
             prefix = path[:depth]
@@ -99,8 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(words)
+    args = parser.parse_args(words)
     logging.basicConfig(
         level=getattr(logging, args.log_level.upper()),
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",

@@ -25,13 +25,14 @@ from typing import Any
 import numpy as np
 
 from qubot_fleet.contract import messages as m
-from qubot_fleet.contract.codec import DecodeError, decode
+from qubot_fleet.contract.codec import ENCODING, DecodeError, decode
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
 from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
 from qubot_fleet.mesh.session import MeshOptions, describe, open_session
 from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
 from qubot_fleet.nodes.qkd_files import KeyDump, load_preshared
 from qubot_fleet.nodes.qubot_outbox import FinalOutbox
+from qubot_fleet.nodes.qubot_state import StateEncoder
 from qubot_fleet.quantum.noise import NOISELESS, NoiseModel
 from qubot_fleet.robot.decision import make_backend
 from qubot_fleet.robot.mqcu import Qubot, planted_field
@@ -98,6 +99,8 @@ class QubotNode:
         self._inbox: queue.Queue[Any] = queue.Queue(maxsize=10_000)
         self.key_dump = KeyDump.from_env(config.qubot_id)  # tests only (nodes.qkd_files)
         self._outbox: FinalOutbox | None = None  # final events until acknowledged (run() opens it)
+        self._states = StateEncoder(config.qubot_id, self.robot.world.name, self.runtime.kinds)
+        self._state_pub: Any = None  # the state key's publisher while run() has a session
 
     # -- query handlers (QueryServer worker threads) -----------------------------------------
     def handle_bid(self, req: Request[m.TaskRecord]) -> m.Bid:
@@ -236,24 +239,22 @@ class QubotNode:
         self.qcomm_seq += 1
 
     def _publish_state(self, session: Any, status: str | None = None) -> None:
+        """The tick's QubotState, through the state key's publisher (nodes.qubot_state: no model)."""
         snap = self.runtime.snapshot()
-        publish(
-            session,
-            self.keys.qubot_state(self.config.qubot_id),
-            m.QubotState(
-                id=self.config.qubot_id,
-                seq=self.state_seq,
-                stamp_ns=m.now_ns(),
-                cell=snap.cell,
-                status=status or snap.status,
-                task_id=snap.task_id,
-                world=self.robot.world.name,
-                goal=snap.goal,
-                kinds=self.runtime.kinds,
-                rejected=self.rejections.snapshot(),
-                decisions=self.robot.mqcu.decision.stats(),
-            ),
+        payload = self._states.encode(
+            self.state_seq,
+            m.now_ns(),
+            snap.cell,
+            status or snap.status,
+            snap.task_id,
+            snap.goal,
+            self.rejections.snapshot(),
+            self.robot.mqcu.decision.stats(),
         )
+        if self._state_pub is not None:
+            self._state_pub.put(payload, encoding=ENCODING)
+        else:
+            session.put(self.keys.qubot_state(self.config.qubot_id), payload, encoding=ENCODING)
         self.state_seq += 1
 
     def tick(self, session: Any) -> None:
@@ -277,17 +278,13 @@ class QubotNode:
             log.exception("tick %d failed", self.state_seq)
         self._publish_state(session)
 
-    def _await_listener(self, session: Any, stop: StopFlag, timeout: float = 1.0) -> None:
+    def _await_listener(self, publisher: Any, stop: StopFlag, timeout: float = 1.0) -> None:
         """Hold the first state until a subscriber for it is known (bounded), so a recorder
         that is already up sees seq 0: a put made before the router has told this new
         session about the subscriber would be lost, and the recording would start at seq 1."""
-        publisher = session.declare_publisher(self.keys.qubot_state(self.config.qubot_id))
-        try:
-            deadline = time.monotonic() + timeout
-            while not publisher.matching_status.matching and time.monotonic() < deadline and not stop.is_set():
-                stop.wait(0.01)
-        finally:
-            publisher.undeclare()
+        deadline = time.monotonic() + timeout
+        while not publisher.matching_status.matching and time.monotonic() < deadline and not stop.is_set():
+            stop.wait(0.01)
 
     def run(self, mesh: MeshOptions, stop: StopFlag) -> int:
         cfg = self.config
@@ -324,7 +321,8 @@ class QubotNode:
                 describe(mesh),
             )
             print(f"qubot {cfg.qubot_id} ready", flush=True)
-            self._await_listener(session, stop)
+            self._state_pub = session.declare_publisher(self.keys.qubot_state(cfg.qubot_id))
+            self._await_listener(self._state_pub, stop)
             next_t = time.monotonic()
             try:
                 while not stop.is_set():
@@ -336,6 +334,8 @@ class QubotNode:
                 for ev in self.runtime.drain_events():
                     self._publish_event(session, ev)
                 self._publish_state(session, status="offline")
+                self._state_pub.undeclare()
+                self._state_pub = None
                 self._outbox.close()
                 for server in servers:
                     server.close()

@@ -1,0 +1,88 @@
+"""The qubot's fast state payload, and what one real qubot process holds.
+
+The payload (nodes.qubot_state) is built without the QubotState model; here it must be
+byte for byte what the model would dump for the same values, validate against the JSON
+Schema `protocols` publishes, and decode through the contract as the recorder and the
+mainframe decode it.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+
+import jsonschema
+import pytest
+from conftest import wait_until
+
+from qubot_fleet.bench.measure import rss_bytes
+from qubot_fleet.contract import messages as m
+from qubot_fleet.contract.codec import decode, encode
+from qubot_fleet.contract.schemas import schema_of
+from qubot_fleet.nodes.qubot_state import StateEncoder
+
+KINDS = ["learn", "navigate", "qkd", "superdense", "survey", "teleport"]
+
+
+def _states(rng: random.Random, n: int) -> list[dict[str, object]]:
+    out: list[dict[str, object]] = []
+    for i in range(n):
+        busy = rng.random() < 0.5
+        out.append(
+            {
+                "seq": i * rng.randrange(1, 10**6),
+                "stamp_ns": time.time_ns() + rng.randrange(10**12),
+                "cell": (rng.randrange(64), rng.randrange(64)),
+                "status": "busy" if busy else rng.choice(["idle", "offline"]),
+                "task_id": f"t-{rng.randrange(10**6):06d}" if busy else None,
+                "goal": (rng.randrange(64), rng.randrange(64)) if busy and rng.random() < 0.7 else None,
+                "rejected": {
+                    r: rng.randrange(1, 99) for r in rng.sample(["bad-json", "too-large", "qcomm-mismatch"], 2)
+                }
+                if rng.random() < 0.3
+                else {},
+                "decisions": {"decisions": rng.randrange(99), "oracle_queries": rng.randrange(999), "gates": 7},
+            }
+        )
+    return out
+
+
+def test_fast_payload_equals_the_model_and_its_schema() -> None:
+    enc = StateEncoder("q07", "rooms_with_corridor", KINDS)
+    validator = jsonschema.Draft202012Validator(schema_of(m.QubotState))
+    for values in _states(random.Random(20), 300):
+        fast = enc.encode(**values)  # type: ignore[arg-type]
+        model = m.QubotState(id="q07", world="rooms_with_corridor", kinds=KINDS, **values)  # type: ignore[arg-type]
+        assert fast == encode(model)
+        validator.validate(json.loads(fast))
+        assert decode(fast, m.QubotState) == model
+
+
+def test_fast_payload_checks_what_is_constant_once() -> None:
+    with pytest.raises(ValueError):
+        StateEncoder("Not An Id", "rooms_with_corridor", KINDS)
+    with pytest.raises(ValueError):
+        StateEncoder("q01", "w" * 200, KINDS)
+    with pytest.raises(ValueError, match="QubotStatus"):
+        StateEncoder("q01", None, KINDS).encode(0, 0, (0, 0), "asleep")
+
+
+# Measured 2026-12-15 (docs/performance.md, "What a qubot holds"): an idle qubot 20 s after
+# start-up holds 63.6 MB RSS (python 13.4 + numpy 13.7 + pydantic 10.7 + zenoh and its open
+# session 13.6 are 51.4 MB of it). The bound leaves 10% for another machine's libraries.
+RSS_BOUND_MB = 70.0
+
+
+def test_one_qubot_process_rss_after_start_up(procs, router) -> None:
+    child = procs.start("qubot", "--id", "q01", "--rate", "10", *router.mesh_args, name="q01")
+    child.wait_for("qubot q01 ready", timeout=30)
+    pid = child.pid
+    assert pid is not None
+    # RSS settles once the session has run a few ticks; take the largest of 2 s of samples
+    samples: list[int] = []
+    deadline = time.monotonic() + 2.0
+    wait_until(lambda: samples.append(rss_bytes(pid)) or time.monotonic() > deadline, 10, "2 s of RSS samples")
+    rss_mb = max(samples) / 2**20
+    assert rss_mb > 30, f"RSS {rss_mb:.1f} MB: not measuring the qubot"
+    assert rss_mb < RSS_BOUND_MB, f"an idle qubot holds {rss_mb:.1f} MB RSS (bound {RSS_BOUND_MB})"
