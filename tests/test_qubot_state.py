@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 import random
+import subprocess
+import sys
 import time
 
 import jsonschema
@@ -86,3 +88,24 @@ def test_one_qubot_process_rss_after_start_up(procs, router) -> None:
     rss_mb = max(samples) / 2**20
     assert rss_mb > 30, f"RSS {rss_mb:.1f} MB: not measuring the qubot"
     assert rss_mb < RSS_BOUND_MB, f"an idle qubot holds {rss_mb:.1f} MB RSS (bound {RSS_BOUND_MB})"
+
+
+def test_a_qubot_loads_no_executor_until_it_needs_one() -> None:
+    """A fresh interpreter: the qubot node's imports hold no executor module and nothing
+    optional (qiskit, gymnasium); looking a kind up loads its class, of that kind."""
+    code = (
+        "import sys, qubot_fleet.nodes.qubot\n"
+        "from qubot_fleet.robot.tasks import EXECUTORS, RESPONDERS\n"
+        "heavy = [m for m in sys.modules if m.startswith(('qubot_fleet.robot.tasks.', 'qubot_fleet.learning.train',"
+        " 'qiskit', 'gym')) and m not in ('qubot_fleet.robot.tasks.base', 'qubot_fleet.robot.tasks.qkd',"
+        " 'qubot_fleet.robot.tasks.qkd.keys', 'qubot_fleet.robot.tasks.qkd.finite_key')]\n"
+        "print(sorted(heavy))\n"
+        "print(all(EXECUTORS[k].params_type.kind == k for k in EXECUTORS))\n"
+        "print(sorted({RESPONDERS[p].__name__ for p in RESPONDERS}))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    loaded, kinds_ok, responders = out.stdout.splitlines()
+    assert loaded == "[]", f"loaded before any task: {loaded}"
+    assert kinds_ok == "True"
+    assert responders == "['Bb84Responder', 'SuperdenseResponder', 'TeleportResponder']"

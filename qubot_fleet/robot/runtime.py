@@ -28,6 +28,7 @@ from its tick thread, so every public method takes the one lock.  Events come ou
 from __future__ import annotations
 
 import threading
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -101,17 +102,17 @@ class QubotRuntime:
         self,
         qubot_id: str,
         robot: Qubot,
-        executors: dict[str, type[Executor[Any]]] | None = None,
-        responders: dict[str, type[Responder]] | None = None,
+        executors: Mapping[str, type[Executor[Any]]] | None = None,
+        responders: Mapping[str, type[Responder]] | None = None,
         heartbeat_ticks: int = 20,
     ) -> None:
         self.qubot_id = qubot_id
         self.heartbeat_ticks = max(1, heartbeat_ticks)
         self.robot = robot
-        self.executors = dict(EXECUTORS if executors is None else executors)
-        self._responders = {
-            p: cls(qubot_id, robot) for p, cls in (RESPONDERS if responders is None else responders).items()
-        }
+        # looked up, never copied: a registry's classes load when first needed (robot.tasks)
+        self.executors = EXECUTORS if executors is None else executors
+        self._responder_classes = RESPONDERS if responders is None else responders
+        self._responders: dict[str, Responder] = {}  # one per prefix, made at its first message
         self._lock = threading.RLock()
         self._current: _Running | None = None
         self._accepted: set[tuple[str, int]] = set()
@@ -239,8 +240,13 @@ class QubotRuntime:
             if cur is not None and message.session in cur.executor.sessions:
                 cur.ctx.inbox.append(message)
                 return True
-            for prefix, responder in self._responders.items():
+            for prefix in self._responder_classes:
                 if message.channel.startswith(prefix):
+                    responder = self._responders.get(prefix)
+                    if responder is None:
+                        responder = self._responders[prefix] = self._responder_classes[prefix](
+                            self.qubot_id, self.robot
+                        )
                     responder.handle(message, self._pending_outbox)
                     return True
             self.dropped_messages += 1

@@ -41,13 +41,18 @@ queues' contents on and off the mesh.
 Adding a task kind: write its params model in qubot_fleet/tasks/params.py and add it to
 contract.tasks.PARAMS_BY_KIND (the wire contract and `task submit`'s options follow),
 write robot/tasks/<kind>.py with an Executor subclass (and a Responder if the peer must
-answer), then add the class to EXECUTORS (and RESPONDERS).  QubotState.kinds and the
-bids follow the registry automatically.
+answer), then add a loader for the class to EXECUTORS (and RESPONDERS).  QubotState.kinds and
+the bids follow the registry automatically.
+
+The registries hold loaders, not classes: an executor's module (and what it needs: the
+learners, the QKD stack) is imported the first time a bid, an assignment or a message
+needs it, so a qubot that never runs a kind never holds its code (docs/performance.md).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any, TypeVar
 
 from qubot_fleet.robot.tasks.base import (
     Decline,
@@ -59,12 +64,14 @@ from qubot_fleet.robot.tasks.base import (
     Step,
     TaskContext,
 )
-from qubot_fleet.robot.tasks.learn import Learn
-from qubot_fleet.robot.tasks.navigate import Navigate
-from qubot_fleet.robot.tasks.qkd.alice import Bb84Responder, Qkd
-from qubot_fleet.robot.tasks.superdense import Superdense, SuperdenseResponder
-from qubot_fleet.robot.tasks.survey import Survey
-from qubot_fleet.robot.tasks.teleport import Teleport, TeleportResponder
+from qubot_fleet.tasks.params import (
+    LearnParams,
+    NavigateParams,
+    QkdParams,
+    SuperdenseParams,
+    SurveyParams,
+    TeleportParams,
+)
 
 __all__ = [
     "EXECUTORS",
@@ -73,20 +80,100 @@ __all__ = [
     "Estimate",
     "Executor",
     "Incoming",
+    "LazyClasses",
     "Outgoing",
     "Responder",
     "Step",
     "TaskContext",
 ]
 
-EXECUTORS: dict[str, type[Executor[Any]]] = {
-    e.params_type.kind: e for e in (Navigate, Learn, Survey, Qkd, Teleport, Superdense)
-}
+T = TypeVar("T")
+
+
+class LazyClasses(Mapping[str, T]):
+    """A read-only name -> class mapping whose classes are imported when first looked up
+    (sys.modules keeps them; this holds only the loaders, no state of its own)."""
+
+    def __init__(self, loaders: Mapping[str, Callable[[], T]]) -> None:
+        self._loaders = dict(loaders)
+
+    def __getitem__(self, name: str) -> T:
+        return self._loaders[name]()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._loaders)
+
+    def __len__(self) -> int:
+        return len(self._loaders)
+
+
+def _navigate() -> type[Executor[Any]]:
+    from qubot_fleet.robot.tasks.navigate import Navigate
+
+    return Navigate
+
+
+def _learn() -> type[Executor[Any]]:
+    from qubot_fleet.robot.tasks.learn import Learn
+
+    return Learn
+
+
+def _survey() -> type[Executor[Any]]:
+    from qubot_fleet.robot.tasks.survey import Survey
+
+    return Survey
+
+
+def _qkd() -> type[Executor[Any]]:
+    from qubot_fleet.robot.tasks.qkd.alice import Qkd
+
+    return Qkd
+
+
+def _teleport() -> type[Executor[Any]]:
+    from qubot_fleet.robot.tasks.teleport import Teleport
+
+    return Teleport
+
+
+def _superdense() -> type[Executor[Any]]:
+    from qubot_fleet.robot.tasks.superdense import Superdense
+
+    return Superdense
+
+
+def _bb84() -> type[Responder]:
+    from qubot_fleet.robot.tasks.qkd.alice import Bb84Responder
+
+    return Bb84Responder
+
+
+def _tele() -> type[Responder]:
+    from qubot_fleet.robot.tasks.teleport import TeleportResponder
+
+    return TeleportResponder
+
+
+def _dense() -> type[Responder]:
+    from qubot_fleet.robot.tasks.superdense import SuperdenseResponder
+
+    return SuperdenseResponder
+
+
+# kind -> executor class (each loader's class has that kind's params_type; a test checks)
+EXECUTORS: Mapping[str, type[Executor[Any]]] = LazyClasses(
+    {
+        NavigateParams.kind: _navigate,
+        LearnParams.kind: _learn,
+        SurveyParams.kind: _survey,
+        QkdParams.kind: _qkd,
+        TeleportParams.kind: _teleport,
+        SuperdenseParams.kind: _superdense,
+    }
+)
 
 # channel prefix -> Responder class, for messages that belong to no running task
-RESPONDERS: dict[str, type[Responder]] = {
-    "qrx": Bb84Responder,
-    "bb84.": Bb84Responder,
-    "tele.": TeleportResponder,
-    "dense.": SuperdenseResponder,
-}
+RESPONDERS: Mapping[str, type[Responder]] = LazyClasses(
+    {"qrx": _bb84, "bb84.": _bb84, "tele.": _tele, "dense.": _dense}
+)
