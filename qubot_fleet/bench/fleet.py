@@ -36,6 +36,8 @@ class QubotFigures:
     rate_hz: float  # recorded states per second of its own clock
     rss_max: int
     uss: int = 0  # private (unshared) bytes at the end of the window: what the process alone costs
+    window_missing: int = 0  # seqs missing among its states stamped inside the measured window
+    window_hz: float = float("nan")  # its states recorded from the window, per second of it
 
     @property
     def lost(self) -> int | None:
@@ -50,6 +52,8 @@ class FleetRun:
     start_seconds: float  # launch to every qubot ready
     figures: list[QubotFigures] = field(default_factory=list)
     latencies_ms: list[float] = field(default_factory=list)
+    window_ns: tuple[int, int] = (0, 0)  # wall clock of the measured window (every qubot ready)
+    window_latencies_ms: list[float] = field(default_factory=list)
     recorder_cpu: float = 0.0  # cores, during the steady window
     qubots_cpu: float = 0.0  # cores, all qubot processes together
     router_cpu: float = 0.0
@@ -73,6 +77,10 @@ class FleetRun:
     @property
     def gaps(self) -> int:
         return sum(f.gaps for f in self.figures)
+
+    @property
+    def window_missing(self) -> int:
+        return sum(f.window_missing for f in self.figures)
 
     @property
     def unknown(self) -> int:
@@ -162,6 +170,7 @@ def run_fleet(
         q_meters = [CpuMeter(pid or 0) for pid in pids.values()]
         for meter in (rec_meter, router_meter, *q_meters):
             meter.start()
+        window_start = time.time_ns()
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             for q, pid in pids.items():
@@ -173,6 +182,7 @@ def run_fleet(
             )
             time.sleep(min(1.0, max(0.0, end - time.monotonic())))
         uss = {q: uss_bytes(pid or 0) for q, pid in pids.items()}
+        result.window_ns = (window_start, time.time_ns())
         result.recorder_cpu = rec_meter.stop()
         result.router_cpu = router_meter.stop()
         result.qubots_cpu = sum(m.stop() for m in q_meters)
@@ -206,6 +216,13 @@ def run_fleet(
             )
         )
         result.latencies_ms.extend((l - p) / 1e6 for _s, p, l in rows)
+        lo, hi = result.window_ns
+        inside = [(s, p, l) for s, p, l in rows if lo <= p <= hi]
+        if inside:
+            wseqs = {s for s, _p, _l in inside}
+            result.figures[-1].window_missing = max(wseqs) - min(wseqs) + 1 - len(wseqs)
+            result.figures[-1].window_hz = len(wseqs) / ((hi - lo) / 1e9)
+        result.window_latencies_ms.extend((l - p) / 1e6 for _s, p, l in inside)
     return result
 
 
@@ -262,6 +279,8 @@ FLEET_HEADERS = (
     "min Hz",
     "p50 ms",
     "p99 ms",
+    "window missing",
+    "window p99 ms",
     "RSS MB mean",
     "RSS MB max",
     "USS MB mean",
@@ -278,7 +297,9 @@ FLEET_HEADERS = (
 QUBOT_HEADERS = ("qubot", "published", "recorded", "lost", "gaps", "first seq", "Hz", "RSS MB")
 NOTE = (
     "lost = published (the qubot's own count) - recorded; gaps = missing between its first and last"
-    " recorded state (loss while running, not at start or stop)"
+    " recorded state (loss while running, not at start or stop); Hz per qubot and window = the measured seconds after"
+    " every qubot was ready (start-up excluded): seqs missing among the states stamped in it, and their"
+    " publish->record p99"
 )
 
 
@@ -288,6 +309,7 @@ def fleet_rows(runs: list[FleetRun], bare: float) -> list[list[object]]:
     for r in runs:
         rss = [f.rss_max for f in r.figures]
         rates = [f.rate_hz for f in r.figures if f.rate_hz == f.rate_hz]
+        window_rates = [f.window_hz for f in r.figures if f.window_hz == f.window_hz]
         offered = r.qubots * r.rate
         rows.append(
             [
@@ -296,10 +318,12 @@ def fleet_rows(runs: list[FleetRun], bare: float) -> list[list[object]]:
                 r.recorded,
                 r.lost if not r.unknown else f"{r.lost} (+{r.unknown} unknown)",
                 r.gaps,
-                sum(rates) / len(rates) if rates else float("nan"),
+                sum(window_rates) / len(window_rates) if window_rates else float("nan"),
                 min(rates) if rates else float("nan"),
                 latency(r, 50),
                 latency(r, 99),
+                r.window_missing,
+                percentile(r.window_latencies_ms, 99),
                 sum(rss) / len(rss) / MB,
                 max(rss) / MB,
                 sum(f.uss for f in r.figures) / len(r.figures) / MB,
@@ -338,6 +362,7 @@ def goal_line(r: FleetRun) -> str:
     no_loss = r.lost == 0 and r.unknown == 0
     rss_ok = max(f.rss_max for f in r.figures) < RSS_GOAL
     return (
-        f"goal {r.qubots} qubots at {r.rate:g} Hz: no recorded loss -> {'met' if no_loss else 'MISSED'}; "
+        f"goal {r.qubots} qubots at {r.rate:g} Hz: no recorded loss -> {'met' if no_loss else 'MISSED'}"
+        f" ({r.window_missing} missing in the measured window); "
         f"RSS < {RSS_GOAL // MB} MB per qubot -> {'met' if rss_ok else 'MISSED'}"
     )
