@@ -66,6 +66,10 @@ def test_fast_payload_checks_what_is_constant_once() -> None:
         StateEncoder("Not An Id", "rooms_with_corridor", KINDS)
     with pytest.raises(ValueError):
         StateEncoder("q01", "w" * 200, KINDS)
+    world = 'a "quoted" 100% \\ world'
+    odd = StateEncoder("q01", world, ["navigate"])  # escaped once, as the model does
+    want = m.QubotState(id="q01", seq=1, stamp_ns=2, cell=(3, 4), status="idle", world=world, kinds=["navigate"])
+    assert odd.encode(1, 2, (3, 4), "idle") == encode(want)
     with pytest.raises(ValueError, match="QubotStatus"):
         StateEncoder("q01", None, KINDS).encode(0, 0, (0, 0), "asleep")
 

@@ -1,14 +1,17 @@
-"""The QubotState a qubot publishes every tick, encoded without a pydantic round trip.
+"""The QubotState a qubot publishes every tick, encoded without a pydantic model.
 
-Why: at 10 Hz a state is the one message every qubot sends all the time, and building
-a `QubotState` model, validating it and dumping it was most of a tick's Python work
-(256 qubots on 2 cores, docs/performance.md). What does not change in a process (its
-id, world and kinds) is validated once, through the model, when the encoder is made;
-what changes per tick comes from the runtime as ints, a status of `QubotStatus` and ids
-that were validated on their way in, so it needs no checking again. The bytes are the
-ones `QubotState.model_dump_json()` gives for the same values (the field order of the
-model, compact separators, UTF-8): tests/test_qubot_state.py holds the two side by side
-and validates the payload against the published JSON Schema.
+Why: the state is the one message every qubot sends all the time, and issue 20 asks
+for its hot path to be free of needless validation and copies. What does not change in
+a process (its id, world and kinds) is validated once, through the model, when the
+encoder is made, and encoded once; what changes per tick comes from the runtime as
+ints, a `QubotStatus` and a task id that was validated on its way in, and is formatted
+into that. The bytes are the ones `QubotState.model_dump_json()` gives for the same
+values: tests/test_qubot_state.py holds the two side by side and validates the payload
+against the published JSON Schema.
+
+Measured (docs/performance.md): 10.2 us a state against 10.9 us for model + dump, best
+of 15 x 2000 on this machine. pydantic-core was never the cost of a tick; the saving is
+small, and this module is kept because it is exact, tested and allocates less.
 
 What a qubot receives is still decoded and validated by the contract (mesh.rpc,
 contract.codec); only its own output skips the model.
@@ -18,7 +21,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
-from typing import Any, get_args
+from typing import get_args
 
 from qubot_fleet.contract import messages as m
 
@@ -28,17 +31,18 @@ _DUMPS = json.JSONEncoder(separators=(",", ":"), ensure_ascii=False).encode
 
 
 class StateEncoder:
-    """One qubot's state payloads: `payload()` the JSON object, `encode()` its bytes."""
+    """One qubot's state payloads as bytes: the constant fields encoded once, the rest
+    formatted into them per tick."""
 
     def __init__(self, qubot_id: str, world: str | None, kinds: Sequence[str]) -> None:
         # the constant fields pass through the model once (ValidationError if they are bad)
         m.QubotState(id=qubot_id, seq=0, stamp_ns=0, cell=(0, 0), status="idle", world=world, kinds=list(kinds))
-        self._id = qubot_id
-        self._world = world
-        self._kinds = list(kinds)
-        self._statuses = frozenset(get_args(m.QubotStatus))
+        self._head = '{"id":' + _DUMPS(qubot_id) + ',"seq":'
+        self._world = ',"world":' + _DUMPS(world) + ',"goal":'
+        self._kinds = ',"kinds":' + _DUMPS(list(kinds))
+        self._statuses = {s: '"' + s + '"' for s in get_args(m.QubotStatus)}
 
-    def payload(
+    def encode(
         self,
         seq: int,
         stamp_ns: int,
@@ -48,23 +52,20 @@ class StateEncoder:
         goal: Sequence[int] | None = None,
         rejected: Mapping[str, int] | None = None,
         decisions: Mapping[str, int] | None = None,
-    ) -> dict[str, Any]:
-        if status not in self._statuses:  # a programming error, not input: fail loudly
+    ) -> bytes:
+        quoted = self._statuses.get(status)
+        if quoted is None:  # a programming error, not input: fail loudly
             raise ValueError(f"status {status!r} is not a QubotStatus")
-        return {
-            "id": self._id,
-            "seq": int(seq),
-            "stamp_ns": int(stamp_ns),
-            "cell": [int(cell[0]), int(cell[1])],
-            "status": status,
-            "task_id": task_id,
-            "world": self._world,
-            "goal": None if goal is None else [int(goal[0]), int(goal[1])],
-            "kinds": self._kinds,
-            "rejected": {str(k): int(v) for k, v in (rejected or {}).items()},
-            "decisions": {str(k): int(v) for k, v in (decisions or {}).items()},
-        }
+        text = (
+            f'{self._head}{int(seq)},"stamp_ns":{int(stamp_ns)},"cell":[{int(cell[0])},{int(cell[1])}],'
+            f'"status":{quoted},"task_id":{"null" if task_id is None else _DUMPS(task_id)}'
+            + self._world
+            + ("null" if goal is None else f"[{int(goal[0])},{int(goal[1])}]")
+            + self._kinds
+            + f',"rejected":{_counts(rejected)},"decisions":{_counts(decisions)}}}'
+        )
+        return text.encode()
 
-    def encode(self, *args: Any, **kwargs: Any) -> bytes:
-        """`payload(...)` as the bytes on the wire."""
-        return _DUMPS(self.payload(*args, **kwargs)).encode()
+
+def _counts(counts: Mapping[str, int] | None) -> str:
+    return "{}" if not counts else _DUMPS({str(k): int(v) for k, v in counts.items()})
