@@ -74,9 +74,11 @@ def test_fast_payload_checks_what_is_constant_once() -> None:
         StateEncoder("q01", None, KINDS).encode(0, 0, (0, 0), "asleep")
 
 
-# Measured 2026-12-15 (docs/performance.md, "What a qubot holds"): an idle qubot 20 s after
-# start-up holds 63.6 MB RSS (python 13.4 + numpy 13.7 + pydantic 10.7 + zenoh and its open
-# session 13.6 are 51.4 MB of it). The bound leaves 10% for another machine's libraries.
+# Measured 2026-12-15 (docs/performance.md, "What a qubot process holds"): an idle qubot
+# 8-20 s after start-up holds 65.0-66.7 MB RSS (68.5-70.2 before issue 20's trimming); the
+# dependencies alone (python, numpy, pydantic, a zenoh session) hold 52.2 MB. The bound is
+# the largest figure plus 5 %: a qubot that loads its executors or the CLI's whole tree
+# again (+3-6 MB) fails it.
 RSS_BOUND_MB = 70.0
 
 

@@ -120,6 +120,7 @@ def run_fleet(
     ready_timeout: float = 300.0,
     progress: Callable[[str], None] | None = None,
     qubot_mode: str | None = None,
+    qubot_nice: int = 0,
 ) -> FleetRun:
     from qubot_fleet.world.grid import load_world
 
@@ -132,6 +133,9 @@ def run_fleet(
     qubot_specs = [
         s for s in plan_processes(plan, load_world(world_name)) if s.name not in ("router", "mainframe", "qnet")
     ]
+    if qubot_nice:  # the qubots yield the CPU to the router and the recorder when it is short
+        for spec in qubot_specs:
+            spec.prefix = ["nice", "-n", str(qubot_nice), *spec.prefix]
     record = run_dir / f"fleet{n}.mcap"
     live_port = free_port()
     specs = [

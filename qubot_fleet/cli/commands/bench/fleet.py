@@ -20,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--seconds", type=float, default=5.0, help="measured seconds per fleet (default 5)")
     add("--map", default="rooms_with_corridor", help="shipped world name")
     add("--yardstick-seconds", type=float, default=2.0, help="seconds of the bare-subscriber flood (default 2)")
+    add("--qubot-nice", type=int, default=0, metavar="N", help="run the qubots under `nice -n N` (0-19; default 0)")
     add("--per-qubot", action="store_true", help="print a row per qubot (always for N <= 8)")
     add("--run-dir", default=None, help="keep logs and recordings here (default: a temporary folder)")
     add("--plot", default=None, metavar="PNG", help="also draw latency and RSS per fleet size")
@@ -43,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
     needs("matplotlib", "plot", "--plot", args.plot)
     if any(n < 1 for n in args.qubots) or args.rate <= 0 or args.seconds <= 0 or args.yardstick_seconds <= 0:
         raise CliError("--qubots, --rate, --seconds and --yardstick-seconds must be positive")
+    if not 0 <= args.qubot_nice <= 19:
+        raise CliError(f"--qubot-nice must be in [0, 19], got {args.qubot_nice}")
     if max(args.qubots) > 999:
         raise CliError("--qubots: at most 999 processes")
     check_map(args.map)
@@ -61,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
                 ready_timeout=args.ready_timeout,
                 progress=bar.show,
                 qubot_mode=args.qubot_mode,
+                qubot_nice=args.qubot_nice,
             )
             for n in args.qubots
         ]
