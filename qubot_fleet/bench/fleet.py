@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from qubot_fleet.bench.measure import CpuMeter, percentile, rss_bytes
+from qubot_fleet.bench.measure import CpuMeter, percentile, rss_bytes, uss_bytes
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes, router_spec
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.process import ProcessSpec
@@ -35,6 +35,9 @@ class QubotFigures:
     gaps: int  # seqs missing between the first and the last recorded one (loss while running)
     rate_hz: float  # recorded states per second of its own clock
     rss_max: int
+    uss: int = 0  # private (unshared) bytes at the end of the window: what the process alone costs
+    window_missing: int = 0  # seqs missing among its states stamped inside the measured window
+    window_hz: float = float("nan")  # its states recorded from the window, per second of it
 
     @property
     def lost(self) -> int | None:
@@ -49,6 +52,8 @@ class FleetRun:
     start_seconds: float  # launch to every qubot ready
     figures: list[QubotFigures] = field(default_factory=list)
     latencies_ms: list[float] = field(default_factory=list)
+    window_ns: tuple[int, int] = (0, 0)  # wall clock of the measured window (every qubot ready)
+    window_latencies_ms: list[float] = field(default_factory=list)
     recorder_cpu: float = 0.0  # cores, during the steady window
     qubots_cpu: float = 0.0  # cores, all qubot processes together
     router_cpu: float = 0.0
@@ -72,6 +77,10 @@ class FleetRun:
     @property
     def gaps(self) -> int:
         return sum(f.gaps for f in self.figures)
+
+    @property
+    def window_missing(self) -> int:
+        return sum(f.window_missing for f in self.figures)
 
     @property
     def unknown(self) -> int:
@@ -111,6 +120,7 @@ def run_fleet(
     ready_timeout: float = 300.0,
     progress: Callable[[str], None] | None = None,
     qubot_mode: str | None = None,
+    qubot_nice: int = 0,
 ) -> FleetRun:
     from qubot_fleet.world.grid import load_world
 
@@ -123,6 +133,9 @@ def run_fleet(
     qubot_specs = [
         s for s in plan_processes(plan, load_world(world_name)) if s.name not in ("router", "mainframe", "qnet")
     ]
+    if qubot_nice:  # the qubots yield the CPU to the router and the recorder when it is short
+        for spec in qubot_specs:
+            spec.prefix = ["nice", "-n", str(qubot_nice), *spec.prefix]
     record = run_dir / f"fleet{n}.mcap"
     live_port = free_port()
     specs = [
@@ -152,7 +165,7 @@ def run_fleet(
         fl.start(["router", "recorder"])
         t0 = time.monotonic()
         say(f"{n} qubots: starting")
-        fl.start_all_then_wait(names, ready_timeout=ready_timeout)
+        _start_in_waves(fl, names, ready_timeout, say)
         result.start_seconds = time.monotonic() - t0
         say(f"{n} qubots: all ready after {result.start_seconds:.1f} s; measuring {seconds:g} s")
         pids = {q: fl.child(q).pid for q in names}
@@ -161,6 +174,7 @@ def run_fleet(
         q_meters = [CpuMeter(pid or 0) for pid in pids.values()]
         for meter in (rec_meter, router_meter, *q_meters):
             meter.start()
+        window_start = time.time_ns()
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             for q, pid in pids.items():
@@ -171,6 +185,8 @@ def run_fleet(
                 f"{result.recorder_rss / 2**20:.0f} MB, qubot RSS max {max(rss.values()) / 2**20:.0f} MB"
             )
             time.sleep(min(1.0, max(0.0, end - time.monotonic())))
+        uss = {q: uss_bytes(pid or 0) for q, pid in pids.items()}
+        result.window_ns = (window_start, time.time_ns())
         result.recorder_cpu = rec_meter.stop()
         result.router_cpu = router_meter.stop()
         result.qubots_cpu = sum(m.stop() for m in q_meters)
@@ -200,10 +216,29 @@ def run_fleet(
                 gaps=(max(seqs) - min(seqs) + 1 - len(seqs)) if seqs else 0,
                 rate_hz=(len(stamps) - 1) / span_s if span_s > 0 else float("nan"),
                 rss_max=rss[q],
+                uss=uss.get(q, 0),
             )
         )
         result.latencies_ms.extend((l - p) / 1e6 for _s, p, l in rows)
+        lo, hi = result.window_ns
+        inside = [(s, p, l) for s, p, l in rows if lo <= p <= hi]
+        if inside:
+            wseqs = {s for s, _p, _l in inside}
+            result.figures[-1].window_missing = max(wseqs) - min(wseqs) + 1 - len(wseqs)
+            result.figures[-1].window_hz = len(wseqs) / ((hi - lo) / 1e9)
+        result.window_latencies_ms.extend((l - p) / 1e6 for _s, p, l in inside)
     return result
+
+
+def _start_in_waves(fl: Fleet, names: list[str], ready_timeout: float, say: Callable[[str], None]) -> None:
+    """Start the qubots WAVE at a time, each wave once the one before is ready: 256 processes
+    importing at once on 2 cores would starve the ones already ticking (and the router)."""
+    deadline = time.monotonic() + ready_timeout
+    for i in range(0, len(names), WAVE):
+        wave = [fl.child(q).start() for q in names[i : i + WAVE]]
+        for child in wave:
+            child.wait_ready(max(1.0, deadline - time.monotonic()))
+        say(f"{len(names)} qubots: {min(i + WAVE, len(names))} ready")
 
 
 def _log_bytes(path: Path | None) -> bytes:
@@ -236,18 +271,24 @@ def latency(run: FleetRun, q: float) -> float:
 
 
 MB = 2**20
-RSS_GOAL = 80 * MB  # per qubot process
+RSS_GOAL = 45 * MB  # per qubot process (issue 20)
+WAVE = 16  # qubots started together (`_start_in_waves`)
 FLEET_HEADERS = (
     "qubots",
     "published",
     "recorded",
     "lost",
     "of which gaps",
+    "Hz per qubot",
     "min Hz",
     "p50 ms",
     "p99 ms",
+    "window missing",
+    "window p99 ms",
     "RSS MB mean",
     "RSS MB max",
+    "USS MB mean",
+    "cores per qubot",
     "recorder cores",
     "+1 Foxglove client",
     "client msg/s",
@@ -260,7 +301,9 @@ FLEET_HEADERS = (
 QUBOT_HEADERS = ("qubot", "published", "recorded", "lost", "gaps", "first seq", "Hz", "RSS MB")
 NOTE = (
     "lost = published (the qubot's own count) - recorded; gaps = missing between its first and last"
-    " recorded state (loss while running, not at start or stop)"
+    " recorded state (loss while running, not at start or stop); Hz per qubot and window = the measured seconds after"
+    " every qubot was ready (start-up excluded): seqs missing among the states stamped in it, and their"
+    " publish->record p99"
 )
 
 
@@ -270,6 +313,7 @@ def fleet_rows(runs: list[FleetRun], bare: float) -> list[list[object]]:
     for r in runs:
         rss = [f.rss_max for f in r.figures]
         rates = [f.rate_hz for f in r.figures if f.rate_hz == f.rate_hz]
+        window_rates = [f.window_hz for f in r.figures if f.window_hz == f.window_hz]
         offered = r.qubots * r.rate
         rows.append(
             [
@@ -278,11 +322,16 @@ def fleet_rows(runs: list[FleetRun], bare: float) -> list[list[object]]:
                 r.recorded,
                 r.lost if not r.unknown else f"{r.lost} (+{r.unknown} unknown)",
                 r.gaps,
+                sum(window_rates) / len(window_rates) if window_rates else float("nan"),
                 min(rates) if rates else float("nan"),
                 latency(r, 50),
                 latency(r, 99),
+                r.window_missing,
+                percentile(r.window_latencies_ms, 99),
                 sum(rss) / len(rss) / MB,
                 max(rss) / MB,
+                sum(f.uss for f in r.figures) / len(r.figures) / MB,
+                r.qubots_cpu / r.qubots,
                 r.recorder_cpu,
                 r.live_cpu,
                 r.live_rate,
@@ -317,6 +366,7 @@ def goal_line(r: FleetRun) -> str:
     no_loss = r.lost == 0 and r.unknown == 0
     rss_ok = max(f.rss_max for f in r.figures) < RSS_GOAL
     return (
-        f"goal {r.qubots} qubots at {r.rate:g} Hz: no recorded loss -> {'met' if no_loss else 'MISSED'}; "
+        f"goal {r.qubots} qubots at {r.rate:g} Hz: no recorded loss -> {'met' if no_loss else 'MISSED'}"
+        f" ({r.window_missing} missing in the measured window); "
         f"RSS < {RSS_GOAL // MB} MB per qubot -> {'met' if rss_ok else 'MISSED'}"
     )
