@@ -23,7 +23,7 @@ pytestmark = pytest.mark.skipif(WHY is not None, reason=f"network namespaces: {W
 
 @pytest.mark.timeout(120)
 def test_task_pinned_to_a_qubot_on_the_other_host_completes(tmp_path: Path) -> None:
-    from qubot_fleet.bench.mesh import mesh_fleet
+    from qubot_fleet.bench.mesh_fleet import mesh_fleet
     from qubot_fleet.contract import messages as m
     from qubot_fleet.contract.codec import DecodeError, decode
     from qubot_fleet.mesh import rpc
@@ -82,3 +82,48 @@ def test_bench_mesh_smoke(tmp_path: Path) -> None:
     assert held is not None, text
     assert int(held.group(2)) == int(held.group(1)) >= 1, text  # every held task came back after the lease
     assert "after the heal: 0 of those records changed" in text, text
+
+
+def _table(text: str) -> dict[str, list[str]]:
+    """The side-by-side markdown table: row name -> cells (a repeated name gets `#2`)."""
+    out: dict[str, list[str]] = {}
+    for row in text.splitlines():
+        cells = [c.strip() for c in row.strip().strip("|").split("|")]
+        if row.startswith("|") and len(cells) > 1 and not set(cells[0]) <= {"-"}:
+            name = cells[0] if cells[0] not in out else f"{cells[0]}#2"
+            out[name] = cells[1:]
+    return out
+
+
+@pytest.mark.timeout(150)
+def test_bench_mesh_smoke_on_shaped_links(tmp_path: Path) -> None:
+    argv = ["bench", "mesh", "--hosts", "2", "--qubots-per-host", "2", "--tasks", "4", "--rate", "20"]
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "qubot_fleet",
+            *argv,
+            "--delay-ms",
+            "20",
+            "--jitter-ms",
+            "2",
+            "--run-dir",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=140,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    text = out.stdout
+    assert re.search(r"links shaped 20 ms \+- 2 each way: 4 tasks, 4 in flight \(completed 4\)", text), text
+    table = _table(text)
+    # a winner on host 1 had to bid across the shaped link: one round trip, >= 2 x (20 - 2) ms
+    n_cross = int(table["submit -> assigned, winner on another host: n"][0])
+    if n_cross:
+        assert float(table["min / max ms#2"][0].split("/")[0].replace(",", "")) >= 36.0, text
+    held = re.search(r"partition of host 1: (\d+) tasks held there at the cut; requeued (\d+)", text)
+    assert held is not None and int(held.group(2)) == int(held.group(1)) >= 1, text
+    assert "after the heal: 0 of those records changed" in text, text
+    assert (tmp_path / "logs" / "shaper-h1.log").read_text().count("shaper ready: shaped 20 ms") == 1

@@ -170,3 +170,10 @@ def test_an_unreachable_target_closes_the_dialler() -> None:
         with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
             s.settimeout(10)
             assert s.recv(10) == b""  # closed, not hung: the dialler (a router) tries again
+
+
+def test_bench_mesh_refuses_shaped_also_without_a_delay() -> None:
+    argv = [sys.executable, "-m", "qubot_fleet", "bench", "mesh", "--shaped-also"]
+    out = subprocess.run(argv, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--shaped-also needs --delay-ms" in out.stderr, out.stderr
+    assert out.stderr.strip().count("\n") == 0, out.stderr

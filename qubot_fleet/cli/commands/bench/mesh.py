@@ -2,7 +2,9 @@
 
 Each host is a namespace with its own router, the routers linked to each other, the
 qubots clients of their host's router, the mainframe on host 0 (`bench.mesh`).
-Cross-host dispatch latency, recorded loss, router CPU, a partition of the last host.
+Cross-host dispatch latency, recorded loss, router CPU, a partition of the last host;
+on links shaped in user space (`--delay-ms`, `ops.shaper`), and with `--shaped-also`
+a clean run first, the two side by side.
 """
 
 from __future__ import annotations
@@ -24,6 +26,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--concurrency", type=int, default=None, help="tasks in flight at once (default: one per qubot)")
     add("--rate", type=float, default=10.0, help="qubot tick rate, Hz (default 10)")
     add("--netem", default=None, metavar="SPEC", help='tc netem on every link, e.g. "delay 20ms loss 1%%"')
+    add("--delay-ms", type=float, default=None, help="shape the router links in user space: one-way delay, ms")
+    add("--jitter-ms", type=float, default=0.0, help="+- uniform jitter on the shaped delay, ms (never reorders)")
+    add(
+        "--loss-model",
+        type=float,
+        default=0.0,
+        metavar="PCT",
+        help="shaped links: PCT%% of TCP segments held one RTO (what TCP makes of loss; not packet loss)",
+    )
+    add("--rto-ms", type=float, default=None, help="the hold of --loss-model (default: 200 + 2 x delay)")
+    add("--shaped-also", action="store_true", help="a clean run first, then the shaped one; side by side")
     add("--no-partition", action="store_true", help="skip cutting off the last host")
     add("--map", default="rooms_with_corridor", help="shipped world name")
     add("--seed", type=int, default=0, help="seed of the goal cells (default 0)")
@@ -32,12 +45,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.bench import mesh as bench
+    from qubot_fleet.bench import mesh_report as report
     from qubot_fleet.bench.measure import machine_line
     from qubot_fleet.cli import ui
     from qubot_fleet.ops.netns import NetnsError, unavailable
+    from qubot_fleet.ops.shaper import Shaping
 
     if min(args.hosts, args.qubots_per_host, args.concurrency or 1) < 1 or args.rate <= 0:
         raise CliError("--hosts, --qubots-per-host, --concurrency and --rate must be positive")
+    shaped = args.delay_ms is not None or args.loss_model > 0
+    if shaped and args.netem:
+        raise CliError("--netem and the user-space shaper (--delay-ms, --loss-model): one or the other")
+    if args.shaped_also and not shaped:
+        raise CliError("--shaped-also needs --delay-ms (or --loss-model)")
+    try:
+        shaping = Shaping(args.delay_ms or 0.0, args.jitter_ms, args.loss_model / 100, args.rto_ms) if shaped else None
+    except ValueError as exc:
+        raise CliError(f"bench mesh: {exc}") from None
     why = unavailable()
     if why:
         raise CliError(f"bench mesh: {why}")
@@ -46,22 +70,25 @@ def run(args: argparse.Namespace) -> int:
     ui.line(machine_line())
     with work_dir(args.run_dir, "bench-mesh-") as run_dir, ui.progress(None, "bench mesh") as bar:
         try:
-            r = bench.run_mesh(
+            runs = bench.run_mesh_series(
                 args.hosts,
                 args.qubots_per_host,
                 tasks,
                 run_dir,
+                shaping=shaping,
+                clean_too=args.shaped_also,
+                progress=bar.show,
                 rate=args.rate,
                 netem=args.netem,
                 partition=not args.no_partition,
                 seed=args.seed,
                 world_name=args.map,
-                progress=bar.show,
                 concurrency=args.concurrency,
             )
         except NetnsError as exc:
             raise CliError(f"bench mesh: {exc}") from None
-    ui.table(bench.HEADERS, bench.rows(r), markdown=True)
-    for text in bench.lines(r):
-        ui.line(text)
+    ui.table(*report.side_by_side(runs), markdown=True)
+    for r in runs:
+        for text in report.lines(r):
+            ui.line(text)
     return 0
