@@ -6,6 +6,8 @@ shaped run of the same fleet, and the side-by-side table must name each figure o
 
 from __future__ import annotations
 
+import numpy as np
+
 from qubot_fleet.bench.measure import percentile
 from qubot_fleet.bench.mesh import MeshRun
 
@@ -38,14 +40,26 @@ def lines(r: MeshRun) -> list[str]:
     return out
 
 
-def _ms(values: list[float]) -> tuple[str, str, str]:
+def _ms(values: list[float]) -> tuple[str, str, str, str]:
     if not values:
-        return ("0", "-", "-")
+        return ("0", "-", "-", "-")
+    lo, hi = median_interval(values)
     return (
         str(len(values)),
         f"{percentile(values, 50):,.0f} / {percentile(values, 99):,.0f}",
+        f"{lo:,.0f} - {hi:,.0f}",
         f"{min(values):,.0f} / {max(values):,.0f}",
     )
+
+
+def median_interval(
+    values: list[float], level: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[float, float]:
+    """A percentile-bootstrap interval for the median (seeded: the same run prints the same)."""
+    rng = np.random.default_rng(seed)
+    x = np.asarray(values, dtype=float)
+    medians = np.median(rng.choice(x, size=(resamples, len(x)), replace=True), axis=1)
+    return float(np.quantile(medians, (1 - level) / 2)), float(np.quantile(medians, (1 + level) / 2))
 
 
 def side_by_side(runs: list[MeshRun]) -> tuple[list[str], list[list[object]]]:
@@ -59,7 +73,8 @@ def side_by_side(runs: list[MeshRun]) -> tuple[list[str], list[list[object]]]:
         cells = [_ms(pick(r)) for r in runs]
         row(f"submit -> assigned, {name}: n", [c[0] for c in cells])
         row("  p50 / p99 ms", [c[1] for c in cells])
-        row("  min / max ms", [c[2] for c in cells])
+        row("  p50 95% interval (bootstrap), ms", [c[2] for c in cells])
+        row("  min / max ms", [c[3] for c in cells])
     row("tasks: final states", [", ".join(f"{k} {v}" for k, v in sorted(r.states.items())) for r in runs])
     row(
         "tasks: wall s (tasks/s)",
