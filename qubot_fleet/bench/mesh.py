@@ -157,7 +157,8 @@ def run_mesh(
                 meter.start()
 
             def submit(i: int) -> str | None:
-                """The task id; None when three tries (same request_id: idempotent) got no reply."""
+                """The task id; None when three tries (same request_id: idempotent) got no answer
+                (no reply, or the router's timeout error when the mainframe was too slow)."""
                 goal = free[int(rng.integers(0, len(free)))]
                 req = m.TaskRequest(
                     request_id=f"mesh-{tag}-{i}", kind="navigate", params={"goal": [int(goal[0]), int(goal[1])]}
@@ -165,8 +166,8 @@ def run_mesh(
                 for _ in range(3):
                     try:
                         return str(rpc.call(session, keys.mainframe_submit, m.TaskRecord, req, timeout=10.0).task_id)
-                    except rpc.NoReply:
-                        say(f"no reply to submit {i}; again")
+                    except (rpc.NoReply, rpc.RequestError) as exc:
+                        say(f"no answer to submit {i} ({exc or 'no reply'}); again")
                 return None
 
             submitted_ns: dict[str, int] = {}
