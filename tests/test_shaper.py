@@ -19,7 +19,8 @@ from contextlib import contextmanager
 
 import pytest
 
-from qubot_fleet.ops.shaper import MSS, TCP_RTO_MIN_MS, LinkModel, Route, Shaping
+from qubot_fleet.ops.shaper import Route
+from qubot_fleet.ops.shaping import MSS, TCP_RTO_MIN_MS, LinkModel, Shaping
 from qubot_fleet.ops.supervisor import free_port
 
 

@@ -28,7 +28,7 @@ from qubot_fleet.contract.messages import TASK_STATES
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes, router_spec
 from qubot_fleet.ops.netns import Hosts
 from qubot_fleet.ops.process import ProcessSpec
-from qubot_fleet.ops.shaper import Shaping
+from qubot_fleet.ops.shaping import Shaping
 from qubot_fleet.ops.supervisor import Supervisor
 
 ASSIGNED = frozenset(TASK_STATES) - {"queued"}

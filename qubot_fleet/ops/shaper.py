@@ -16,8 +16,8 @@ models exactly that and is named as such: that fraction of segments is held one 
 (default the Linux minimum, 200 ms, plus the round trip the delay makes), with
 head-of-line blocking for what follows. It is a model of TCP's response, not loss.
 
-The model (`LinkModel`) is pure (no clock, no sockets: `now` comes in, release times
-go out); the relay (`serve`) is plain asyncio. Run as a process:
+The model (`ops.shaping.LinkModel`) is pure (no clock, no sockets: `now` comes in,
+release times go out); the relay here (`serve`) is plain asyncio. Run as a process:
 `python -m qubot_fleet.ops.shaper --route 127.0.0.1:7501=10.20.0.1:7447 --delay-ms 20`.
 """
 
@@ -25,74 +25,15 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import random
 import signal
 import sys
 from collections.abc import Awaitable, Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-MSS = 1448  # bytes per segment: a 1500-byte MTU less IP and TCP headers with timestamps
-TCP_RTO_MIN_MS = 200.0  # Linux's minimum retransmission timeout
+from qubot_fleet.ops.shaping import LinkModel, Shaping
+
 QUEUE_SEGMENTS = 4096  # per direction; a full queue stops reading (back-pressure, ~6 MB)
 CONNECT_TIMEOUT_S = 5.0  # a cut link never answers the SYN: give up and close the dialler
-
-
-@dataclass(frozen=True)
-class Shaping:
-    """What a shaped link adds, per direction (one owner of these figures and their flags)."""
-
-    delay_ms: float = 0.0
-    jitter_ms: float = 0.0
-    hold: float = 0.0  # fraction of segments held one RTO (the model of TCP loss); 0 = none
-    rto_ms: float | None = None  # None: TCP_RTO_MIN_MS + the round trip (2 x delay)
-
-    def __post_init__(self) -> None:
-        if self.delay_ms < 0 or self.jitter_ms < 0 or not 0 <= self.hold < 1 or (self.rto_ms or 0) < 0:
-            raise ValueError("delay, jitter and RTO must be >= 0 and the held fraction in [0, 1)")
-
-    @property
-    def rto(self) -> float:
-        """Seconds a held segment waits on top of its delay."""
-        return (self.rto_ms if self.rto_ms is not None else TCP_RTO_MIN_MS + 2 * self.delay_ms) / 1e3
-
-    def label(self) -> str:
-        out = f"shaped {self.delay_ms:g} ms" + (f" +- {self.jitter_ms:g}" if self.jitter_ms else "")
-        if self.hold:
-            out += f", {100 * self.hold:g}% held {1e3 * self.rto:.0f} ms (TCP-loss model)"
-        return out + " each way"
-
-    def args(self) -> list[str]:
-        """The flags that give this shaping to `python -m qubot_fleet.ops.shaper`."""
-        out = ["--delay-ms", f"{self.delay_ms:g}", "--jitter-ms", f"{self.jitter_ms:g}", "--hold", f"{self.hold:g}"]
-        return out + (["--rto-ms", f"{self.rto_ms:g}"] if self.rto_ms is not None else [])
-
-
-@dataclass
-class LinkModel:
-    """One direction of a link: when each segment of what was read at `now` may leave."""
-
-    shaping: Shaping
-    seed: int = 0
-    held: int = 0
-    segments: int = 0
-    _last: float = float("-inf")
-    _rng: random.Random = field(init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        self._rng = random.Random(self.seed)
-
-    def schedule(self, now: float, nbytes: int) -> list[tuple[float, int]]:
-        """(release time, end offset) per segment of `nbytes` read at `now`; times never decrease."""
-        s, out = self.shaping, []
-        for end in range(MSS, nbytes + MSS, MSS):
-            t = now + max(0.0, s.delay_ms / 1e3 + self._rng.uniform(-s.jitter_ms, s.jitter_ms) / 1e3)
-            if s.hold and self._rng.random() < s.hold:
-                t += s.rto
-                self.held += 1
-            self._last = max(self._last, t)
-            self.segments += 1
-            out.append((self._last, min(end, nbytes)))
-        return out
 
 
 @dataclass(frozen=True)
@@ -202,15 +143,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m qubot_fleet.ops.shaper", description=__doc__.split("\n")[0])
     add = parser.add_argument
     add("--route", action="append", default=[], required=True, help="LISTEN_HOST:PORT=TARGET_HOST:PORT (repeatable)")
-    add("--delay-ms", type=float, default=0.0, help="one-way delay added to each direction")
-    add("--jitter-ms", type=float, default=0.0, help="uniform +- jitter on each segment's delay (never reorders)")
-    add("--hold", type=float, default=0.0, help="fraction of segments held one RTO: a model of TCP loss, not loss")
-    add("--rto-ms", type=float, default=None, help="the hold (default: 200 ms + 2 x delay)")
     add("--seed", type=int, default=0)
+    Shaping.add_arguments(parser)
     args = parser.parse_args(argv)
     try:
         routes = [Route.parse(r) for r in args.route]
-        shaping = Shaping(args.delay_ms, args.jitter_ms, args.hold, args.rto_ms)
+        shaping = Shaping.from_args(args)
     except ValueError as exc:
         print(f"shaper: {exc}", file=sys.stderr)
         return 2

@@ -13,6 +13,7 @@ import argparse
 
 from qubot_fleet.cli import CliError
 from qubot_fleet.cli.commands.bench.common import check_map, work_dir
+from qubot_fleet.ops.shaping import Shaping
 
 COMMAND = ("bench", "mesh")
 HELP = "N hosts (namespaces) x M qubots on linked routers: cross-host dispatch, loss, router CPU, partition"
@@ -26,16 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--concurrency", type=int, default=None, help="tasks in flight at once (default: one per qubot)")
     add("--rate", type=float, default=10.0, help="qubot tick rate, Hz (default 10)")
     add("--netem", default=None, metavar="SPEC", help='tc netem on every link, e.g. "delay 20ms loss 1%%"')
-    add("--delay-ms", type=float, default=None, help="shape the router links in user space: one-way delay, ms")
-    add("--jitter-ms", type=float, default=0.0, help="+- uniform jitter on the shaped delay, ms (never reorders)")
-    add(
-        "--loss-model",
-        type=float,
-        default=0.0,
-        metavar="PCT",
-        help="shaped links: PCT%% of TCP segments held one RTO (what TCP makes of loss; not packet loss)",
-    )
-    add("--rto-ms", type=float, default=None, help="the hold of --loss-model (default: 200 + 2 x delay)")
+    Shaping.add_arguments(parser, delay_default=None)  # none: clean links
     add("--shaped-also", action="store_true", help="a clean run first, then the shaped one; side by side")
     add("--no-partition", action="store_true", help="skip cutting off the last host")
     add("--map", default="rooms_with_corridor", help="shipped world name")
@@ -49,7 +41,6 @@ def run(args: argparse.Namespace) -> int:
     from qubot_fleet.bench.measure import machine_line
     from qubot_fleet.cli import ui
     from qubot_fleet.ops.netns import NetnsError, unavailable
-    from qubot_fleet.ops.shaper import Shaping
 
     if min(args.hosts, args.qubots_per_host, args.concurrency or 1) < 1 or args.rate <= 0:
         raise CliError("--hosts, --qubots-per-host, --concurrency and --rate must be positive")
@@ -59,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     if args.shaped_also and not shaped:
         raise CliError("--shaped-also needs --delay-ms (or --loss-model)")
     try:
-        shaping = Shaping(args.delay_ms or 0.0, args.jitter_ms, args.loss_model / 100, args.rto_ms) if shaped else None
+        shaping = Shaping.from_args(args) if shaped else None
     except ValueError as exc:
         raise CliError(f"bench mesh: {exc}") from None
     why = unavailable()
