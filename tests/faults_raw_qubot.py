@@ -67,6 +67,16 @@ def main() -> None:
                 stop.wait()  # hold the query unanswered (until this process stops)
             return m.Bid(task_id=req.body.task_id, qubot=qid, cost=0.0)
 
+        def bids(req: Request[m.BidRequest]) -> m.Bids:
+            """A batch auction's round: cost 0 for every task (mute: no answer at all)."""
+            assert req.body is not None
+            if args.mode == "mute":
+                stop.wait()
+            tasks = req.body.tasks
+            return m.Bids(
+                auction=req.body.auction, qubot=qid, bids=[m.Bid(task_id=t.task_id, qubot=qid, cost=0.0) for t in tasks]
+            )
+
         def assign(req: Request[m.Assignment]) -> m.Ack:
             a = req.body
             assert a is not None
@@ -86,6 +96,7 @@ def main() -> None:
         rejections = Rejections()
         servers = [
             QueryServer(session, keys.qubot_bid(qid), bid, m.TaskRecord, rejections),
+            QueryServer(session, keys.qubot_bids(qid), bids, m.BidRequest, rejections),
             QueryServer(session, keys.qubot_assign(qid), assign, m.Assignment, rejections),
         ]
         token = session.liveliness().declare_token(keys.qubot_token(qid))

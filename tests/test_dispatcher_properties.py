@@ -117,10 +117,11 @@ def test_invariants_hold_for_any_event_order(ops: list[tuple]) -> None:
         elif kind == "bids" and auctions:
             a = auctions.pop(0)
             bids = [
-                Bid(task_id=a.task.task_id, qubot=q, cost=c, declined=c is None, reason="busy" if c is None else None)
+                Bid(task_id=t.task_id, qubot=q, cost=c, declined=c is None, reason="busy" if c is None else None)
+                for t in a.tasks
                 for q, c in zip(QUBOTS, o[1])
                 if q in a.qubots or c is None or c > 25
-            ]  # unasked ones too
+            ]  # unasked ones too, on every task of the round
             take(d.bids_collected(a.auction, bids, now))
         elif kind == "ack" and sends:
             s = sends.pop(0)

@@ -38,6 +38,11 @@ def test_a_silent_holder_is_withdrawn_and_requeued_and_benched_after_two_strikes
     assert [(c.qubot, c.assignment.attempt) for c in cancels(h)] == [("q01", 1)]
     assert h.d.qubots["q01"].strikes == 1 and not h.d.benched(h.now)
     h.ack(cancels(h)[-1])
+    # the round that started with the requeue asked q02 only (q01 still held the cancel):
+    # a bid counts only from a qubot asked for that task, so q02 passes; the next asks both
+    assert h.auctions[0].qubots == ("q02",)
+    h.bids({"q02": None})
+    h.step(600)
     h.bids({"q01": 0.5, "q02": 3.0})  # q01 wins again, then is silent again
     h.ack(h.sends[-1])
     h.step(5_100)

@@ -55,16 +55,19 @@ class Harness:
             self.take(self.d.qubot_appeared(q, self.now))
 
     def bids(self, costs: dict[str, float | None], declined_reason: str = "busy"):
+        """Each qubot named bids `costs[q]` on every task of the round it was asked for."""
         auction = self.auctions.pop(0)
+        asked = dict(auction.asks)
         bids = [
             Bid(
-                task_id=auction.task.task_id,
+                task_id=t,
                 qubot=q,
                 cost=c,
                 declined=c is None,
                 reason=None if c is not None else declined_reason,
             )
             for q, c in costs.items()
+            for t in asked.get(q, tuple(x.task_id for x in auction.tasks))
         ]
         self.now += 200 * MS
         return self.take(self.d.bids_collected(auction.auction, bids, self.now))
@@ -144,7 +147,7 @@ def test_priority_then_fifo() -> None:
     h.appear("q01")
     order = []
     for _ in range(4):
-        task_id = h.auctions[0].task.task_id
+        task_id = h.auctions[0].tasks[0].task_id
         order.append(task_id)
         h.bids({"q01": 1.0})
         h.ack(h.sends[-1])
@@ -160,10 +163,10 @@ def test_pinned_task_waits_for_its_qubot_and_does_not_block_others() -> None:
     h.appear("q01")
     pinned, _ = h.submit(req("p", priority=9, qubot="q02"))
     free, _ = h.submit(req("f", priority=1))
-    assert [a.task.task_id for a in h.auctions] == [free.task_id]
+    assert [a.tasks[0].task_id for a in h.auctions] == [free.task_id]
     h.bids({"q01": 1.0})
     h.appear("q02")
-    assert h.auctions[-1].task.task_id == pinned.task_id and h.auctions[-1].qubots == ("q02",)
+    assert h.auctions[-1].tasks[0].task_id == pinned.task_id and h.auctions[-1].qubots == ("q02",)
     h.bids({"q02": 3.0, "q01": 0.5})  # a bid from another qubot never wins a pinned task
     assert h.d.get(pinned.task_id).qubot == "q02"
 
@@ -302,7 +305,7 @@ def test_busy_qubot_is_not_awarded_a_second_task() -> None:
     idle = QubotState(id="q01", seq=3, stamp_ns=h.now, cell=(1, 1), status="idle")
     h.event(a.task_id, "q01", 1, "completed")
     h.take(h.d.qubot_state(idle, h.now))
-    assert h.auctions and h.auctions[0].task.task_id == b.task_id
+    assert h.auctions and h.auctions[0].tasks[0].task_id == b.task_id
 
 
 def test_restore_redispatches_queued_and_rechecks_held_tasks() -> None:
@@ -323,7 +326,7 @@ def test_restore_redispatches_queued_and_rechecks_held_tasks() -> None:
     h2.appear("q01", "q02")
     recheck = [s for s in h2.sends if s.assignment.task.task_id == a.task_id]
     assert recheck and recheck[0].qubot == "q01" and recheck[0].assignment.attempt == 1
-    assert h2.auctions and h2.auctions[0].task.task_id == b.task_id  # queued goes out again
+    assert h2.auctions and h2.auctions[0].tasks[0].task_id == b.task_id  # queued goes out again
     nxt, _ = h2.submit(req("d"))
     assert nxt.task_id not in {a.task_id, b.task_id, c.task_id}
     h2.ack(recheck[0], duplicate=True)

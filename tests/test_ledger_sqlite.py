@@ -139,7 +139,7 @@ def test_a_v1_ledger_is_migrated_on_open_with_its_pins(tmp_path: Path) -> None:
         d.restore(again.load(), T0)
         actions = d.qubot_appeared("q01", T0 + 1) + d.qubot_appeared("q02", T0 + 2)
     auctions = [a for a in actions if isinstance(a, QueryBids)]
-    assert [(a.task.task_id, a.qubots) for a in auctions] == [("t0001", ("q02",))]  # the pin still holds
+    assert [(a.tasks[0].task_id, a.qubots) for a in auctions] == [("t0001", ("q02",))]  # the pin still holds
 
 
 def test_pinned_round_trips_through_the_wire_and_the_ledger(tmp_path: Path) -> None:

@@ -55,7 +55,7 @@ def test_each_event_is_its_dispatcher_call(mainframe: Mainframe) -> None:
     rec = submit(mainframe, qubot="q01")
     assert rec.state == "queued" and rec.pinned == "q01"
     auction = mainframe.dispatcher._auction
-    assert auction is not None and auction.task_id == rec.task_id
+    assert auction is not None and auction.tasks == (rec.task_id,)
     bid = m.Bid(task_id=rec.task_id, qubot="q01", cost=2.0)
     mainframe._handle(BidsCollected(auction.number, (bid,)))
     assert mainframe.dispatcher.get(rec.task_id).state == "assigned"

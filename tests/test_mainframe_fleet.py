@@ -374,8 +374,8 @@ def test_a_stopped_mainframe_s_recording_is_finished_and_complete(fleet: Fleet) 
         topics = {item.channel.topic for item in rec.messages()}
     for q in QUBOTS:  # the conversation the mainframe sent is in the file, beside the samples
         assert {
-            f"{KEYS.qubot_bid(q)}/query",
-            f"{KEYS.qubot_bid(q)}/reply",
+            f"{KEYS.qubot_bids(q)}/query",
+            f"{KEYS.qubot_bids(q)}/reply",
             f"{KEYS.qubot_assign(q)}/query",
             f"{KEYS.qubot_assign(q)}/reply",
         } <= topics
@@ -405,3 +405,25 @@ def test_a_vanished_qubot_s_task_is_requeued_and_retried(fleet: Fleet) -> None:
         "underway",
         "completed",
     ]
+
+
+def test_a_burst_to_the_idle_fleet_is_priced_in_one_round_and_matched(fleet: Fleet) -> None:
+    """Issue 20's batch auctions: three tasks submitted at once, each to the cell where one
+    qubot stands, are priced together (one query per qubot; one round, or two if a submit
+    arrives after the first round started) and matched at least total cost: each to the
+    qubot already there, cost 0."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    where = {q: fleet.qubot_cell(q) for q in QUBOTS}
+    assert len(set(where.values())) == len(where)  # the fleet's qubots stand on distinct cells
+    with ThreadPoolExecutor(len(where)) as pool:
+        recs = list(pool.map(lambda goal: fleet.submit(goal), where.values()))
+    finals = {q: fleet.wait(r.task_id, m.FINAL_STATES, timeout=40) for q, r in zip(where, recs)}
+    notes = []
+    for q, rec in finals.items():
+        assert rec.state == "completed", rec.history
+        award = next(s for s in rec.history if s.state == "assigned")
+        assert award.qubot == q and "at cost 0 " in (award.note or ""), award
+        notes.append(award.note or "")
+    rounds = [n for n in notes if "in a round of" in n]
+    assert len(rounds) >= len(where) - 1, notes  # at most one task priced alone

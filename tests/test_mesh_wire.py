@@ -45,6 +45,8 @@ def examples() -> list[m.Message]:
             noise_t=1e-12,
         ),
         m.Bid(task_id="t-1", qubot="q01", cost=24.0),
+        m.BidRequest(auction=3, tasks=[record]),
+        m.Bids(auction=3, qubot="q01", bids=[m.Bid(task_id="t-1", qubot="q01", cost=24.0)]),
         m.Assignment(task=record, attempt=1),
         m.Ack(task_id="t-1", qubot="q01", attempt=1),
         m.ErrorReply(error="schema", detail="x"),

@@ -130,7 +130,11 @@ def test_family_layout_reads_back_per_key_and_validates(tmp_path: Path) -> None:
     assert not any("/t00" in topic for topic in topics)  # no channel per task
     assert summary.statistics.message_count == len(msgs)
     meta = info["meta"]["qubot-fleet"]
-    assert meta["fleet"] == "default" and meta["config.db"] == "fleet.db" and meta["contract_version"] == "2"
+    assert (
+        meta["fleet"] == "default"
+        and meta["config.db"] == "fleet.db"
+        and meta["contract_version"] == str(m.CONTRACT_VERSION)
+    )
     assert info["atts"][f"world/{world.name}.txt"].decode() == world.text
     assert _validate_all(path) == sum(1 for _t, sc, msg in msgs if sc is not None and sc.data)
 

@@ -24,6 +24,7 @@ KIND_MODELS: dict[str, type[BaseModel]] = {
     "qubot_sensor": m.SensorReading,
     "qubot_event": m.TaskEvent,
     "qubot_bid": m.TaskRecord,
+    "qubot_bids": m.BidRequest,
     "qubot_assign": m.Assignment,
     "mainframe_submit": m.TaskRequest,
     "mainframe_state": m.MainframeState,

@@ -73,6 +73,10 @@ class Keys:
     def qubot_bid(self, qubot: str) -> str:
         return f"{self.qubot_token(qubot)}/bid"
 
+    def qubot_bids(self, qubot: str) -> str:
+        """A batch auction's round: BidRequest in, Bids out."""
+        return f"{self.qubot_token(qubot)}/bids"
+
     def qubot_assign(self, qubot: str) -> str:
         return f"{self.qubot_token(qubot)}/assign"
 
@@ -196,7 +200,7 @@ def parse_key(key: str) -> ParsedKey:
         qubot = check_id(rest[1], "qubot id")
         if n == 2:
             return ParsedKey(fleet, "qubot_token", qubot=qubot)
-        if n == 3 and rest[2] in ("state", "event", "bid", "assign"):
+        if n == 3 and rest[2] in ("state", "event", "bid", "bids", "assign"):
             return ParsedKey(fleet, f"qubot_{rest[2]}", qubot=qubot)
         if n == 4 and rest[2] == "sensor":
             return ParsedKey(fleet, "qubot_sensor", qubot=qubot, sensor=_chunk(rest[3], "sensor"))

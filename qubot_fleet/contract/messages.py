@@ -1,4 +1,4 @@
-"""The wire contract, version 2, as pydantic models (docs/architecture.md tells the design).
+"""The wire contract, version 3, as pydantic models (docs/architecture.md tells the design).
 
 Every payload on the mesh is one of these, as one UTF-8 JSON object. Reading is lenient
 where the contract lets it be (unknown fields are ignored, so a newer peer can add
@@ -10,6 +10,12 @@ kept it in the first history entry's `qubot`, and a version-1 record is read wit
 moved there (`TaskRecord._pin_from_v1`), so old ledgers and recordings still load. A task
 kind's params are typed: one model per kind (`qubot_fleet.tasks.params`, registered in
 `contract.tasks`), on the wire the same JSON object as before.
+
+Version 3 (from 2): batch auctions. The mainframe asks each free qubot for its costs of
+up to `BATCH_MAX` tasks in one query on `qubot/<id>/bids` (a BidRequest), answered by
+one Bids holding a Bid (a cost, or a decline with its reason) per task asked. The
+single-task `qubot/<id>/bid` (TaskRecord in, Bid out) is still answered by qubots, for
+tools; a version-3 mainframe no longer asks it, so a version-2 qubot gets no tasks.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from qubot_fleet.contract.tasks import AnyParams, BadParams, Kind, describe_vali
 from qubot_fleet.tasks.params import ID_PATTERN, Cell, Id, SensorName
 
 __all__ = [
+    "BATCH_MAX",
     "CONTRACT_VERSION",
     "FINAL_STATES",
     "ID_PATTERN",
@@ -42,7 +49,8 @@ __all__ = [
     "describe_validation_error",
 ]
 
-CONTRACT_VERSION = 2
+CONTRACT_VERSION = 3
+BATCH_MAX = 64  # tasks in one BidRequest (one batch-auction round), and bids in one Bids
 
 Nanos = Annotated[int, Field(ge=0, le=U64_MAX, description="nanoseconds since the Unix epoch")]
 
@@ -222,6 +230,25 @@ class Bid(Message):
     stamp_ns: Nanos = Field(default_factory=now_ns)
 
 
+class BidRequest(Message):
+    """One round of a batch auction, to one qubot: the tasks it is asked to price (each
+    without its history: a bidder needs the task and its pin, not its past)."""
+
+    auction: U64 = Field(description="the round's number, echoed in the reply")
+    tasks: list[TaskRecord] = Field(min_length=1, max_length=BATCH_MAX)
+    stamp_ns: Nanos = Field(default_factory=now_ns)
+
+
+class Bids(Message):
+    """A qubot's answer to a BidRequest: one Bid per task asked (a cost, or declined with
+    a reason), in the request's order."""
+
+    auction: U64
+    qubot: Id
+    bids: list[Bid] = Field(default_factory=list, max_length=BATCH_MAX)
+    stamp_ns: Nanos = Field(default_factory=now_ns)
+
+
 class Assignment(Message):
     """The mainframe's award; `op` cancel withdraws it. (task_id, attempt) makes it idempotent."""
 
@@ -364,6 +391,8 @@ WIRE_MODELS: tuple[type[Message], ...] = (
     QubotState,
     SensorReading,
     Bid,
+    BidRequest,
+    Bids,
     Assignment,
     Ack,
     ErrorReply,

@@ -21,7 +21,12 @@ KEY_TABLE: list[tuple[str, str, str]] = [
     ("qf/<fleet>/qubot/<id>/state", "put, >= 1 Hz", "QubotState"),
     ("qf/<fleet>/qubot/<id>/sensor/<sensor>", "put", "SensorReading"),
     ("qf/<fleet>/qubot/<id>/event", "put", "TaskEvent"),
-    ("qf/<fleet>/qubot/<id>/bid", "queryable", "TaskRecord in, Bid out"),
+    ("qf/<fleet>/qubot/<id>/bid", "queryable", "TaskRecord in, Bid out (one task; tools, not the mainframe)"),
+    (
+        "qf/<fleet>/qubot/<id>/bids",
+        "queryable",
+        f"BidRequest in (up to {m.BATCH_MAX} tasks), Bids out (a Bid per task): a batch auction's round",
+    ),
     ("qf/<fleet>/qubot/<id>/assign", "queryable", "Assignment in, Ack out"),
     ("qf/<fleet>/mainframe", "liveliness token", "-"),
     ("qf/<fleet>/mainframe/state", "put, 1 Hz", "MainframeState"),
@@ -67,6 +72,11 @@ from a fresh export). The design around it: `docs/architecture.md`.
 
 Version 2 (from 1): `TaskRecord.pinned` names the qubot a task is pinned to (version 1 kept the
 pin in `history[0].qubot`; readers of version 2 still take a version-1 record, pin moved over).
+
+Version 3 (from 2): batch auctions. The mainframe asks each free qubot the costs of all the tasks
+of a round in one query on `qubot/<id>/bids` (BidRequest, at most {batch_max} tasks and 1 MiB),
+answered by one `Bids` with a `Bid` per task (a cost, or declined with a reason). Qubots still
+answer the single-task `bid` key; the mainframe no longer asks it.
 
 Every payload is one UTF-8 JSON object, zenoh encoding `application/json`, at most 1 MiB.
 Times are integer nanoseconds since the Unix epoch, in fields ending in `_ns`. Grid cells are
@@ -165,7 +175,7 @@ def render_readme() -> str:
         for name, f in model.model_fields.items()
     )
     schemas = "\n".join(f"- `schemas/{mod.__name__}.json`" for mod in all_models())
-    head = README_HEAD.format(version=m.CONTRACT_VERSION, id_pattern=m.ID_PATTERN)
+    head = README_HEAD.format(version=m.CONTRACT_VERSION, id_pattern=m.ID_PATTERN, batch_max=m.BATCH_MAX)
     return head + rows + README_TAIL.format(kinds=kinds, schemas=schemas)
 
 

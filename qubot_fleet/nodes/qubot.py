@@ -5,7 +5,7 @@ network); this module only moves messages.  One tick thread runs the robot at
 `--rate`: deliver qcomm messages, tick the runtime, publish its events, sensor
 readings and outgoing qcomm messages, then the QubotState.  `seq` of the state counts
 up from 0 with no gaps: it is assigned only here, once per tick, whatever happens on
-the query threads.  The `bid` and `assign` queryables run on mesh.rpc.QueryServer
+the query threads.  The `bid`, `bids` and `assign` queryables run on mesh.rpc.QueryServer
 worker threads; bad input there is refused with `reply_err`, logged and counted, and
 never touches the tick thread.
 
@@ -112,6 +112,22 @@ class QubotNode:
             declined=answer.declined,
             reason=answer.reason,
         )
+
+    def handle_bids(self, req: Request[m.BidRequest]) -> m.Bids:
+        """A batch auction's round: a Bid (cost or decline) for every task asked, in order."""
+        batch = req.body
+        if batch is None:
+            raise RequestError("empty", "the bids query carries no BidRequest")
+        me = self.config.qubot_id
+        bids = []
+        for record in batch.tasks:
+            answer = self.runtime.bid(record.task_id, record.params, record.pinned)
+            bids.append(
+                m.Bid(
+                    task_id=record.task_id, qubot=me, cost=answer.cost, declined=answer.declined, reason=answer.reason
+                )
+            )
+        return m.Bids(auction=batch.auction, qubot=me, bids=bids)
 
     def handle_assign(self, req: Request[m.Assignment]) -> m.Ack:
         a = req.body
@@ -302,6 +318,14 @@ class QubotNode:
                     m.TaskRecord,
                     self.rejections,
                     name=f"{cfg.qubot_id} bid",
+                ),
+                QueryServer(
+                    session,
+                    self.keys.qubot_bids(cfg.qubot_id),
+                    self.handle_bids,
+                    m.BidRequest,
+                    self.rejections,
+                    name=f"{cfg.qubot_id} bids",
                 ),
                 QueryServer(
                     session,

@@ -52,11 +52,13 @@ ROLES = ("sample", "undecodable", "query", "reply", "reply_err", "liveliness", "
 # Queries are not samples; what their request and reply carry, by key kind (contract.keys).
 REQUEST_MODELS: dict[str, type[BaseModel]] = {
     "qubot_bid": m.TaskRecord,
+    "qubot_bids": m.BidRequest,
     "qubot_assign": m.Assignment,
     "mainframe_submit": m.TaskRequest,
 }
 REPLY_MODELS: dict[str, type[BaseModel]] = {
     "qubot_bid": m.Bid,
+    "qubot_bids": m.Bids,
     "qubot_assign": m.Ack,
     "mainframe_submit": m.TaskRecord,
     "mainframe_tasks": m.TaskList,

@@ -10,6 +10,7 @@ HELP = "run the mainframe: hand out tasks by auction, keep the ledger, record th
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.flags import address, duration, size
+    from qubot_fleet.nodes.mainframe.books import AUCTIONS
     from qubot_fleet.mesh.session import add_mesh_arguments
 
     add = parser.add_argument
@@ -29,6 +30,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="attempts before a task whose qubot keeps vanishing fails (default: 3)",
     )
     add("--bid-window", type=float, default=0.2, metavar="S", help="auction window in seconds (default: 0.2)")
+    add(
+        "--auction",
+        choices=sorted(AUCTIONS),
+        default="batch",
+        help=f"batch: one round prices up to {AUCTIONS['batch']} waiting tasks, awarded by min-cost matching; "
+        "single: one task per auction (default: batch)",
+    )
     add(
         "--progress-deadline",
         type=float,
@@ -51,6 +59,7 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
     from pathlib import Path
 
     from qubot_fleet.cli.flags import checked_id, output_folders, require, world
+    from qubot_fleet.nodes.mainframe.books import AUCTIONS
     from qubot_fleet.nodes.mainframe.dispatcher import DispatcherConfig
     from qubot_fleet.nodes.mainframe.node import MainframeOptions
 
@@ -74,7 +83,10 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
         overwrite=args.overwrite,
         foxglove=args.foxglove,
         dispatch=DispatcherConfig(
-            max_attempts=args.max_attempts, bid_window_s=args.bid_window, progress_every_s=args.progress_deadline
+            max_attempts=args.max_attempts,
+            bid_window_s=args.bid_window,
+            progress_every_s=args.progress_deadline,
+            batch_max=AUCTIONS[args.auction],
         ),
         assign_timeout_s=args.assign_timeout,
     )

@@ -21,17 +21,24 @@ class PublishRecord:
 
 @dataclass(frozen=True)
 class QueryBids:
-    """Run a sealed-bid auction: query `qubot/<id>/bid` of each of `qubots` (the free alive
-    ones, or the pinned one) at once, take what arrives within `window_s` seconds, then feed
-    every Bid back with `Dispatcher.bids_collected(auction, ...)`.
+    """Run one round of the batch auction: query `qubot/<id>/bids` of each qubot in `asks`
+    at once, with a BidRequest of the tasks named for it (records in `tasks`), take what
+    arrives within `window_s` seconds, then feed every Bid back, flat, with
+    `Dispatcher.bids_collected(auction, ...)`.
 
-    Concrete keys, not `qubot/*/bid`: the contract's query servers refuse wildcard queries,
-    and the dispatcher knows who is alive anyway."""
+    Concrete keys, not `qubot/*/bids`: the contract's query servers refuse wildcard
+    queries, each qubot is asked for its own share (peers and pins differ), and the
+    dispatcher knows who is alive anyway."""
 
     auction: int
-    task: TaskRecord
-    qubots: tuple[str, ...]
+    tasks: tuple[TaskRecord, ...]
+    asks: tuple[tuple[str, tuple[str, ...]], ...]  # (qubot, the task ids it is asked for)
     window_s: float
+
+    @property
+    def qubots(self) -> tuple[str, ...]:
+        """Everyone asked in this round, in id order."""
+        return tuple(q for q, _ in self.asks)
 
 
 @dataclass(frozen=True)

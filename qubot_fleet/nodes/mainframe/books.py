@@ -5,7 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-from qubot_fleet.contract.messages import Assignment, QubotState, TaskRecord
+from qubot_fleet.contract.messages import BATCH_MAX, Assignment, QubotState, TaskRecord
+
+AUCTIONS: dict[str, int] = {"batch": BATCH_MAX, "single": 1}  # auction name -> tasks per round at most
 
 
 class UnknownTask(KeyError):
@@ -45,12 +47,15 @@ class DispatcherConfig:
         10.0  # the lease: while the mainframe's own link is down, a vanished holder keeps its task this long
     )
     keep_final: int = 256  # final records kept in memory (the most recent); the archive has all
+    batch_max: int = BATCH_MAX  # tasks in one auction round at most (1: one auction per task)
 
     def __post_init__(self) -> None:
         if self.max_attempts < 1:
             raise ValueError(f"max_attempts must be >= 1, got {self.max_attempts}")
         if not 0 < self.bid_window_s <= 60:
             raise ValueError(f"bid window must be in (0, 60] s, got {self.bid_window_s}")
+        if not 1 <= self.batch_max <= BATCH_MAX:
+            raise ValueError(f"batch_max must be in 1..{BATCH_MAX}, got {self.batch_max}")
         if self.underway_within_s <= 0 or self.progress_every_s <= 0:
             raise ValueError("progress deadlines must be > 0 s")
 

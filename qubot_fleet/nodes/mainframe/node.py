@@ -161,7 +161,7 @@ class Mainframe:
             except queue.Empty:
                 event = None
             if event is not None:
-                self._handle_isolated(event)
+                self._take_in(event)
             self._publish(self.commits.retry(time.monotonic()))
             self._settle_vanished()
             self._execute(self.dispatcher.tick(m.now_ns()))
@@ -254,6 +254,22 @@ class Mainframe:
             log.exception("recorder refused an exchange on %s", key)
 
     # ---- the loop's handlers --------------------------------------------------------------
+
+    def _take_in(self, event: Event, most: int = 1024) -> None:
+        """`event` and whatever else has arrived by now (at most `most`), with the
+        dispatcher's rounds held until all are in: a burst of submits (or of tokens) is
+        then priced in one batch round by the loop's next tick."""
+        self.dispatcher.hold_rounds = True
+        try:
+            self._handle_isolated(event)
+            for _ in range(most):
+                try:
+                    more = self._events.get_nowait()
+                except queue.Empty:
+                    break
+                self._handle_isolated(more)
+        finally:
+            self.dispatcher.hold_rounds = False
 
     def _handle_isolated(self, event: Event) -> None:
         """One event, whatever it holds: a failure is counted and logged in one line with

@@ -1,4 +1,4 @@
-"""The mainframe's own queries: the auctions (bid queries) and the assignments it sends.
+"""The mainframe's own queries: the auction rounds (one batch bid query per qubot) and the assignments it sends.
 
 They run on a small thread pool so the loop never waits on the network; each reports back
 as a typed event on the loop's queue (`events.BidsCollected`, `events.AssignOutcome`), and
@@ -59,61 +59,62 @@ class Outbound:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
     def _auction(self, a: QueryBids) -> None:
-        """Ask every target at once (all queries are in flight before any is read), so
-        the auction takes one window however many qubots there are."""
+        """Ask every qubot of the round at once (all queries are in flight before any is
+        read), each one BidRequest with its share of the tasks, so the round takes one
+        window however many qubots and tasks there are."""
         import zenoh
 
-        request = encode(a.task)
+        records = {t.task_id: t for t in a.tasks}
         pending = []
-        for qubot in a.qubots:
-            key = self.keys.qubot_bid(qubot)
+        for qubot, task_ids in a.asks:
+            key = self.keys.qubot_bids(qubot)
+            request = encode(m.BidRequest(auction=a.auction, tasks=[records[t] for t in task_ids]))
             try:
-                pending.append(
-                    (
-                        qubot,
-                        key,
-                        self.session.get(
-                            key, zenoh.handlers.FifoChannel(16), payload=request, encoding=ENCODING, timeout=a.window_s
-                        ),
-                    )
+                replies = self.session.get(
+                    key, zenoh.handlers.FifoChannel(16), payload=request, encoding=ENCODING, timeout=a.window_s
                 )
+                pending.append((qubot, key, request, set(task_ids), replies))
             except Exception as exc:
                 log.warning("auction %d: cannot ask %s: %s", a.auction, qubot, exc)
         bids: list[m.Bid] = []
-        for qubot, key, replies in pending:
+        for qubot, key, request, asked, replies in pending:
             for answer in replies:
-                bid = self._bid_from(qubot, key, request, answer, a.task.task_id)
-                if bid is not None:
-                    bids.append(bid)
+                bids += self._bids_from(qubot, key, request, answer, asked, a.auction)
         self._report(BidsCollected(a.auction, tuple(bids)))
 
-    def _bid_from(self, qubot: str, key: str, request: bytes, answer: Any, task_id: str) -> m.Bid | None:
+    def _bids_from(
+        self, qubot: str, key: str, request: bytes, answer: Any, asked: set[str], auction: int
+    ) -> list[m.Bid]:
+        """The Bids of one reply that are this qubot's, for tasks it was asked about."""
         if answer.ok is None:
             raw = to_bytes(answer.err.payload)
             self._record(key, request, raw, False)
             try:
                 err = m.ErrorReply.model_validate(decode_object(raw))
-            except (DecodeError, ValueError):  # zenoh's own error, e.g. "Timeout": a late bid
+            except (DecodeError, ValueError):  # zenoh's own error, e.g. "Timeout": a late reply
                 log.info(
-                    "auction for %s: no bid from %s within the window (%s)",
-                    task_id,
+                    "auction %d: no bids from %s within the window (%s)",
+                    auction,
                     qubot,
                     raw.decode("utf-8", "replace")[:80],
                 )
-                return None
+                return []
             self.rejections.add("bid-refused", key, f"{err.error}: {err.detail}")
-            return None
+            return []
         raw = to_bytes(answer.ok.payload)
         self._record(key, request, raw, True)
         try:
-            bid = decode(raw, m.Bid)
+            reply = decode(raw, m.Bids)
         except DecodeError as exc:
             self.rejections.add("bad-bid", key, str(exc))
-            return None
-        if bid.qubot != qubot or bid.task_id != task_id:
-            self.rejections.add("bad-bid", key, f"bid for {bid.task_id} by {bid.qubot!r} on {qubot}'s key")
-            return None
-        return bid
+            return []
+        if reply.qubot != qubot or reply.auction != auction:
+            self.rejections.add("bad-bid", key, f"bids of auction {reply.auction} by {reply.qubot!r} on {qubot}'s key")
+            return []
+        out = [b for b in reply.bids if b.qubot == qubot and b.task_id in asked]
+        if len(out) != len(reply.bids):
+            self.rejections.add("bad-bid", key, f"{len(reply.bids) - len(out)} bid(s) not {qubot}'s or not asked")
+        return out
 
     def _assign(self, a: SendAssignment) -> None:
         key = self.keys.qubot_assign(a.qubot)
