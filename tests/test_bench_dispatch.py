@@ -41,7 +41,9 @@ def test_bench_dispatch_smoke(tmp_path) -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     assert "yardstick: bare query round trip" in out.stdout
     assert "| submit -> assigned " in out.stdout and "| submit -> completed " in out.stdout
-    assert "goal: dispatch (submit -> assigned) p99" in out.stdout
+    assert "batch auctions: 3 assignments in" in out.stdout
+    assert "total cost (batch auctions, replayed)" in out.stdout and "total cost (single auctions" in out.stdout
+    assert "batch / single total cost over the stream" in out.stdout
     assert "3 tasks on 2 qubots" in out.stdout
     assert "bench dispatch:" in out.stderr  # progress lines
 
@@ -51,3 +53,25 @@ def test_bench_dispatch_rejects_bad_tasks(capsys) -> None:
 
     assert main(["bench", "dispatch", "--tasks", "0"]) == 2  # refused before any process starts
     assert "--tasks" in capsys.readouterr().err
+
+
+def test_the_cost_replay_runs_the_stream_through_both_auctions() -> None:
+    """Both auctions place every task of the same stream; in each round of several tasks
+    the matching costs no more than one auction per task would on the same bids."""
+    from qubot_fleet.bench.dispatch import task_goals
+    from qubot_fleet.bench.dispatch_cost import cost_lines, replay_costs
+    from qubot_fleet.world.grid import load_world
+
+    world = load_world("rooms_with_corridor")
+    goals = task_goals(world, 80, seed=3)
+    assert goals == task_goals(world, 80, seed=3)  # the stream is the seed's
+    batch = replay_costs(world, goals, 6, 12, "batch")  # more in flight than qubots: rounds of several
+    single = replay_costs(world, goals, 6, 12, "single")
+    assert batch.assigned == single.assigned == 80
+    assert single.tasks_per_round == 1.0 and single.multi_rounds == 0
+    assert batch.multi_rounds > 0 and batch.rounds < single.rounds
+    assert batch.placed_matched >= batch.placed_one_by_one
+    if batch.placed_matched == batch.placed_one_by_one:
+        assert batch.matched <= batch.one_by_one + 1e-9
+    lines = cost_lines([batch, single])
+    assert any(line.startswith("batch / single total cost") for line in lines)

@@ -10,7 +10,10 @@ before the submit query leaves, and when the task's TaskRecord (published by the
 mainframe on `qf/<fleet>/task/<id>` at every change) arrives in a new state.
 
 The yardstick is a query round trip to a bare queryable process (`bench.sink --mode
-echo`) on the same router, measured in the same run.
+echo`) on the same router, measured in the same run. The mainframe runs `--auction batch`
+(one round prices every waiting task, one query per free qubot) or `single` (one auction
+per task); the total cost of the assignments under both, on the same seeded goals, comes
+from `dispatch_cost.replay_costs`.
 """
 
 from __future__ import annotations
@@ -49,6 +52,8 @@ class DispatchRun:
     tasks: int
     concurrency: int
     seconds: float = 0.0
+    auction: str = "batch"
+    assign_span_s: float = 0.0  # first submit to last assignment
     assigned_ms: list[float] = field(default_factory=list)
     steady_assigned_ms: list[float] = field(default_factory=list)  # after the opening burst
     completed_ms: list[float] = field(default_factory=list)
@@ -65,6 +70,17 @@ class DispatchRun:
     @property
     def tasks_per_s(self) -> float:
         return self.completed / self.seconds if self.seconds > 0 else float("nan")
+
+    @property
+    def assignments_per_s(self) -> float:
+        return len(self.assigned_ms) / self.assign_span_s if self.assign_span_s > 0 else float("nan")
+
+
+def task_goals(world, n: int, seed: int) -> list[tuple[int, int]]:  # world: a grid World
+    """The seeded task stream: `n` navigate goals, random free cells."""
+    rng = np.random.default_rng(seed)
+    free = list(world.free_cells())
+    return [free[int(i)] for i in rng.integers(0, len(free), size=n)]
 
 
 def echo_round_trips(session, fleet: str, n: int) -> list[float]:
@@ -95,6 +111,7 @@ def run_dispatch(
     ready_timeout: float = 300.0,
     progress: Callable[[str], None] | None = None,
     qubot_mode: str | None = None,
+    auction: str = "batch",
 ) -> DispatchRun:
     from qubot_fleet.contract import messages as m
     from qubot_fleet.contract.codec import DecodeError, decode
@@ -122,13 +139,12 @@ def run_dispatch(
     )
     if qubot_mode:  # peer or client; default: what `launch` uses
         plan.qubot_mode = qubot_mode
+    plan.extra_mainframe = ["--auction", auction]
     specs = plan_processes(plan, world)
     names = [s.name for s in specs if s.name not in ("router", "mainframe", "qnet")]
     conc = concurrency or n_qubots
-    result = DispatchRun(qubots=n_qubots, tasks=n_tasks, concurrency=conc)
-    rng = np.random.default_rng(seed)
-    free = list(world.free_cells())
-    goals = [free[int(i)] for i in rng.integers(0, len(free), size=n_tasks)]
+    result = DispatchRun(qubots=n_qubots, tasks=n_tasks, concurrency=conc, auction=auction)
+    goals = task_goals(world, n_tasks, seed)
     with Fleet(specs, run_dir / "logs", restart="never", grace=20.0) as fl:
         fl.start(["router", "mainframe"])
         t0 = time.monotonic()
@@ -220,6 +236,10 @@ def run_dispatch(
                 states.undeclare()
         finally:
             echo.stop()
+        stamps = [t.assigned_ns for t in tasks.values() if t.assigned_ns is not None]
+        if stamps:
+            first = min(t.submitted_ns for t in tasks.values())
+            result.assign_span_s = (max(stamps) - first) / 1e9
         for i, t in enumerate(tasks.values()):  # in submission order
             result.states[t.state] = result.states.get(t.state, 0) + 1
             if t.assigned_ns is not None:
@@ -238,7 +258,7 @@ def pct(values: list[float], q: float) -> float:
     return percentile(values, q)
 
 
-GOAL_P99_MS = 250.0  # dispatch (submit -> assigned) p99 with the default fleet
+GOALS = {16: (50.0, 0.0), 256: (250.0, 100.0)}  # issue 20: qubots -> (p99 ms, assignments/s at least)
 SUMMARY_HEADERS = ("measure", "n", "p50 ms", "p99 ms", "max ms", "p50 x echo", "p99 x echo")
 
 
@@ -278,12 +298,41 @@ def summary_lines(r: DispatchRun, rate: float) -> list[str]:
     """What the table means: the run in words, the opening burst, the goal."""
     states = ", ".join(f"{k} {v}" for k, v in sorted(r.states.items()))
     a99 = pct(r.assigned_ms, 99)
-    return [
+    lines = [
         f"{r.tasks} tasks on {r.qubots} qubots at {rate:g} Hz, {r.concurrency} in flight: {states}; "
         f"{r.tasks_per_s:.2f} tasks/s completed over {r.seconds:.1f} s; mainframe {r.mainframe_cpu:.2f} cores; "
         f"fleet start {r.start_seconds:.1f} s",
-        f"the first {r.concurrency} tasks are submitted at once (the loop fills up): auctions run one at a time,"
-        f" so the burst's last waits for all before it",
-        f"goal: dispatch (submit -> assigned) p99 < {GOAL_P99_MS:g} ms with {r.qubots} qubots: "
-        f"{a99:.0f} ms -> {'met' if a99 < GOAL_P99_MS else 'MISSED'}",
+        f"{r.auction} auctions: {len(r.assigned_ms)} assignments in {r.assign_span_s:.1f} s "
+        f"({r.assignments_per_s:.1f} a second); the first {r.concurrency} tasks are submitted at once "
+        + ("(priced together in few rounds)" if r.auction == "batch" else "(one auction each, in turn)"),
     ]
+    goal = GOALS.get(r.qubots)
+    if goal is not None:
+        p99, rate_min = goal
+        met = a99 < p99 and r.assignments_per_s >= rate_min
+        lines.append(
+            f"goal (issue 20) with {r.qubots} qubots: submit -> assigned p99 < {p99:g} ms"
+            + (f" and >= {rate_min:g} assignments/s" if rate_min else "")
+            + f": {a99:.0f} ms, {r.assignments_per_s:.0f}/s -> {'met' if met else 'MISSED'}"
+        )
+    return lines
+
+
+def cost_comparison(
+    world_name: str,
+    n_qubots: int,
+    n_tasks: int,
+    concurrency: int | None,
+    seed: int,
+    rate: float,
+    progress: Callable[[str], None] | None = None,
+) -> list[str]:
+    """The total cost of the assignments under both auctions on this run's task stream
+    (same seed, fleet and closed loop), replayed through the pure dispatcher."""
+    from qubot_fleet.bench.dispatch_cost import cost_lines, replay_costs
+    from qubot_fleet.world.grid import load_world
+
+    world = load_world(world_name)
+    goals = task_goals(world, n_tasks, seed)
+    conc = concurrency or n_qubots
+    return cost_lines([replay_costs(world, goals, n_qubots, conc, a, rate, progress) for a in ("batch", "single")])

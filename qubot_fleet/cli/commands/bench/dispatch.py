@@ -28,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--task-timeout", type=float, default=60.0, help="seconds before a task counts as lost")
     add("--echo-queries", type=int, default=200, help="yardstick round trips (default 200)")
     add("--run-dir", default=None, help="keep logs, ledger and recording here (default: temporary)")
+    add("--auction", choices=("batch", "single"), default="batch", help="the mainframe's auctions (default batch)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,9 +55,13 @@ def run(args: argparse.Namespace) -> int:
             echo_queries=args.echo_queries,
             progress=bar.show,
             qubot_mode=args.qubot_mode,
+            auction=args.auction,
+        )
+        costs = bench.cost_comparison(
+            args.map, args.qubots, args.tasks, args.concurrency, args.seed, args.rate, bar.show
         )
     ui.line(bench.yardstick_line(r))
     ui.table(bench.SUMMARY_HEADERS, bench.summary_rows(r), markdown=True)
-    for text in bench.summary_lines(r, args.rate):
+    for text in [*bench.summary_lines(r, args.rate), *costs]:
         ui.line(text)
     return 0
