@@ -9,7 +9,9 @@ The algorithm is the Hungarian method in its shortest-augmenting-path form (Kuhn
 with row and column potentials, as Jonker and Volgenant organise it): rows are added one
 at a time, each by a Dijkstra-like search for the cheapest augmenting path over reduced
 costs, so the whole costs O(n^2 m) for n rows and m >= n columns, here n = N and
-m = M + N (see below), each inner step one numpy operation over the columns. Why not
+m = M + N (see below), each inner step one numpy operation over the columns. It starts
+from the row minima (each row's cheapest column while unclaimed), so in a typical round
+only the rows that want a taken qubot are searched for. Why not
 scipy's `linear_sum_assignment`: scipy is not a runtime dependency, and the matrices are
 small (N <= 64 tasks a round).
 
@@ -45,7 +47,17 @@ def _assign(a: np.ndarray) -> np.ndarray:
     v = np.zeros(m + 1)  # column potentials (column 0: the virtual start)
     p = np.zeros(m + 1, dtype=np.int64)  # p[j]: the row (1-based) holding column j, 0 none
     way = np.zeros(m + 1, dtype=np.int64)
-    for i in range(1, n + 1):
+    # Start from row minima (feasible duals) and give each row its cheapest column while
+    # that is unclaimed (a tight edge): most rows of a round are placed so, and only the
+    # rest need an augmenting search.
+    u[1:] = a.min(axis=1)
+    todo = []
+    for i, j in enumerate(np.argmin(a, axis=1), start=1):
+        if p[j + 1] == 0:
+            p[j + 1] = i
+        else:
+            todo.append(i)
+    for i in todo:
         p[0] = i
         j0 = 0
         minv = np.full(m + 1, inf)
