@@ -62,6 +62,7 @@ class DispatchRun:
     echo_ms: list[float] = field(default_factory=list)
     mainframe_cpu: float = 0.0
     start_seconds: float = 0.0
+    submit_retries: int = 0  # submits the mainframe did not answer in time, sent again (same request id)
 
     @property
     def completed(self) -> int:
@@ -81,6 +82,23 @@ def task_goals(world, n: int, seed: int) -> list[tuple[int, int]]:  # world: a g
     rng = np.random.default_rng(seed)
     free = list(world.free_cells())
     return [free[int(i)] for i in rng.integers(0, len(free), size=n)]
+
+
+def submit_retrying(session, key: str, req, tries: int = 5):  # -> (TaskRecord, retries)
+    """Submit, and again with the same request id when the mainframe does not answer in
+    time (a loaded machine): the retry returns the same task, never a second one."""
+    from qubot_fleet.contract import messages as m
+    from qubot_fleet.mesh import rpc
+
+    for attempt in range(tries - 1):
+        try:
+            return rpc.call(session, key, m.TaskRecord, req, timeout=10.0), attempt
+        except rpc.NoReply:
+            continue
+        except rpc.RequestError as exc:
+            if exc.error != "timeout":
+                raise
+    return rpc.call(session, key, m.TaskRecord, req, timeout=10.0), tries - 1
 
 
 def echo_round_trips(session, fleet: str, n: int) -> list[float]:
@@ -116,7 +134,6 @@ def run_dispatch(
     from qubot_fleet.contract import messages as m
     from qubot_fleet.contract.codec import DecodeError, decode
     from qubot_fleet.contract.keys import Keys
-    from qubot_fleet.mesh import rpc
     from qubot_fleet.mesh.session import MeshOptions, open_session
     from qubot_fleet.world.grid import load_world
 
@@ -199,7 +216,9 @@ def run_dispatch(
                             params={"goal": [int(goal[0]), int(goal[1])]},
                         )
                         ns = time.time_ns()
-                        rec = rpc.call(session, keys.mainframe_submit, m.TaskRecord, req, timeout=10.0)
+                        rec = submit_retrying(session, keys.mainframe_submit, req)
+                        result.submit_retries += rec[1]
+                        rec = rec[0]
                         tasks[rec.task_id] = Task(submitted_ns=ns, task_id=rec.task_id)
                         in_flight.add(rec.task_id)
                         submitted += 1
@@ -301,7 +320,7 @@ def summary_lines(r: DispatchRun, rate: float) -> list[str]:
     lines = [
         f"{r.tasks} tasks on {r.qubots} qubots at {rate:g} Hz, {r.concurrency} in flight: {states}; "
         f"{r.tasks_per_s:.2f} tasks/s completed over {r.seconds:.1f} s; mainframe {r.mainframe_cpu:.2f} cores; "
-        f"fleet start {r.start_seconds:.1f} s",
+        f"fleet start {r.start_seconds:.1f} s; submits retried after a timeout: {r.submit_retries}",
         f"{r.auction} auctions: {len(r.assigned_ms)} assignments in {r.assign_span_s:.1f} s "
         f"({r.assignments_per_s:.1f} a second); the first {r.concurrency} tasks are submitted at once "
         + ("(priced together in few rounds)" if r.auction == "batch" else "(one auction each, in turn)"),
