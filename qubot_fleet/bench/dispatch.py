@@ -345,13 +345,31 @@ def cost_comparison(
     seed: int,
     rate: float,
     progress: Callable[[str], None] | None = None,
+    seeds: int = 5,
 ) -> list[str]:
     """The total cost of the assignments under both auctions on this run's task stream
-    (same seed, fleet and closed loop), replayed through the pure dispatcher."""
+    (same seed, fleet and closed loop), replayed through the pure dispatcher; then the
+    batch/single ratio over `seeds` streams (this seed and the next ones), since one
+    stream's ratio is mostly where the two runs drifted apart."""
     from qubot_fleet.bench.dispatch_cost import cost_lines, replay_costs
     from qubot_fleet.world.grid import load_world
 
     world = load_world(world_name)
-    goals = task_goals(world, n_tasks, seed)
     conc = concurrency or n_qubots
-    return cost_lines([replay_costs(world, goals, n_qubots, conc, a, rate, progress) for a in ("batch", "single")])
+    lines: list[str] = []
+    ratios = []
+    for k in range(max(seeds, 1)):
+        goals = task_goals(world, n_tasks, seed + k)
+        runs = [replay_costs(world, goals, n_qubots, conc, a, rate, progress) for a in ("batch", "single")]
+        if k == 0:
+            lines += cost_lines(runs)
+        if runs[1].total > 0:
+            ratios.append(runs[0].total / runs[1].total)
+    if len(ratios) > 1:
+        r = np.array(ratios)
+        lines.append(
+            f"batch / single total cost over {len(r)} seeded streams (seeds {seed}..{seed + len(r) - 1}): "
+            f"mean {r.mean():.4f}, min {r.min():.4f}, max {r.max():.4f}; batch not worse in {int((r <= 1).sum())} "
+            f"of {len(r)}"
+        )
+    return lines

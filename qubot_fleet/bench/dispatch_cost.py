@@ -131,6 +131,8 @@ def replay_costs(
 
     def submit() -> None:
         nonlocal submitted, in_flight
+        if submitted >= len(goals):  # two completions in the same millisecond both asked
+            return
         goal = goals[submitted]
         request = TaskRequest(request_id=f"r{submitted}", kind="navigate", params={"goal": list(goal)})
         rec, _, actions = d.submit(request, now)

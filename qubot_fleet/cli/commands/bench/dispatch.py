@@ -29,6 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--echo-queries", type=int, default=200, help="yardstick round trips (default 200)")
     add("--run-dir", default=None, help="keep logs, ledger and recording here (default: temporary)")
     add("--auction", choices=("batch", "single"), default="batch", help="the mainframe's auctions (default batch)")
+    add("--cost-seeds", type=int, default=5, help="seeded streams the total cost is replayed on (default 5)")
 
 
 def run(args: argparse.Namespace) -> int:
