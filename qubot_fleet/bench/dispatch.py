@@ -95,8 +95,8 @@ def submit_retrying(session, key: str, req, tries: int = 5):  # -> (TaskRecord, 
             return rpc.call(session, key, m.TaskRecord, req, timeout=10.0), attempt
         except rpc.NoReply:
             continue
-        except rpc.RequestError as exc:
-            if exc.error != "timeout":
+        except rpc.RequestError as exc:  # the mainframe's "timeout", or zenoh's own "Timeout"
+            if exc.error != "timeout" and "Timeout" not in str(exc.detail):
                 raise
     return rpc.call(session, key, m.TaskRecord, req, timeout=10.0), tries - 1
 
