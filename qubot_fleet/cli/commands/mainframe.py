@@ -10,8 +10,8 @@ HELP = "run the mainframe: hand out tasks by auction, keep the ledger, record th
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.flags import address, duration, size
-    from qubot_fleet.nodes.mainframe.books import AUCTIONS
     from qubot_fleet.mesh.session import add_mesh_arguments
+    from qubot_fleet.nodes.mainframe.books import AUCTIONS
 
     add = parser.add_argument
     add("--fleet", default="default", help="fleet name (default: default)")
@@ -30,27 +30,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="attempts before a task whose qubot keeps vanishing fails (default: 3)",
     )
     add("--bid-window", type=float, default=0.2, metavar="S", help="auction window in seconds (default: 0.2)")
-    add(
-        "--auction",
-        choices=sorted(AUCTIONS),
-        default="batch",
-        help=f"batch: one round prices up to {AUCTIONS['batch']} waiting tasks, awarded by min-cost matching; "
-        "single: one task per auction (default: batch)",
-    )
-    add(
-        "--progress-deadline",
-        type=float,
-        default=15.0,
-        metavar="S",
-        help="withdraw a task silent this long (default: 15)",
-    )
-    add(
-        "--assign-timeout",
-        type=float,
-        default=1.0,
-        metavar="S",
-        help="wait for each Ack this long before retrying (default: 1)",
-    )
+    batch = f"batch (default): one round prices up to {AUCTIONS['batch']} tasks, min-cost matching; single: one task"
+    add("--auction", choices=sorted(AUCTIONS), default="batch", help=batch)
+    silent = "withdraw a task silent this long (default: 15)"
+    add("--progress-deadline", type=float, default=15.0, metavar="S", help=silent)
+    ack = "wait for each Ack this long before retrying (default: 1)"
+    add("--assign-timeout", type=float, default=1.0, metavar="S", help=ack)
     add_mesh_arguments(parser)
 
 
