@@ -250,7 +250,9 @@ def fleet_policies(
     ]
     mf = _Policy(MAINFRAME)
     mf.allow("ingress", ["put", "delete"], [f"{f}/task/*", f"{f}/mainframe/**"])
-    mf.allow("ingress", ["query"], [f"{f}/qubot/*/bid", f"{f}/qubot/*/assign", f"{f}/mainframe/**"])
+    mf.allow(
+        "ingress", ["query"], [f"{f}/qubot/*/bid", f"{f}/qubot/*/bids", f"{f}/qubot/*/assign", f"{f}/mainframe/**"]
+    )
     mf.allow("ingress", ["reply", "declare_queryable"], [f"{f}/mainframe/**"])
     mf.allow("ingress", ["liveliness_token"], [f"{f}/mainframe"])
     mf.allow("ingress", ["declare_subscriber", *_WATCH], [everything])
@@ -291,7 +293,7 @@ def fleet_policies(
         q.allow("ingress", ["query"], [f"{f}/qnet/ops/{qid}"])
         q.allow("egress", ["reply"], [f"{f}/qnet/ops/{qid}"])
         q.allow("ingress", _WATCH, [everything])
-        q.allow("egress", ["query"], [f"{own}/**", f"{f}/qubot/*/bid"])
+        q.allow("egress", ["query"], [f"{own}/**", f"{f}/qubot/*/bid", f"{f}/qubot/*/bids"])
         q.allow("egress", ["put"], [f"{f}/qcomm/*/{qid}/**", f"{f}/task/*"])  # task records: its outbox's acks
         q.rule("deny", "egress", ["put"], [f"{f}/qcomm/*/*/{QTX}"])  # a qubit in flight is qnet's
         q.allow("egress", ["liveliness_token"], [everything])
