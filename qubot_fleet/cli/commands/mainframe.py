@@ -11,6 +11,7 @@ HELP = "run the mainframe: hand out tasks by auction, keep the ledger, record th
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.flags import address, duration, size
     from qubot_fleet.mesh.session import add_mesh_arguments
+    from qubot_fleet.nodes.mainframe.books import AUCTIONS
 
     add = parser.add_argument
     add("--fleet", default="default", help="fleet name (default: default)")
@@ -29,20 +30,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="attempts before a task whose qubot keeps vanishing fails (default: 3)",
     )
     add("--bid-window", type=float, default=0.2, metavar="S", help="auction window in seconds (default: 0.2)")
-    add(
-        "--progress-deadline",
-        type=float,
-        default=15.0,
-        metavar="S",
-        help="withdraw a task silent this long (default: 15)",
-    )
-    add(
-        "--assign-timeout",
-        type=float,
-        default=1.0,
-        metavar="S",
-        help="wait for each Ack this long before retrying (default: 1)",
-    )
+    batch = f"batch (default): one round prices up to {AUCTIONS['batch']} tasks, min-cost matching; single: one task"
+    add("--auction", choices=sorted(AUCTIONS), default="batch", help=batch)
+    silent = "withdraw a task silent this long (default: 15)"
+    add("--progress-deadline", type=float, default=15.0, metavar="S", help=silent)
+    ack = "wait for each Ack this long before retrying (default: 1)"
+    add("--assign-timeout", type=float, default=1.0, metavar="S", help=ack)
     add_mesh_arguments(parser)
 
 
@@ -51,6 +44,7 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
     from pathlib import Path
 
     from qubot_fleet.cli.flags import checked_id, output_folders, require, world
+    from qubot_fleet.nodes.mainframe.books import AUCTIONS
     from qubot_fleet.nodes.mainframe.dispatcher import DispatcherConfig
     from qubot_fleet.nodes.mainframe.node import MainframeOptions
 
@@ -74,7 +68,10 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
         overwrite=args.overwrite,
         foxglove=args.foxglove,
         dispatch=DispatcherConfig(
-            max_attempts=args.max_attempts, bid_window_s=args.bid_window, progress_every_s=args.progress_deadline
+            max_attempts=args.max_attempts,
+            bid_window_s=args.bid_window,
+            progress_every_s=args.progress_deadline,
+            batch_max=AUCTIONS[args.auction],
         ),
         assign_timeout_s=args.assign_timeout,
     )
