@@ -122,3 +122,28 @@ def test_final_records_leave_memory_and_are_read_back_from_the_archive() -> None
     assert h.d.get(done[0]).result == {"i": 0}  # from the archive
     again, created = h.submit(req("r0"))
     assert not created and again.task_id == done[0]
+
+
+def test_a_slow_bidder_whose_state_is_fresh_is_benched_later_than_a_mute_one() -> None:
+    """Issue 20's shaped mesh: remote qubots behind 20 ms links answered after the bid
+    window and 24-95 of 96 were benched within seconds. A qubot whose state keeps coming
+    is alive, so only `slow_bids_factor` (4) times the silences bench it; a qubot that
+    says nothing at all is benched after `silent_bids_limit` (5), as before."""
+    from qubot_fleet.contract.messages import QubotState
+
+    h = Harness(silent_bids_limit=5, slow_bids_factor=4, state_fresh_s=2.0, rebid_s=0.5)
+    h.appear("q01", "q02", "q03")
+    h.submit(req("r1"))
+    rounds = {"q01": None, "q02": None}  # the round in which each was benched
+    for n in range(1, 25):
+        state = QubotState(id="q02", seq=n, stamp_ns=h.now, cell=(0, 0), status="idle")
+        h.take(h.d.qubot_state(state, h.now))  # q02's states keep coming; q01 says nothing
+        h.bids({"q03": None})  # only q03 answers (busy): q01 and q02 each miss one more
+        for q in rounds:
+            if rounds[q] is None and q in h.d.benched(h.now):
+                rounds[q] = n
+        h.step(600)  # past rebid_s: the next round
+        if not h.auctions:
+            break
+    assert rounds["q01"] == 5
+    assert rounds["q02"] == 20

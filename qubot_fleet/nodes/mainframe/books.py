@@ -42,6 +42,8 @@ class DispatcherConfig:
     progress_every_s: float = 15.0  # ... and then some event at least this often, or it is withdrawn
     strikes_limit: int = 2  # strikes (missed deadlines, runs of unanswered bids) before a qubot is benched
     silent_bids_limit: int = 5  # bid requests unanswered in a row that make one strike
+    slow_bids_factor: int = 4  # ... times this for a qubot whose state is fresh: slow, not mute
+    state_fresh_s: float = 2.0  # a state this recent says the qubot is alive (its bids may be late)
     bench_s: float = 60.0  # how long a benched qubot is left out of auctions
     hold_s: float = (
         10.0  # the lease: while the mainframe's own link is down, a vanished holder keeps its task this long
@@ -80,6 +82,7 @@ class QubotView:
     alive: bool = False
     last_seen_ns: int = 0
     state: QubotState | None = None
+    last_state_ns: int = 0  # when its last state arrived (a token alone says less)
     strikes: int = 0  # missed progress deadlines and runs of unanswered bids since the last bench
     silent_bids: int = 0  # bid requests unanswered in a row
     benched_until_ns: int = 0  # left out of auctions until then

@@ -41,7 +41,13 @@ class Health(DispatcherBase):
     def _count_bid_silence(self, asked: Iterable[str], bids: list[Bid], now: int) -> list[Action]:
         """A qubot asked for a bid that said nothing in the window, while another did, adds
         to its run of silences (when nobody answered, the fault is more likely this side's:
-        a loaded mainframe or its link, so nobody is counted)."""
+        a loaded mainframe or its link, so nobody is counted).
+
+        A qubot whose state arrived within `state_fresh_s` is alive, so its silence is
+        more likely a slow link (a remote host behind a 20 ms link and a loaded router
+        answers after the window) than a mute bidder: it is benched only after
+        `slow_bids_factor` times as many silences in a row. Without this, a shaped
+        four-host mesh benched 24-95 of its 96 remote qubots within seconds."""
         answered = {b.qubot for b in bids}
         out: list[Action] = []
         if not answered:
@@ -55,9 +61,12 @@ class Health(DispatcherBase):
                 continue
             self.stats["unanswered-bid"] += 1
             view.silent_bids += 1
-            if view.silent_bids >= self.config.silent_bids_limit:  # in a row: a late bid is not enough
+            limit = self.config.silent_bids_limit
+            if view.last_state_ns and now - view.last_state_ns <= self.config.state_fresh_s * 1e9:
+                limit *= self.config.slow_bids_factor
+            if view.silent_bids >= limit:  # in a row: a late bid is not enough
                 view.silent_bids = 0
-                out += self._bench(qubot, f"no bid in {self.config.silent_bids_limit} auctions in a row", now)
+                out += self._bench(qubot, f"no bid in {limit} auctions in a row", now)
         return out
 
     def _strike(self, qubot: str, why: str, now: int) -> list[Action]:

@@ -52,7 +52,7 @@ class Reports(DispatcherBase):
     def qubot_state(self, state: QubotState, now: int) -> list[Action]:
         view = self._view(state.id)
         before = view.state.status if view.state is not None else None
-        view.state, view.last_seen_ns = state, now
+        view.state, view.last_seen_ns, view.last_state_ns = state, now, now
         if state.status == "idle" and before != "idle":
             self._rebid_at.clear()
         return self.tick(now) if state.status == "idle" and before != "idle" else []
