@@ -1,11 +1,13 @@
 """The mainframe process: thin zenoh code around the dispatcher, the ledger and the recorder.
 
 One loop thread owns the dispatcher and the ledger. Everything that arrives (queries,
-samples, liveliness changes, the outcome of the mainframe's own queries) is put on one
-queue, as a typed event (`events.py`), by zenoh's callbacks or the query servers' threads
-and handled there in order, so the dispatcher needs no locks and never waits on the network. The mainframe's own
-queries (bids, assignments) run on a small thread pool and report back through the
-same queue. Records are saved to the ledger before they are published or answered.
+samples, liveliness changes, the outcome of the mainframe's own queries) is put in one
+inbox (`inbox.py`: qubot states in a later lane, so a query never waits behind them),
+as a typed event (`events.py`), by zenoh's callbacks or the query servers' threads, and
+handled there, so the dispatcher needs no locks and never waits on the network. The
+mainframe's own queries (bids, assignments) run on a small thread pool and report back
+through the same inbox. Records are saved to the ledger before they are published or
+answered.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from qubot_fleet.nodes.mainframe.events import (
     TaskEventSample,
     TokenChange,
 )
+from qubot_fleet.nodes.mainframe.inbox import Inbox
 from qubot_fleet.nodes.mainframe.ledger import SCHEMA_VERSION, Ledger
 from qubot_fleet.nodes.mainframe.outbound import Outbound
 
@@ -103,7 +106,7 @@ class Mainframe:
             )
         self.commits = Commits(self.ledger)
         self.dispatcher.archive = self.commits  # final records leave memory; the ledger has them
-        self._events: queue.Queue[Event] = queue.Queue()
+        self._events: Inbox[Event] = Inbox(slow=(QubotStateSample,))  # queries never wait behind states
         self._outbound = Outbound(
             session,
             self.keys,
