@@ -6,6 +6,7 @@ cooperative fleets.  Needs matplotlib (the plot extra); imported only to draw.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -45,21 +46,12 @@ def plot_study(res: StudyResult, doc: dict, path: str, dpi: int = 80) -> list[st
                 for a in cfg.algorithms:
                     cells = [by_key[(a, w, p, x)] for x in cfg.alphas]
                     x = np.array(cfg.alphas)
+                    style: dict[str, Any] = dict(color=colours[a], marker="o", ms=3, lw=1.2, capsize=2, label=a)
                     if kind == "converged":
                         f = np.array([c.converged / c.seeds for c in cells])
                         lo = np.array([c.converged_ci[0] for c in cells])
                         hi = np.array([c.converged_ci[1] for c in cells])
-                        ax.errorbar(
-                            x,
-                            f,
-                            yerr=np.maximum(0, [f - lo, hi - f]),
-                            color=colours[a],
-                            marker="o",
-                            ms=3,
-                            lw=1.2,
-                            capsize=2,
-                            label=a,
-                        )
+                        ax.errorbar(x, f, yerr=np.maximum(0, [f - lo, hi - f]), **style)
                         ax.plot(x, [c.lockins / c.seeds for c in cells], color=colours[a], ls="--", lw=1.0)
                         ax.set_ylim(-0.03, 1.03)
                     else:
@@ -69,17 +61,7 @@ def plot_study(res: StudyResult, doc: dict, path: str, dpi: int = 80) -> list[st
                         hi = np.array([_or_nan(c.moves_to_converge["ci"][1]) for c in cells])
                         hi = np.where(np.isfinite(hi), hi, m)
                         if ok.any():
-                            ax.errorbar(
-                                x[ok],
-                                m[ok],
-                                yerr=np.maximum(0, [m[ok] - lo[ok], hi[ok] - m[ok]]),
-                                color=colours[a],
-                                marker="o",
-                                ms=3,
-                                lw=1.2,
-                                capsize=2,
-                                label=a,
-                            )
+                            ax.errorbar(x[ok], m[ok], yerr=np.maximum(0, [m[ok] - lo[ok], hi[ok] - m[ok]]), **style)
                         ax.set_yscale("log")
                 ax.set_xscale("log")
                 ax.set_title(f"{w}, slip {p:g}", fontsize=9)
