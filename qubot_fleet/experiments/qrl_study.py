@@ -15,6 +15,7 @@ its remaining episodes as done).
 
 from __future__ import annotations
 
+import heapq
 import os
 import queue as queue_mod
 import signal
@@ -36,8 +37,18 @@ from qubot_fleet.world.rewards import Rewards
 
 __all__ = ["Job", "StudyResult", "best_cell", "early_stop_holds", "run_job", "run_study"]
 
-# Rough relative cost per seed, for submitting the slowest jobs first.
-_COST = {"qrl-grover": 8.0, "sarsa": 4.0, "qrl": 3.0, "qrl-grover-aa": 3.0, "sarsa-softmax": 2.0}
+# Relative CPU per unit of each rule's jobs (the second full run's study jobs), for
+# starting the longest ready job first; and the phases in the order they gate others:
+# a pilot gates its rule's tuning, a tuning its study, a study its fleets and checks.
+_COST = {
+    "qrl-grover-aa": 2.2,
+    "sarsa": 1.5,
+    "q-learning-softmax": 1.45,
+    "sarsa-softmax": 1.4,
+    "qrl-grover": 1.1,
+    "qrl": 1.05,
+}
+_RANK = {"pilot": 0, "tune": 1, "cooperative": 2, "study": 2, "check": 3}
 
 
 @dataclass(frozen=True)
@@ -221,12 +232,21 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
         inline = _Inline(on_progress)
         executor_submit = inline.submit
     pending: set[Future] = set()
+    ready: list[tuple[int, float, int]] = []  # a heap of (phase rank, -cost, key)
 
     def submit(batch: list[Job | CoopJob]) -> None:
-        for task in sorted(batch, key=lambda t: -_COST.get(t.algorithm, 1.0) * t.units):
+        """Jobs wait in `ready` and go to the pool only as a worker frees up, so a job that
+        gates others (a pilot, a tuning) never queues behind study batches."""
+        for task in batch:
             key = len(tasks)
             tasks[key] = task
-            pending.add(executor_submit(task, key))
+            rank = _RANK[getattr(task, "phase", "cooperative")]
+            heapq.heappush(ready, (rank, -_COST.get(task.algorithm, 1.0) * task.units, key))
+
+    def dispatch() -> None:
+        while ready and len(pending) < max(1, jobs):
+            _, _, key = heapq.heappop(ready)
+            pending.add(executor_submit(tasks[key], key))
 
     def submit_study(alg: str) -> None:
         hyper = result.chosen[alg]
@@ -281,6 +301,7 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
                 result.early_stop[alg] = True
                 submit_tuning(alg)
         coop_waiting = {a for a in coop_algs if coop_needs[a]}
+        dispatch()
         while pending:
             finished, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             if pool is not None:
@@ -322,6 +343,7 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
                     if task.algorithm in coop_waiting and task.world == cfg.coop_world:
                         best = result.best(task.algorithm, cfg.coop_world, 0.0)
                         submit([_coop_job(cfg, task.algorithm, best.alpha, result.chosen[task.algorithm])])
+            dispatch()
     except BaseException:
         if pool is not None:  # interrupted: do not leave workers computing for a dead parent
             for proc in list(getattr(pool, "_processes", {}).values()):
