@@ -12,11 +12,12 @@ import sys
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import DecodeError, decode
+from qubot_fleet.contract.wire import WIRE_MODELS
 from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
 from qubot_fleet.mesh.session import MeshOptions, open_session
 from qubot_fleet.nodes.lifecycle import StopFlag
 
-MODELS = {model.__name__: model for model in m.WIRE_MODELS}
+MODELS = {model.__name__: model for model in WIRE_MODELS}
 
 
 def main() -> int:

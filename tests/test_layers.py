@@ -23,7 +23,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "qubot_fleet"
 
 _ALL = frozenset(
-    {"world", "quantum", "learning", "tasks", "robot", "contract", "mesh", "recording", "nodes", "ops"}
+    {"world", "quantum", "learning", "tasks", "traffic", "robot", "contract", "mesh", "recording", "nodes", "ops"}
     | {"experiments", "bench", "cli"}
 )
 
@@ -43,17 +43,20 @@ LAYERS: dict[str, frozenset[str]] = {
     # Task kinds and their parameter models (pydantic): below both robot (executors receive
     # them) and contract (which carries them); the algorithm names come from learning.
     "tasks": frozenset({"learning"}),
-    "robot": frozenset({"quantum", "world", "learning", "tasks"}),
+    # Traffic rules and multi-agent planners: cells and searches, so the world and the
+    # quantum search only; the robot, the mainframe and the replay checker share them.
+    "traffic": frozenset({"quantum", "world"}),
+    "robot": frozenset({"quantum", "world", "learning", "tasks", "traffic"}),
     # The wire contract (messages, keys, codec, schemas): pydantic only, so every process
     # and every offline reader shares it without pulling in the simulation.
     "contract": frozenset({"tasks"}),
     # zenoh sessions and query/reply, speaking the contract's codec.
     "mesh": frozenset({"contract"}),
     # MCAP of the contract's messages, written and read offline; draws the world's map.
-    "recording": frozenset({"contract", "world"}),
+    "recording": frozenset({"contract", "world", "traffic"}),
     # The processes compose every layer below them. Not ops (ops starts nodes as
     # subprocesses by module name, never the other way) and nothing above.
-    "nodes": frozenset({"world", "quantum", "learning", "tasks", "robot", "contract", "mesh", "recording"}),
+    "nodes": frozenset({"world", "quantum", "learning", "tasks", "traffic", "robot", "contract", "mesh", "recording"}),
     # The supervisor, fleet plans, manifests, security configs and certs: it starts nodes
     # by module name (no import), reads world maps, checks ids with the contract, and the
     # lab asks the mesh.
@@ -67,7 +70,7 @@ LAYERS: dict[str, frozenset[str]] = {
 }
 
 # Packages whose code is pure computation or data: none of it may open a zenoh session.
-NO_ZENOH = frozenset({"quantum", "world", "learning", "robot", "contract", "recording"})
+NO_ZENOH = frozenset({"quantum", "world", "learning", "traffic", "robot", "contract", "recording"})
 
 _ROOT_MODULES = {"qubot_fleet": frozenset(), "qubot_fleet.__main__": frozenset({"cli"})}
 

@@ -9,7 +9,9 @@ import pytest
 from conftest import ROOT, Supervised, wait_until
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.contract import traffic as t_
 from qubot_fleet.contract.codec import ENCODING, encode
+from qubot_fleet.contract.wire import WIRE_MODELS
 from qubot_fleet.mesh.matching import wait_matching
 from qubot_fleet.mesh.rpc import call, query
 
@@ -56,11 +58,14 @@ def examples() -> list[m.Message]:
         m.QnetRequest(holder="q01", ops=[m.QnetOp(op="pair", peer="q02", count=2)]),
         m.QnetReply(holder="q01", results=[m.QnetOpResult(handles=["h1.0"], peer_handles=["h1.1"])]),
         m.QnetState(seq=0, stamp_ns=t, fleet="a", loss=0.0, depolarize=0.1),
+        t_.TrafficRequest(qubot="q01", boot_ns=t, report=4, cell=(4, 4), want=[(4, 5)], moving=True),
+        t_.TrafficReply(qubot="q01", report=4, granted=[(4, 5)]),
+        t_.TrafficDirective(qubot="q02", cell=(3, 3), group=1),
     ]
 
 
 def test_every_wire_model_has_an_example() -> None:
-    assert {type(x) for x in examples()} == set(m.WIRE_MODELS)
+    assert {type(x) for x in examples()} == set(WIRE_MODELS)
 
 
 @pytest.fixture

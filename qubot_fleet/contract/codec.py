@@ -12,6 +12,7 @@ from typing import Any, TypeVar
 from pydantic import BaseModel, ValidationError
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.contract import traffic as t
 
 ENCODING = "application/json"
 MAX_PAYLOAD = 1 << 20  # 1 MiB: larger payloads are refused before parsing
@@ -26,8 +27,10 @@ KIND_MODELS: dict[str, type[BaseModel]] = {
     "qubot_bid": m.TaskRecord,
     "qubot_bids": m.BidRequest,
     "qubot_assign": m.Assignment,
+    "qubot_traffic": t.TrafficDirective,
     "mainframe_submit": m.TaskRequest,
     "mainframe_state": m.MainframeState,
+    "mainframe_traffic": t.TrafficRequest,
     "task": m.TaskRecord,
     "qcomm": m.QcommMessage,
     "qnet_state": m.QnetState,

@@ -80,6 +80,9 @@ class Keys:
     def qubot_assign(self, qubot: str) -> str:
         return f"{self.qubot_token(qubot)}/assign"
 
+    def qubot_traffic(self, qubot: str) -> str:
+        return f"{self.qubot_token(qubot)}/traffic"
+
     # mainframe
     @property
     def mainframe_token(self) -> str:
@@ -96,6 +99,10 @@ class Keys:
     @property
     def mainframe_state(self) -> str:
         return f"{self.base}/mainframe/state"
+
+    @property
+    def mainframe_traffic(self) -> str:
+        return f"{self.base}/mainframe/traffic"
 
     def mainframe_task(self, task_id: str) -> str:
         return f"{self.base}/mainframe/tasks/{check_id(task_id, 'task id')}"
@@ -145,6 +152,10 @@ class Keys:
     @property
     def all_cancels(self) -> str:
         return f"{self.base}/mainframe/tasks/*/cancel"
+
+    @property
+    def all_traffic_directives(self) -> str:
+        return f"{self.base}/qubot/*/traffic"
 
     @property
     def all_tasks(self) -> str:
@@ -200,14 +211,14 @@ def parse_key(key: str) -> ParsedKey:
         qubot = check_id(rest[1], "qubot id")
         if n == 2:
             return ParsedKey(fleet, "qubot_token", qubot=qubot)
-        if n == 3 and rest[2] in ("state", "event", "bid", "bids", "assign"):
+        if n == 3 and rest[2] in ("state", "event", "bid", "bids", "assign", "traffic"):
             return ParsedKey(fleet, f"qubot_{rest[2]}", qubot=qubot)
         if n == 4 and rest[2] == "sensor":
             return ParsedKey(fleet, "qubot_sensor", qubot=qubot, sensor=_chunk(rest[3], "sensor"))
     elif head == "mainframe":
         if n == 1:
             return ParsedKey(fleet, "mainframe_token")
-        if n == 2 and rest[1] in ("submit", "tasks", "state"):
+        if n == 2 and rest[1] in ("submit", "tasks", "state", "traffic"):
             return ParsedKey(fleet, f"mainframe_{rest[1]}")
         if n == 3 and rest[1] == "tasks":
             return ParsedKey(fleet, "mainframe_task", task_id=check_id(rest[2], "task id"))

@@ -16,6 +16,12 @@ up to `BATCH_MAX` tasks in one query on `qubot/<id>/bids` (a BidRequest), answer
 one Bids holding a Bid (a cost, or a decline with its reason) per task asked. The
 single-task `qubot/<id>/bid` (TaskRecord in, Bid out) is still answered by qubots, for
 tools; a version-3 mainframe no longer asks it, so a version-2 qubot gets no tasks.
+
+Version 4 (from 3): traffic (docs/traffic.md). A QubotState carries `moved_ns` (when the
+qubot entered its cell), `boot_ns` (its incarnation) and a `traffic` view (the cells
+granted to it, whom it waits for); qubots ask the mainframe's traffic schedule for cells
+on `mainframe/traffic` (contract.traffic), and the schedule sends directives on
+`qubot/<id>/traffic`. A version-3 state (no traffic fields) still reads.
 """
 
 from __future__ import annotations
@@ -49,7 +55,7 @@ __all__ = [
     "describe_validation_error",
 ]
 
-CONTRACT_VERSION = 3
+CONTRACT_VERSION = 4
 BATCH_MAX = 64  # tasks in one BidRequest (one batch-auction round), and bids in one Bids
 
 Nanos = Annotated[int, Field(ge=0, le=U64_MAX, description="nanoseconds since the Unix epoch")]
@@ -186,6 +192,21 @@ class TaskEvent(Message):
     progress: TaskProgress | None = Field(None, description="on `progress` events: how far the attempt is")
 
 
+MAX_GRANTED = 16  # cells granted to one qubot at once, beyond the one it stands on
+
+
+class TrafficView(Message):
+    """A qubot's side of the traffic schedule, as it stands when the state is sent."""
+
+    report: U64 = Field(description="counts the qubot's traffic reports (requests and states) in this incarnation")
+    granted: list[Cell] = Field(
+        default_factory=list, max_length=MAX_GRANTED, description="cells granted to it and not yet entered"
+    )
+    waiting_for: Id | None = Field(None, description="the qubot holding the cell it waits for")
+    wait_cell: Cell | None = Field(None, description="the cell it waits for")
+    waited_ms: U64 = Field(0, description="how long it has waited for `wait_cell`")
+
+
 class QubotState(Message):
     id: Id
     seq: U64 = Field(description="counts up from 0 per process start")
@@ -206,6 +227,11 @@ class QubotState(Message):
         description="the decision QCU's counters since start: decisions, oracle_queries, gates, measurements, "
         "differed (planning decisions whose action was not the noise-free argmin)",
     )
+    moved_ns: Nanos | None = Field(
+        None, description="when the qubot entered `cell` (the move's own time): cell intervals are exact from these"
+    )
+    boot_ns: Nanos | None = Field(None, description="when this qubot process started: a new value is a new incarnation")
+    traffic: TrafficView | None = Field(None, description="its grants and waits; absent when it runs without traffic")
 
 
 class SensorReading(Message):
@@ -381,25 +407,3 @@ class QnetState(Message):
     live_qubits: int = Field(0, ge=0)
     counters: dict[str, int] = Field(default_factory=dict)
     rejected: dict[str, int] = Field(default_factory=dict)
-
-
-WIRE_MODELS: tuple[type[Message], ...] = (
-    TaskRequest,
-    TaskRecord,
-    TaskList,
-    TaskEvent,
-    QubotState,
-    SensorReading,
-    Bid,
-    BidRequest,
-    Bids,
-    Assignment,
-    Ack,
-    ErrorReply,
-    LivelinessChange,
-    MainframeState,
-    QcommMessage,
-    QnetRequest,
-    QnetReply,
-    QnetState,
-)

@@ -15,6 +15,7 @@ from pydantic import BaseModel
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.tasks import PARAMS_BY_KIND
+from qubot_fleet.contract.wire import WIRE_MODELS
 
 KEY_TABLE: list[tuple[str, str, str]] = [
     ("qf/<fleet>/qubot/<id>", "liveliness token", "-"),
@@ -28,9 +29,19 @@ KEY_TABLE: list[tuple[str, str, str]] = [
         f"BidRequest in (up to {m.BATCH_MAX} tasks), Bids out (a Bid per task): a batch auction's round",
     ),
     ("qf/<fleet>/qubot/<id>/assign", "queryable", "Assignment in, Ack out"),
+    (
+        "qf/<fleet>/qubot/<id>/traffic",
+        "put (by the mainframe, repeated until obeyed)",
+        "TrafficDirective: the traffic schedule asks an idle qubot to step aside",
+    ),
     ("qf/<fleet>/mainframe", "liveliness token", "-"),
     ("qf/<fleet>/mainframe/state", "put, 1 Hz", "MainframeState"),
     ("qf/<fleet>/mainframe/submit", "queryable", "TaskRequest in, TaskRecord out"),
+    (
+        "qf/<fleet>/mainframe/traffic",
+        "queryable",
+        "TrafficRequest in (a qubot's report and the cells it wants), TrafficReply out (its grants)",
+    ),
     (
         "qf/<fleet>/mainframe/tasks",
         "queryable",
@@ -154,7 +165,7 @@ def schema_text(model: type[BaseModel]) -> str:
 
 
 def all_models() -> list[type[BaseModel]]:
-    return list(m.WIRE_MODELS) + list(PARAMS_BY_KIND.values())
+    return list(WIRE_MODELS) + list(PARAMS_BY_KIND.values())
 
 
 def _default(field: Any) -> str:

@@ -36,6 +36,7 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import KIND_MODELS
 from qubot_fleet.contract.keys import BadKey, parse_key
 from qubot_fleet.contract.schemas import schema_text
+from qubot_fleet.contract.wire import WIRE_MODELS
 
 SCHEMA_PREFIX = "qubot_fleet."
 JSONSCHEMA = "jsonschema"
@@ -66,7 +67,7 @@ REPLY_MODELS: dict[str, type[BaseModel]] = {
     "mainframe_cancel": m.TaskRecord,
 }
 
-MODELS_BY_SCHEMA: dict[str, type[BaseModel]] = {SCHEMA_PREFIX + model.__name__: model for model in m.WIRE_MODELS}
+MODELS_BY_SCHEMA: dict[str, type[BaseModel]] = {SCHEMA_PREFIX + model.__name__: model for model in WIRE_MODELS}
 
 
 @dataclass(frozen=True)
