@@ -35,12 +35,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
 
 from qubot_fleet.quantum.circuits import Circuit, grover_iterate
-from qubot_fleet.quantum.gates import H
+from qubot_fleet.quantum.gates import Gate, H
 from qubot_fleet.quantum.noise import NOISELESS, NoiseModel
 from qubot_fleet.quantum.search import DurrHoyerRounds, Round
 from qubot_fleet.quantum.state import StateVector
@@ -85,11 +86,18 @@ def round_ops(n_qubits: int, marked: np.ndarray | list[int], iterations: int) ->
     The same gates `quantum qasm grover` prints; an empty ``marked`` (y is already the
     minimum) makes the oracle the identity, so only the diffusions remain.
     """
+    return list(_round_ops(int(n_qubits), tuple(sorted(int(k) for k in marked)), int(iterations)))
+
+
+@lru_cache(maxsize=4096)
+def _round_ops(n_qubits: int, marked: tuple[int, ...], iterations: int) -> tuple[tuple[Gate, tuple[int, ...]], ...]:
+    """The circuit of a round, built once per (register, marked set, iterations): gates
+    are immutable values, and a qubot asks for the same few rounds at every move."""
     ops: Circuit = [(H, (q,)) for q in range(n_qubits)]
-    step = grover_iterate(n_qubits, [int(k) for k in marked])
-    for _ in range(int(iterations)):
+    step = grover_iterate(n_qubits, list(marked))
+    for _ in range(iterations):
         ops += step
-    return ops
+    return tuple(ops)
 
 
 class DecisionQCU(QCU):

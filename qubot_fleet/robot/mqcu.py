@@ -12,6 +12,7 @@ It never touches the network; a node drives it (see robot.runtime).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,7 @@ from qubot_fleet.robot.decision import Decision, DecisionQCU, RoundBackend
 from qubot_fleet.robot.qcu import QCU, MemoryQCU
 from qubot_fleet.robot.qnd import SensingQCU
 from qubot_fleet.robot.sensors import QuantumWellHallSensor, SensorSample, SquidSensor
+from qubot_fleet.robot.traffic import TrafficClient
 from qubot_fleet.world.field import MagneticField
 from qubot_fleet.world.grid import ACTIONS, Cell, World, as_cell
 from qubot_fleet.world.rewards import DEFAULT_REWARDS, Rewards
@@ -117,6 +119,7 @@ class Qubot:
     noise: NoiseModel = NOISELESS
     decision_budget: int | None = None  # Durr-Hoyer queries per decision (None: its full budget)
     backend: RoundBackend | None = None  # None: rounds run on the decision QCU's own register
+    traffic: TrafficClient | None = None  # on a shared floor: every step is granted first (robot.traffic)
 
     def __post_init__(self) -> None:
         self.cell = (int(self.cell[0]), int(self.cell[1]))
@@ -139,6 +142,7 @@ class Qubot:
             "hall": QuantumWellHallSensor(streams[3]),
         }
         self.task_rng = streams[4]
+        self.on_move: Callable[[Cell], None] | None = None  # the node stamps and publishes each move
         self.learned: dict[Cell, LearnedPolicy] = {}
 
     # -- acting -------------------------------------------------------------------
@@ -147,13 +151,28 @@ class Qubot:
         cell = self.cell if cell is None else cell
         return np.array([1.0 + float(cost_to_go[self.world.step(cell, a)]) for a in range(len(ACTIONS))])
 
-    def plan_step(self, costs: np.ndarray) -> tuple[Move, Decision]:
+    def plan_step(self, costs: np.ndarray, goal: Cell | None = None) -> tuple[Move, Decision]:
         """Durr-Hoyer over ``costs`` on the decision register (the actuator reads every
-        round), then the actuator executes the reading that improved last."""
+        round), then the actuator executes the reading that improved last, if the
+        traffic schedule grants the cell it leads to (else the qubot waits where it is)."""
         decision = self.mqcu.decision.decide(costs, self.controller)
         move = self.actuator.execute(self.world, self.cell, decision.action)
-        self.cell = move.after
+        if move.moved and not self.enter(move.after, goal):
+            move = Move(move.action, move.command, move.before, move.before, False)
         return move, decision
+
+    def enter(self, target: Cell, goal: Cell | None = None) -> bool:
+        """Stand on `target` (a neighbour) if traffic allows: asked for, granted, entered."""
+        if target == self.cell:
+            return True
+        if self.traffic is not None and not self.traffic.may_enter(self.cell, target, goal):
+            return False
+        self.cell = target
+        if self.traffic is not None:
+            self.traffic.entered(target)
+        if self.on_move is not None:
+            self.on_move(target)
+        return True
 
     def policy_step(self, state_cell: Cell | None = None) -> tuple[Move, Transfer]:
         """Act from the stored QRL register: bus it to the decision QCU, let it collapse."""

@@ -105,8 +105,10 @@ class QubotRuntime:
         executors: Mapping[str, type[Executor[Any]]] | None = None,
         responders: Mapping[str, type[Responder]] | None = None,
         heartbeat_ticks: int = 20,
+        tick_hz: float = 10.0,
     ) -> None:
         self.qubot_id = qubot_id
+        self.tick_hz = tick_hz
         self.heartbeat_ticks = max(1, heartbeat_ticks)
         self.robot = robot
         # looked up, never copied: a registry's classes load when first needed (robot.tasks)
@@ -188,7 +190,7 @@ class QubotRuntime:
             if refusal is not None:
                 self.counts["refused"] += 1
                 return AckAnswer(False, reason=refusal)
-            ctx = TaskContext(self.qubot_id, self.robot, task_id, attempt)
+            ctx = TaskContext(self.qubot_id, self.robot, task_id, attempt, tick_hz=self.tick_hz)
             try:
                 executor = self.executors[kind](ctx, params)
             except ValueError as exc:
@@ -259,6 +261,7 @@ class QubotRuntime:
             self._pending_outbox = []
             cur = self._current
             if cur is None:
+                self._step_aside()
                 return out
             try:
                 if not cur.started:
@@ -291,6 +294,16 @@ class QubotRuntime:
                 self._emit(cur.task_id, cur.attempt, "progress", detail=step.progress, progress=_counts(cur.executor))
             cur.quiet += 1
             return out
+
+    def _step_aside(self) -> None:
+        """An idle qubot obeys a traffic directive: one granted step out of others' way."""
+        traffic = self.robot.traffic
+        if traffic is not None and traffic.directive is not None:
+            target = traffic.directive
+            if target in self.robot.world.neighbours(self.robot.cell):
+                self.robot.enter(target)
+            else:
+                traffic.directive = None  # not a step from here: stale
 
     def shutdown(self) -> None:
         """Stop a running executor without any event: the mainframe requeues on liveliness."""

@@ -106,6 +106,12 @@ class NavigateParams(TaskParams):
     radius: int = Field(
         default=4, ge=1, le=64, description="waypoint mode: the radius of the candidate cells, in moves"
     )
+    patience: float = Field(
+        default=30.0,
+        ge=0.5,
+        le=3600.0,
+        description="seconds the qubot waits in one place for cells held by other qubots before the task fails",
+    )
 
 
 class LearnParams(TaskParams):

@@ -23,6 +23,8 @@ def navigate(r: dict[str, Any]) -> str:
     text = f"at {r.get('cell')} after {plural(int(r.get('moves', 0)), 'move')}"
     if r.get("oracle_queries") is not None:
         text += f", {plural(int(r['oracle_queries']), 'oracle query', 'oracle queries')}"
+    if r.get("waits"):
+        text += f", waited {float(r.get('waited_s', 0.0)):.1f} s"
     return text
 
 

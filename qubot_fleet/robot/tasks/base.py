@@ -65,6 +65,7 @@ class TaskContext:
     robot: Qubot
     task_id: str
     attempt: int
+    tick_hz: float = 10.0  # the node's tick rate: executors turn seconds into ticks with it
     outbox: list[Outgoing] = field(default_factory=list)
     inbox: deque[Incoming] = field(default_factory=deque)
     readings: list[SensorSample] = field(default_factory=list)
@@ -84,8 +85,9 @@ class Step:
         return cls(done=True, result=result)
 
     @classmethod
-    def fail(cls, error: str) -> Step:
-        return cls(done=True, error=error)
+    def fail(cls, error: str, result: dict[str, Any] | None = None) -> Step:
+        """The end with an error; `result` says what was done before it (kept beside the error)."""
+        return cls(done=True, error=error, result=result)
 
 
 class Executor(Generic[P]):

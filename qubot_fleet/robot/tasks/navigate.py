@@ -23,6 +23,7 @@ import numpy as np
 from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.tasks.base import Decline, Estimate, Executor, Step, TaskContext
 from qubot_fleet.robot.tasks.common import check_reachable
+from qubot_fleet.robot.traffic import Patience, distances_avoiding
 from qubot_fleet.robot.waypoints import WaypointPlanner
 from qubot_fleet.tasks.params import NavigateParams
 from qubot_fleet.world.grid import ACTIONS, Cell, action_between
@@ -30,6 +31,7 @@ from qubot_fleet.world.grid import ACTIONS, Cell, action_between
 __all__ = ["Navigate"]
 
 PROGRESS_EVERY = 5  # cells between progress events
+REROUTE_S = 1.0  # waiting this long on a qubot that is not moving: route around its cell
 
 
 class Navigate(Executor[NavigateParams]):
@@ -50,6 +52,12 @@ class Navigate(Executor[NavigateParams]):
         self._planner: WaypointPlanner | None = None  # waypoint actions only
         self._route: list[Cell] = []  # cells still to walk to the chosen waypoint
         self.classical = 0  # what a classical scan of the same decisions costs
+        self.patience = Patience(round(params.patience * ctx.tick_hz))
+        self._reroute_ticks = max(1, round(REROUTE_S * ctx.tick_hz))
+        self._map_costs = self.cost_to_go
+        self._walls: frozenset[Cell] = frozenset()
+        self.directed = 0  # steps taken on the traffic schedule's directive
+        self._held: Cell | None = None  # the cell a refused step wanted
 
     @classmethod
     def estimate(cls, robot: Qubot, params: NavigateParams) -> Estimate:
@@ -73,6 +81,7 @@ class Navigate(Executor[NavigateParams]):
         learned = robot.learned_costs(self._goal)
         if learned is not None:
             self.cost_to_go, self.values_from = learned, "learned"
+        self._map_costs = self.cost_to_go
         self._decisions0 = robot.mqcu.decision.stats()
         if self.params.actions == "waypoints":
             self._planner = WaypointPlanner(
@@ -90,6 +99,9 @@ class Navigate(Executor[NavigateParams]):
             "classical_queries": self.classical if self._planner is not None else 4 * self.moves,
             "actions": self.params.actions,
             "values": self.values_from,
+            "waits": self.patience.total,
+            "waited_s": round(self.patience.total / self.ctx.tick_hz, 3),
+            "directed_moves": self.directed,
             # this task's share of the decision QCU's counters (gates, measurements, differed)
             **{
                 f"decision_{k}": v - self._decisions0.get(k, 0)
@@ -104,12 +116,39 @@ class Navigate(Executor[NavigateParams]):
             return Step.complete(self._result())
         if self.moves >= self.max_moves:
             return Step.fail(f"no arrival at {list(self._goal)} after {self.moves} moves")
-        if self._planner is not None:
-            moved = self._waypoint_step()
+        before = robot.cell
+        self._avoid_stopped()
+        traffic = robot.traffic
+        if (
+            traffic is not None
+            and traffic.directive is not None
+            and traffic.directive in robot.world.neighbours(before)
+        ):
+            wanted, moved = True, robot.enter(traffic.directive, self._goal)
+            self.directed += int(moved)
+        elif self._planner is not None:
+            wanted, moved = True, self._waypoint_step()
+        elif self._held is not None and self.patience.waited % self._reroute_ticks:
+            # waiting for a cell: ask for it again rather than decide again (the costs are
+            # unchanged, so is their minimum); a fresh decision every REROUTE_S
+            wanted, moved = True, robot.enter(self._held, self._goal)
         else:
-            move, decision = robot.plan_step(robot.action_costs(self.cost_to_go))
+            move, decision = robot.plan_step(robot.action_costs(self.cost_to_go), goal=self._goal)
             self.oracle_queries += decision.oracle_queries
-            moved = move.moved
+            target = robot.world.step(before, move.action)
+            wanted, moved = target != before, move.moved
+            self._held = target if wanted and not moved else None
+        if moved:
+            self._held = None
+        if wanted and not moved:  # the schedule said no: a wait, not a move
+            if self.patience.blocked():
+                reason = traffic.blocked_reason() if traffic is not None else "no grant"
+                return Step.fail(
+                    f"waited {self.patience.waited / self.ctx.tick_hz:.1f} s at {list(robot.cell)} for {reason}",
+                    result=self._result(),
+                )
+            return Step()
+        self.patience.moved()
         self.moves += 1
         self.blocked += 0 if moved else 1
         if robot.cell == self._goal:
@@ -117,6 +156,32 @@ class Navigate(Executor[NavigateParams]):
         if self.moves % PROGRESS_EVERY == 0:
             return Step(progress={"cell": list(robot.cell), "moves": self.moves, "oracle_queries": self.oracle_queries})
         return Step()
+
+    def _avoid_stopped(self) -> None:
+        """Costs that route around stopped qubots, and around a parked one after a while."""
+        traffic = self.ctx.robot.traffic
+        if traffic is None:
+            return
+        walls = set(traffic.static)
+        last = traffic.last
+        if (
+            last is not None
+            and last.blocked is not None
+            and last.blocker in ("idle", "busy")
+            and self.patience.waited >= self._reroute_ticks
+        ):
+            walls.add(last.blocked)
+        walls.discard(self._goal)
+        frozen = frozenset(walls)
+        if frozen == self._walls:
+            return
+        self._walls = frozen
+        robot = self.ctx.robot
+        costs = distances_avoiding(robot.world, self._goal, frozen) if frozen else self._map_costs
+        # no way around: keep the map's costs and wait for the cell (bounded by `wait`)
+        self.cost_to_go = costs if np.isfinite(costs[robot.cell]) else self._map_costs
+        if self._planner is not None:
+            self._route = []
 
     def _waypoint_step(self) -> bool:
         """One cell along the route to the current waypoint; a new decision when it is walked."""
@@ -128,7 +193,9 @@ class Navigate(Executor[NavigateParams]):
             self.oracle_queries += d.oracle_queries
             self.classical += d.classical_comparisons
             self._route = list(d.path[1:])
-        nxt = self._route.pop(0)
+        nxt = self._route[0]
         move = robot.actuator.execute(robot.world, robot.cell, ACTIONS.index(action_between(robot.cell, nxt)))
-        robot.cell = move.after
+        if move.moved and not robot.enter(move.after, self._goal):
+            return False  # the same cell is asked for again next tick
+        self._route.pop(0)
         return move.moved

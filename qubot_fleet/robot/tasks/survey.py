@@ -25,11 +25,13 @@ from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.sensors import SensorSample
 from qubot_fleet.robot.tasks.base import Decline, Estimate, Executor, Step, TaskContext
 from qubot_fleet.robot.tasks.common import route_length
+from qubot_fleet.robot.traffic import Patience
 from qubot_fleet.tasks.params import SurveyParams
 from qubot_fleet.world.grid import Cell
 
 __all__ = ["Survey"]
 
+WAIT_S = 30.0  # seconds a survey waits in one place for a cell another qubot holds
 PROGRESS_EVERY = 10  # readings between progress events
 # The qubot's pace, not the task's (so not a survey parameter): 1 m cells at 0.5 m/s
 # (assumed; a slow patrol robot).  It sets the time between readings, hence the drift.
@@ -54,6 +56,7 @@ class Survey(Executor[SurveyParams]):
         self.times_s: list[float] = []
         self.moves = 0
         self.oracle_queries = 0
+        self.patience = Patience(round(WAIT_S * ctx.tick_hz))  # a survey cell held by another: bounded wait
         self.flags_sent = 0
         self._dist: dict[Cell, np.ndarray] = {}
         self._next_progress = PROGRESS_EVERY
@@ -127,9 +130,16 @@ class Survey(Executor[SurveyParams]):
         target = self.todo[0]
         if target not in self._dist:
             self._dist = {target: robot.world.distances_to(target)}
-        _, decision = robot.plan_step(robot.action_costs(self._dist[target]))
-        self.moves += 1
+        before = robot.cell
+        move, decision = robot.plan_step(robot.action_costs(self._dist[target]), goal=target)
         self.oracle_queries += decision.oracle_queries
+        if robot.world.step(before, move.action) != before and not move.moved:
+            if self.patience.blocked():
+                why = robot.traffic.blocked_reason() if robot.traffic is not None else "no grant"
+                return Step.fail(f"waited {WAIT_S:.0f} s at {list(robot.cell)} for {why}", result=self._result())
+            return Step()
+        self.patience.moved()
+        self.moves += 1
         self._read_here()
         if not self.todo:
             return Step.complete(self._result())

@@ -1,0 +1,218 @@
+"""A qubot's side of the traffic schedule: it asks before every step and enters only what
+the latest reply granted (docs/traffic.md).
+
+Why the client is pure: the rules a qubot keeps (an ask voids earlier grants, a lost
+reply grants nothing, a stale reply is ignored, a directive is obeyed only when idle or
+asked for) are what make the schedule's table true, and they can be tested without a
+network. The node hands in `send` (one query to the schedule, None on no reply) and a
+clock; nothing here knows zenoh.
+
+Every ask and every state is a report, numbered up from 0 in one incarnation, so the
+schedule can tell a newer report from an older one whatever order they arrive in.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from qubot_fleet.traffic.protocol import STOPPED, Answer, Ask, Problem, Proposal, Report
+from qubot_fleet.traffic.rules import scan_joint_moves
+from qubot_fleet.world.grid import Cell, World
+
+__all__ = ["Patience", "TrafficClient", "TrafficView", "classical_solver", "distances_avoiding"]
+
+Send = Callable[[Ask], Answer | None]
+Solver = Callable[[Problem], Proposal | None]
+
+
+@dataclass(frozen=True)
+class TrafficView:
+    """What the qubot's state says of its traffic: the fields of the wire's TrafficView."""
+
+    report: int
+    granted: tuple[Cell, ...]
+    waiting_for: str | None
+    wait_cell: Cell | None
+    waited_ms: int
+
+
+class TrafficClient:
+    """The grants one qubot holds, and the asks that get them."""
+
+    def __init__(self, qubot_id: str, boot_ns: int, send: Send, clock: Callable[[], int]) -> None:
+        self.qubot_id = qubot_id
+        self.boot_ns = boot_ns
+        self._send = send
+        self._clock = clock
+        self.solver: Solver | None = None  # set by a qubot that can search joint moves
+        self._report = 0
+        self.granted: tuple[Cell, ...] = ()
+        self.static: frozenset[Cell] = frozenset()
+        self.directive: Cell | None = None
+        self.last: Answer | None = None
+        self._wait_since: int | None = None
+        self.counts: dict[str, int] = {
+            k: 0 for k in ("asks", "no-reply", "granted", "denied", "not-ready", "led", "proposed", "refused")
+        }
+
+    # -- reports ------------------------------------------------------------------------
+    def _next(self) -> int:
+        self._report += 1
+        return self._report
+
+    def state_view(self) -> TrafficView:
+        """The traffic view for the next state message (itself a report: numbered)."""
+        ans = self.last
+        waiting = ans is not None and ans.blocked is not None
+        waited = 0
+        if waiting and self._wait_since is not None:
+            waited = max(0, (self._clock() - self._wait_since) // 1_000_000)
+        return TrafficView(
+            self._next(),
+            self.granted,
+            ans.blocked_by if waiting and ans is not None else None,
+            ans.blocked if waiting and ans is not None else None,
+            int(waited),
+        )
+
+    def report(self, cell: Cell, status: str, goal: Cell | None, moving: bool) -> Report:
+        return Report(self.qubot_id, self.boot_ns, self._next(), cell, self.granted, status, goal, moving)
+
+    # -- asking -------------------------------------------------------------------------
+    def may_enter(self, cell: Cell, target: Cell, goal: Cell | None) -> bool:
+        """Ask for `target` (a neighbour of `cell`); True only if this reply grants it."""
+        ans = self.ask(cell, (target,), goal)
+        if ans is not None and ans.lead is not None:
+            ans = self._lead(cell, target, goal, ans.lead) or ans
+        return ans is not None and target in ans.granted
+
+    def ask(
+        self, cell: Cell, want: Sequence[Cell], goal: Cell | None, proposal: Proposal | None = None
+    ) -> Answer | None:
+        self.granted = ()  # an ask voids every earlier grant, whatever the reply
+        rep = self.report(cell, "busy", goal, True)
+        self.counts["asks"] += 1
+        ans = self._send(Ask(rep, tuple(want), proposal))
+        if ans is None or ans.qubot != self.qubot_id or ans.report != rep.report:
+            self.counts["no-reply"] += 1
+            return None
+        self._apply(ans)
+        return ans
+
+    def _apply(self, ans: Answer) -> None:
+        self.last = ans
+        self.granted = ans.granted
+        self.static = frozenset(ans.static)
+        self.directive = ans.directive
+        if not ans.ready:
+            self.counts["not-ready"] += 1
+        if ans.blocked is None:
+            self._wait_since = None
+            self.counts["granted"] += len(ans.granted)
+        else:
+            self.counts["denied"] += 1
+            if self._wait_since is None:
+                self._wait_since = self._clock()
+        if ans.refused is not None:
+            self.counts["refused"] += 1
+
+    def _lead(self, cell: Cell, target: Cell, goal: Cell | None, problem: Problem) -> Answer | None:
+        """This qubot leads a group: search the joint moves, propose the best, ask again."""
+        self.counts["led"] += 1
+        if self.solver is None:
+            return None
+        proposal = self.solver(problem)
+        if proposal is None:
+            return None
+        self.counts["proposed"] += 1
+        me = next(i for i, m in enumerate(problem.members) if m.qubot == self.qubot_id)
+        mine = proposal.cells[me]
+        return self.ask(cell, (mine,) if mine != cell else (target,), goal, proposal)
+
+    def offer(self, cell: Cell) -> None:
+        """A directive pushed by the schedule (only acted on while idle)."""
+        self.directive = cell
+
+    def entered(self, cell: Cell) -> None:
+        self.granted = tuple(c for c in self.granted if c != cell)
+        if self.directive == cell:
+            self.directive = None
+
+    # -- views --------------------------------------------------------------------------
+    @property
+    def waiting(self) -> bool:
+        return self.last is not None and self.last.blocked is not None
+
+    def blocked_reason(self) -> str:
+        ans = self.last
+        if ans is None:
+            return "no reply from the traffic schedule"
+        if not ans.ready:
+            return "the traffic schedule is rebuilding after a restart"
+        if ans.blocked is None:
+            return "no grant"
+        who = f" held by {ans.blocked_by} ({ans.blocker})" if ans.blocked_by else ""
+        return f"{list(ans.blocked)}{who}"
+
+    def blocker_stopped(self) -> bool:
+        return self.last is not None and self.last.blocker in STOPPED
+
+
+class Patience:
+    """Consecutive ticks without the step a task wanted; a bound turns waiting into failing."""
+
+    def __init__(self, ticks: int) -> None:
+        self.limit = max(1, ticks)
+        self.waited = 0
+        self.total = 0
+
+    def moved(self) -> None:
+        self.waited = 0
+
+    def blocked(self) -> bool:
+        """Count one blocked tick; True once the bound is reached."""
+        self.waited += 1
+        self.total += 1
+        return self.waited >= self.limit
+
+
+def distances_avoiding(world: World, goal: Cell, walls: Collection[Cell]) -> np.ndarray:
+    """BFS distances to `goal` with `walls` as extra obstacles (inf where unreachable).
+
+    The qubot routes around cells held by stopped qubots this way; the goal itself is
+    never a wall (a goal held by another is waited for, not avoided)."""
+    if not walls:
+        return world.distances_to(goal)
+    blocked = set(walls) - {goal}
+    dist = np.full((world.rows, world.cols), np.inf)
+    if not world.is_free(goal):
+        return dist
+    dist[goal] = 0.0
+    queue = deque([goal])
+    while queue:
+        cur = queue.popleft()
+        for nxt in world.neighbours(cur):
+            if nxt not in blocked and dist[nxt] == np.inf:
+                dist[nxt] = dist[cur] + 1.0
+                queue.append(nxt)
+    return dist
+
+
+def classical_solver(world: World) -> Solver:
+    """A leader that scans every joint move classically (the reference search)."""
+
+    def solve(problem: Problem) -> Proposal | None:
+        cells = [m.cell for m in problem.members]
+        goals = [m.goal for m in problem.members]
+        occupied = set(problem.occupied)
+        dists = [distances_avoiding(world, g, occupied) if g is not None else None for g in goals]
+        best = scan_joint_moves(world, cells, goals, occupied, dists, deadlocked=problem.deadlocked)
+        if best is None:
+            return None
+        return Proposal(problem.group, tuple(best[0]), "classical", 0, 5 ** len(cells) - 1)
+
+    return solve
