@@ -61,6 +61,7 @@ def examples() -> list[m.Message]:
         t_.TrafficRequest(qubot="q01", boot_ns=t, report=4, cell=(4, 4), want=[(4, 5)], moving=True),
         t_.TrafficReply(qubot="q01", report=4, granted=[(4, 5)]),
         t_.TrafficDirective(qubot="q02", cell=(3, 3), group=1),
+        t_.TrafficTable(),
     ]
 
 

@@ -8,6 +8,7 @@ mainframe decode it.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import random
 import subprocess
@@ -23,6 +24,7 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import decode, encode
 from qubot_fleet.contract.schemas import schema_of
 from qubot_fleet.nodes.qubot_state import StateEncoder
+from qubot_fleet.robot.traffic import TrafficView
 
 KINDS = ["learn", "navigate", "qkd", "superdense", "survey", "teleport"]
 
@@ -45,9 +47,25 @@ def _states(rng: random.Random, n: int) -> list[dict[str, object]]:
                 if rng.random() < 0.3
                 else {},
                 "decisions": {"decisions": rng.randrange(99), "oracle_queries": rng.randrange(999), "gates": 7},
+                "moved_ns": time.time_ns() if rng.random() < 0.8 else None,
+                "boot_ns": time.time_ns() - 10**9 if rng.random() < 0.8 else None,
+                "traffic": TrafficView(
+                    rng.randrange(10**6),
+                    tuple((rng.randrange(64), rng.randrange(64)) for _ in range(rng.randrange(3))),
+                    "q02" if rng.random() < 0.5 else None,
+                    (rng.randrange(64), rng.randrange(64)) if rng.random() < 0.5 else None,
+                    rng.randrange(10**5),
+                )
+                if rng.random() < 0.7
+                else None,
             }
         )
     return out
+
+
+def _model_values(values: dict[str, object]) -> dict[str, object]:
+    view = values["traffic"]
+    return {**values, "traffic": None if view is None else m.TrafficView(**dataclasses.asdict(view))}  # type: ignore[call-overload]
 
 
 def test_fast_payload_equals_the_model_and_its_schema() -> None:
@@ -55,7 +73,7 @@ def test_fast_payload_equals_the_model_and_its_schema() -> None:
     validator = jsonschema.Draft202012Validator(schema_of(m.QubotState))
     for values in _states(random.Random(20), 300):
         fast = enc.encode(**values)  # type: ignore[arg-type]
-        model = m.QubotState(id="q07", world="rooms_with_corridor", kinds=KINDS, **values)  # type: ignore[arg-type]
+        model = m.QubotState(id="q07", world="rooms_with_corridor", kinds=KINDS, **_model_values(values))  # type: ignore[arg-type]
         assert fast == encode(model)
         validator.validate(json.loads(fast))
         assert decode(fast, m.QubotState) == model

@@ -104,6 +104,10 @@ class Keys:
     def mainframe_traffic(self) -> str:
         return f"{self.base}/mainframe/traffic"
 
+    @property
+    def mainframe_traffic_table(self) -> str:
+        return f"{self.base}/mainframe/traffic/table"
+
     def mainframe_task(self, task_id: str) -> str:
         return f"{self.base}/mainframe/tasks/{check_id(task_id, 'task id')}"
 
@@ -220,6 +224,8 @@ def parse_key(key: str) -> ParsedKey:
             return ParsedKey(fleet, "mainframe_token")
         if n == 2 and rest[1] in ("submit", "tasks", "state", "traffic"):
             return ParsedKey(fleet, f"mainframe_{rest[1]}")
+        if n == 3 and rest[1] == "traffic" and rest[2] == "table":
+            return ParsedKey(fleet, "mainframe_traffic_table")
         if n == 3 and rest[1] == "tasks":
             return ParsedKey(fleet, "mainframe_task", task_id=check_id(rest[2], "task id"))
         if n == 4 and rest[1] == "tasks" and rest[3] == "cancel":

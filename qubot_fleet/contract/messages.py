@@ -329,6 +329,9 @@ class MainframeState(Message):
         default_factory=dict,
         description="qubots left out of auctions (missed progress deadlines or bid requests), and until when",
     )
+    traffic: dict[str, int] = Field(
+        default_factory=dict, description="the traffic schedule's counters: asks, grants, denials, deadlocks, ..."
+    )
 
 
 class QcommMessage(Message):

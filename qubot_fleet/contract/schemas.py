@@ -43,6 +43,11 @@ KEY_TABLE: list[tuple[str, str, str]] = [
         "TrafficRequest in (a qubot's report and the cells it wants), TrafficReply out (its grants)",
     ),
     (
+        "qf/<fleet>/mainframe/traffic/table",
+        "queryable",
+        "- in (`?clear=<id>` frees a stopped qubot's cells), TrafficTable out: the whole schedule",
+    ),
+    (
         "qf/<fleet>/mainframe/tasks",
         "queryable",
         "- in, TaskList out (selector parameters may filter, e.g. `?state=queued`)",

@@ -30,8 +30,10 @@ __all__ = [
     "JointMove",
     "JointProblem",
     "TrafficDirective",
+    "TrafficHolder",
     "TrafficReply",
     "TrafficRequest",
+    "TrafficTable",
 ]
 
 MAX_GROUP = 7  # qubots in one joint search: 5^7 = 78,125 joint moves
@@ -54,6 +56,7 @@ class TrafficRequest(Message):
     """A qubot's report (where it is, what it holds) and its ask (the cells it wants next)."""
 
     qubot: Id
+    world: Annotated[str, Field(max_length=128)] | None = Field(None, description="the map it is on: one floor per map")
     boot_ns: Nanos = Field(description="the qubot process's start: a new value is a new incarnation")
     report: U64 = Field(description="counts up per incarnation over requests and states")
     cell: Cell
@@ -79,6 +82,7 @@ class JointProblem(Message):
     group: U64
     members: list[JointMember] = Field(min_length=2, max_length=MAX_GROUP)
     occupied: list[Cell] = Field(default_factory=list, max_length=MAX_STATIC)
+    deadlocked: bool = Field(True, description="the members wait in a cycle: all waiting is no move")
 
 
 class TrafficReply(Message):
@@ -106,4 +110,29 @@ class TrafficDirective(Message):
     qubot: Id
     cell: Cell
     group: U64
+    stamp_ns: Nanos = Field(default_factory=now_ns)
+
+
+class TrafficHolder(Message):
+    """One qubot's row in the schedule: what it holds and whom it waits for."""
+
+    qubot: Id
+    world: Annotated[str, Field(max_length=128)]
+    boot_ns: Nanos
+    report: U64
+    cell: Cell
+    granted: list[Cell] = Field(default_factory=list, max_length=MAX_GRANTED)
+    status: HolderStatus
+    waiting_for: Id | None = None
+    wait_cell: Cell | None = None
+    directive: Cell | None = None
+    confirmed: bool = Field(True, description="false for a row restored from the ledger that has not reported since")
+
+
+class TrafficTable(Message):
+    """The whole schedule (`mainframe/traffic/table`; `?clear=<id>` frees a stopped qubot's cells first)."""
+
+    holders: list[TrafficHolder] = Field(default_factory=list, max_length=100_000)
+    counts: dict[str, int] = Field(default_factory=dict)
+    cleared: Id | None = None
     stamp_ns: Nanos = Field(default_factory=now_ns)

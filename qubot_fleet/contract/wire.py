@@ -30,4 +30,5 @@ WIRE_MODELS: tuple[type[m.Message], ...] = (
     t.TrafficRequest,
     t.TrafficReply,
     t.TrafficDirective,
+    t.TrafficTable,
 )

@@ -25,14 +25,17 @@ from typing import Any
 import numpy as np
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.contract import traffic as t
 from qubot_fleet.contract.codec import ENCODING, DecodeError, decode
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
-from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
+from qubot_fleet.mesh.rpc import NoReply, QueryServer, Rejections, Request, RequestError, call, publish
 from qubot_fleet.mesh.session import MeshOptions, describe, open_session
 from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
 from qubot_fleet.nodes.qkd_files import KeyDump, load_preshared
 from qubot_fleet.nodes.qubot_outbox import FinalOutbox
+from qubot_fleet.nodes.qubot_position import PositionFile
 from qubot_fleet.nodes.qubot_state import StateEncoder
+from qubot_fleet.nodes.traffic_wire import answer_from_wire, ask_to_wire
 from qubot_fleet.quantum.noise import NOISELESS, NoiseModel
 from qubot_fleet.robot.decision import make_backend
 from qubot_fleet.robot.mqcu import Qubot, planted_field
@@ -40,6 +43,8 @@ from qubot_fleet.robot.runtime import EventOut, QubotRuntime
 from qubot_fleet.robot.sensors import SensorSample
 from qubot_fleet.robot.tasks.base import Incoming, Outgoing
 from qubot_fleet.robot.tasks.qkd.keys import keystore
+from qubot_fleet.robot.traffic import TrafficClient, classical_solver
+from qubot_fleet.traffic.protocol import Answer, Ask
 from qubot_fleet.world.grid import Cell, load_world
 
 log = logging.getLogger("qubot_fleet.qubot")
@@ -47,6 +52,7 @@ log = logging.getLogger("qubot_fleet.qubot")
 __all__ = ["QubotConfig", "QubotNode", "run_qubot"]
 
 HEARTBEAT_S = 2.0
+TRAFFIC_TIMEOUT_S = 0.3  # a grant not answered in this long is no grant: the qubot waits a tick
 
 
 @dataclass
@@ -63,6 +69,8 @@ class QubotConfig:
     noise: NoiseModel = NOISELESS  # per-QCU noise (quantum.noise); the bus's pairs keep `depolarizing`
     backend: str = "numpy"  # where decision rounds run (robot.decision.BACKENDS)
     qkd_secret: str | None = None  # the deployment's pre-shared QKD secrets (nodes.qkd_files)
+    traffic: bool = True  # every step granted by the mainframe's traffic schedule (docs/traffic.md)
+    position_file: str | None = None  # where the qubot keeps its cell, to resume there after a restart
 
 
 class QubotNode:
@@ -73,7 +81,10 @@ class QubotNode:
         self.keys = Keys(config.fleet)
         self.keys.qubot_token(config.qubot_id)  # validates the id
         world = load_world(config.world)
-        start = world.start if config.start is None else config.start
+        self.boot_ns = m.now_ns()
+        self.position = PositionFile(config.position_file, world) if config.position_file else None
+        resumed = self.position.load() if self.position is not None else None
+        start = resumed or (world.start if config.start is None else config.start)
         field = planted_field(world, config.anomalies, config.site_seed)
         backend = make_backend(config.backend, np.random.default_rng([config.seed, 0xB4C]))
         self.robot = Qubot(
@@ -87,7 +98,19 @@ class QubotNode:
         )
         # a progress event at least every HEARTBEAT_S while a task runs (the mainframe's
         # progress deadline is several times longer)
-        self.runtime = QubotRuntime(config.qubot_id, self.robot, heartbeat_ticks=round(HEARTBEAT_S * config.rate_hz))
+        self.runtime = QubotRuntime(
+            config.qubot_id, self.robot, heartbeat_ticks=round(HEARTBEAT_S * config.rate_hz), tick_hz=config.rate_hz
+        )
+        self.moved_ns = self.boot_ns  # it entered its first cell when it started
+        self._session: Any = None  # run()'s session, for the traffic queries of the tick thread
+        self.traffic: TrafficClient | None = None
+        if config.traffic:
+            self.traffic = TrafficClient(config.qubot_id, self.boot_ns, self._ask_traffic, time.monotonic_ns)
+            self.traffic.solver = classical_solver(world)
+            self.robot.traffic = self.traffic
+        self.robot.on_move = self._on_move
+        if resumed is not None:
+            log.info("qubot %s resumes at %s (%s)", config.qubot_id, list(resumed), config.position_file)
         if config.qkd_secret:
             for peer, secret in load_preshared(config.qkd_secret, config.qubot_id).items():
                 keystore(self.robot).preshare(peer, secret)
@@ -97,10 +120,53 @@ class QubotNode:
         self.reading_seq = 0
         self.qcomm_seq = 0
         self._inbox: queue.Queue[Any] = queue.Queue(maxsize=10_000)
+        self._directives: queue.Queue[bytes] = queue.Queue(maxsize=100)
         self.key_dump = KeyDump.from_env(config.qubot_id)  # tests only (nodes.qkd_files)
         self._outbox: FinalOutbox | None = None  # final events until acknowledged (run() opens it)
         self._states = StateEncoder(config.qubot_id, self.robot.world.name, self.runtime.kinds)
         self._state_pub: Any = None  # the state key's publisher while run() has a session
+
+    # -- traffic (the tick thread) ---------------------------------------------------------------
+    def _ask_traffic(self, ask: Ask) -> Answer | None:
+        """One traffic query; None when the schedule does not answer (no grant, then)."""
+        if self._session is None:
+            return None
+        req = ask_to_wire(ask).model_copy(update={"world": self.robot.world.name})
+        try:
+            reply = call(self._session, self.keys.mainframe_traffic, t.TrafficReply, req, timeout=TRAFFIC_TIMEOUT_S)
+        except (NoReply, RequestError) as exc:
+            self.rejections.add("traffic-no-reply", self.keys.mainframe_traffic, str(exc))
+            return None
+        return answer_from_wire(reply)
+
+    def _on_move(self, cell: Cell) -> None:
+        """The moment the cell changes: stamp it, keep it on disk, tell the mesh."""
+        self.moved_ns = m.now_ns()
+        if self.position is not None:
+            self.position.save(cell)
+        if self._session is not None:
+            self._publish_state(self._session)
+
+    def on_directive(self, sample: Any) -> None:
+        """Zenoh callback: only hand the directive over (decoded on the tick thread)."""
+        try:
+            self._directives.put_nowait(sample.payload.to_bytes())
+        except queue.Full:
+            self.rejections.add("inbox-full", str(sample.key_expr), "traffic directive dropped")
+
+    def _take_directives(self) -> None:
+        while True:
+            try:
+                raw = self._directives.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                d = decode(raw, t.TrafficDirective)
+            except DecodeError as exc:
+                self.rejections.add(exc.reason, self.keys.qubot_traffic(self.config.qubot_id), str(exc))
+                continue
+            if self.traffic is not None and d.qubot == self.config.qubot_id and self.runtime.snapshot().task_id is None:
+                self.traffic.offer((int(d.cell[0]), int(d.cell[1])))
 
     # -- query handlers (QueryServer worker threads) -----------------------------------------
     def handle_bid(self, req: Request[m.TaskRecord]) -> m.Bid:
@@ -266,6 +332,9 @@ class QubotNode:
             snap.goal,
             self.rejections.snapshot(),
             self.robot.mqcu.decision.stats(),
+            self.moved_ns,
+            self.boot_ns,
+            self.traffic.state_view() if self.traffic is not None else None,
         )
         if self._state_pub is not None:
             self._state_pub.put(payload, encoding=ENCODING)
@@ -277,6 +346,7 @@ class QubotNode:
         """One tick; whatever goes wrong in it, the state message still goes out."""
         try:
             self._deliver_inbox()
+            self._take_directives()
             task_id = self.runtime.snapshot().task_id
             out = self.runtime.tick()
             for ev in self.runtime.drain_events():
@@ -334,6 +404,8 @@ class QubotNode:
                 ),
             ]
             sub = session.declare_subscriber(self.keys.qcomm_to(cfg.qubot_id), self.on_qcomm)
+            directives = session.declare_subscriber(self.keys.qubot_traffic(cfg.qubot_id), self.on_directive)
+            self._session = session
             self._outbox = FinalOutbox(session, self.keys)
             log.info(
                 "qubot %s at cell %s on %s, %g Hz, seed %d (%s)",
@@ -363,6 +435,8 @@ class QubotNode:
                 self._outbox.close()
                 for server in servers:
                     server.close()
+                self._session = None
+                directives.undeclare()
                 sub.undeclare()
                 token.undeclare()
         log.info(

@@ -24,6 +24,7 @@ from collections.abc import Mapping, Sequence
 from typing import get_args
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.robot.traffic import TrafficView
 
 __all__ = ["StateEncoder"]
 
@@ -52,6 +53,9 @@ class StateEncoder:
         goal: Sequence[int] | None = None,
         rejected: Mapping[str, int] | None = None,
         decisions: Mapping[str, int] | None = None,
+        moved_ns: int | None = None,
+        boot_ns: int | None = None,
+        traffic: TrafficView | None = None,
     ) -> bytes:
         quoted = self._statuses.get(status)
         if quoted is None:  # a programming error, not input: fail loudly
@@ -62,9 +66,29 @@ class StateEncoder:
             + self._world
             + ("null" if goal is None else f"[{int(goal[0])},{int(goal[1])}]")
             + self._kinds
-            + f',"rejected":{_counts(rejected)},"decisions":{_counts(decisions)}}}'
+            + f',"rejected":{_counts(rejected)},"decisions":{_counts(decisions)}'
+            + f',"moved_ns":{_int(moved_ns)},"boot_ns":{_int(boot_ns)},"traffic":{_traffic(traffic)}}}'
         )
         return text.encode()
+
+
+def _int(value: int | None) -> str:
+    return "null" if value is None else str(int(value))
+
+
+def _cell(cell: Sequence[int] | None) -> str:
+    return "null" if cell is None else f"[{int(cell[0])},{int(cell[1])}]"
+
+
+def _traffic(view: TrafficView | None) -> str:
+    if view is None:
+        return "null"
+    granted = ",".join(_cell(c) for c in view.granted)
+    return (
+        f'{{"report":{int(view.report)},"granted":[{granted}],'
+        f'"waiting_for":{"null" if view.waiting_for is None else _DUMPS(view.waiting_for)},'
+        f'"wait_cell":{_cell(view.wait_cell)},"waited_ms":{int(view.waited_ms)}}}'
+    )
 
 
 def _counts(counts: Mapping[str, int] | None) -> str:

@@ -76,8 +76,9 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
     mainframe = ["mainframe", "--fleet", plan.fleet, *mesh]
     if plan.db is not None:
         mainframe += ["--db", str(plan.db)]
+    mainframe += ["--map", plan.world]  # drawn in the recording, and the traffic schedule's floor
     if plan.record is not None:
-        mainframe += ["--record", str(plan.record), "--map", plan.world]
+        mainframe += ["--record", str(plan.record)]
     if plan.foxglove is not None:
         mainframe += ["--foxglove", plan.foxglove]
     specs.append(ProcessSpec("mainframe", mainframe + plan.extra_mainframe, ready="mainframe ready", critical=True))
@@ -113,5 +114,7 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
             args += ["--noise", plan.noise]
         if plan.qkd_secret is not None:
             args += ["--qkd-secret", str(plan.qkd_secret)]
+        if plan.db is not None:  # beside the ledger: a restarted qubot resumes where it stood
+            args += ["--position-file", str(Path(plan.db).parent / f"{qid}.position.json")]
         specs.append(ProcessSpec(qid, args, ready=f"qubot {qid} ready"))
     return specs

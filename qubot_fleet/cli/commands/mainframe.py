@@ -19,7 +19,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--record", metavar="FILE", help="record every sample on the mesh to this MCAP file")
     add("--overwrite", action="store_true", help="replace an existing --record file (default: FILE.1.mcap, ...)")
     add("--foxglove", type=address, metavar="[HOST:]PORT", help="serve the live view to Foxglove (e.g. 8765)")
-    add("--map", metavar="WORLD", help="world (shipped name or map file) drawn in the recording")
+    add(
+        "--map",
+        metavar="WORLD",
+        help="world (shipped name or map file): drawn in the recording, the traffic schedule's floor",
+    )
     add("--split-size", type=size, metavar="SIZE", help="start a new MCAP file past this size (e.g. 500M)")
     add("--split-duration", type=duration, metavar="DURATION", help="start a new MCAP file after this long (e.g. 15m)")
     add(

@@ -44,6 +44,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="pre-shared secrets for each peer's first qkd (default: $QUBOT_FLEET_QKD_SECRET)",
     )
+    add(
+        "--traffic",
+        choices=("on", "off"),
+        default="on",
+        help="on: every step granted by the mainframe's traffic schedule (docs/traffic.md); off: alone on the map",
+    )
+    add("--position-file", metavar="FILE", help="keep the qubot's cell here, to resume in it after a restart")
     add_mesh_arguments(parser, mode_note="; `launch` runs its qubots as clients of its router")
 
 
@@ -85,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
         noise=noise,
         backend=args.backend,
         qkd_secret=args.qkd_secret or os.environ.get(SECRET_ENV) or None,
+        traffic=args.traffic == "on",
+        position_file=args.position_file,
     )
     try:
         node = QubotNode(config)

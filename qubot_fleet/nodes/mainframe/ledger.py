@@ -18,6 +18,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from qubot_fleet.contract.messages import TaskRecord
+from qubot_fleet.contract.traffic import TrafficHolder
 
 SCHEMA_VERSION = 2
 
@@ -34,6 +35,7 @@ CREATE TABLE IF NOT EXISTS tasks (
 );
 CREATE INDEX IF NOT EXISTS tasks_state ON tasks(state);
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS traffic (qubot TEXT PRIMARY KEY, holder TEXT NOT NULL);
 """
 
 
@@ -108,6 +110,18 @@ class Ledger:
                 rows,
             )
         return len(rows)
+
+    def save_traffic(self, holders: Iterable[TrafficHolder]) -> None:
+        """The traffic schedule's rows, replaced whole in one transaction: a restarted
+        mainframe knows where a qubot that is gone stood, and what it may have entered."""
+        rows = [(h.qubot, h.model_dump_json()) for h in holders]
+        with self._tx():
+            self._db.execute("DELETE FROM traffic")
+            self._db.executemany("INSERT INTO traffic(qubot, holder) VALUES(?, ?)", rows)
+
+    def load_traffic(self) -> list[TrafficHolder]:
+        rows = self._db.execute("SELECT holder FROM traffic ORDER BY qubot").fetchall()
+        return [TrafficHolder.model_validate_json(raw) for (raw,) in rows]
 
     def _tx(self) -> _Transaction:
         return _Transaction(self._db)

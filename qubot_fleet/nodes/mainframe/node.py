@@ -23,6 +23,7 @@ from typing import Any
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import MAX_PAYLOAD, DecodeError, decode, encode, to_bytes
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
+from qubot_fleet.contract.traffic import TrafficRequest
 from qubot_fleet.mesh import rpc
 from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
 from qubot_fleet.nodes.mainframe.admission import Refusal, refusal
@@ -45,6 +46,7 @@ from qubot_fleet.nodes.mainframe.events import (
 from qubot_fleet.nodes.mainframe.inbox import Inbox
 from qubot_fleet.nodes.mainframe.ledger import SCHEMA_VERSION, Ledger
 from qubot_fleet.nodes.mainframe.outbound import Outbound
+from qubot_fleet.nodes.mainframe.traffic import TrafficDesk
 
 log = logging.getLogger("qubot_fleet.mainframe")
 
@@ -123,6 +125,7 @@ class Mainframe:
         self._subs: list[Any] = []
         self._token: Any = None
         self._maps: dict[str, Any] = {}  # world name -> World (None: the name loads no map)
+        self.traffic = TrafficDesk(self.keys, self.ledger, self._map, self.rejections)
         self._execute(self.dispatcher.restore(self.ledger.load(), m.now_ns()))
         restored = self.dispatcher.counts()
         if restored:
@@ -138,6 +141,8 @@ class Mainframe:
             rpc.QueryServer(s, k.mainframe_tasks, self._on_list, None, self.rejections, observe),
             rpc.QueryServer(s, k.all_task_queries, self._on_get, None, self.rejections, observe),
             rpc.QueryServer(s, k.all_cancels, self._on_cancel, None, self.rejections, observe),
+            rpc.QueryServer(s, k.mainframe_traffic, self.traffic.on_request, TrafficRequest, self.rejections, observe),
+            rpc.QueryServer(s, k.mainframe_traffic_table, self.traffic.on_table, None, self.rejections, observe),
         ]
         put = self._events.put
         self._subs = [
@@ -168,6 +173,7 @@ class Mainframe:
             self._publish(self.commits.retry(time.monotonic()))
             self._settle_vanished()
             self._execute(self.dispatcher.tick(m.now_ns()))
+            self.traffic.tick(self.session)
             if time.monotonic() >= next_state:
                 next_state = time.monotonic() + self.opts.state_period_s
                 self._link_down()
@@ -296,6 +302,7 @@ class Mainframe:
             case QubotStateSample(key, payload):
                 st = self._decode(key, payload, m.QubotState, "bad-state")
                 if st is not None:
+                    self.traffic.on_state(st)
                     self._execute(d.qubot_state(st, now))
             case TokenChange(key, alive):
                 try:
@@ -306,6 +313,7 @@ class Mainframe:
                 if qubot is None:
                     self.rejections.add("bad-token", key, "the token names no qubot")
                     return
+                self.traffic.on_token(qubot, alive)
                 if not alive:
                     self._vanishing.setdefault(qubot, time.monotonic())  # decided in _settle_vanished
                 elif self._vanishing.pop(qubot, None) is None:
@@ -472,6 +480,7 @@ class Mainframe:
             rejected=rejected,
             ledger=self.commits.status(),
             benched=d.benched(m.now_ns()),
+            traffic=self.traffic.summary(),
         )
 
     def _publish_state(self) -> None:
