@@ -59,6 +59,7 @@ class Floor:
         seed: int = 0,
         losses: Losses = Losses(),
         solver_for: Callable[[Qubot], Callable[..., object]] | None = None,
+        decision_budget: int | None = None,
     ) -> None:
         self.world = world
         self.now = 1_000 * TICK_NS
@@ -72,7 +73,7 @@ class Floor:
         self.qubots: list[FloorQubot] = []
         for i, start in enumerate(starts):
             qid = f"q{i + 1:02d}"
-            robot = Qubot(world, start, seed=seed * 1000 + i)
+            robot = Qubot(world, start, seed=seed * 1000 + i, decision_budget=decision_budget)
             client = TrafficClient(qid, boot_ns=self.now, send=self._sender(qid), clock=lambda: self.now)
             robot.traffic = client
             if solver_for is not None:

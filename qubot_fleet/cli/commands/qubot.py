@@ -44,12 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="pre-shared secrets for each peer's first qkd (default: $QUBOT_FLEET_QKD_SECRET)",
     )
-    add(
-        "--traffic",
-        choices=("on", "off"),
-        default="on",
-        help="on: every step granted by the mainframe's traffic schedule (docs/traffic.md); off: alone on the map",
-    )
+    traffic_help = "on: every step granted by the mainframe's traffic schedule (docs/traffic.md); off: alone"
+    add("--traffic", choices=("on", "off"), default="on", help=traffic_help)
     add("--position-file", metavar="FILE", help="keep the qubot's cell here, to resume in it after a restart")
     add_mesh_arguments(parser, mode_note="; `launch` runs its qubots as clients of its router")
 
