@@ -106,7 +106,7 @@ def test_a_restart_at_the_same_cell_continues_the_interval_and_elsewhere_ends_it
     assert occ.incarnations["q01"] == 2 and len(occ.moves) == 1
     moved = walk("q01", [(4, 4)], [20.0], boot=BOOT + 20 * S, until=25.0)
     occ = occupancy(first + moved, end_ns=T0 + 25 * S)
-    old = [iv for iv in occ.intervals if iv.cell == (1, 1)][0]
+    old = next(iv for iv in occ.intervals if iv.cell == (1, 1))
     assert old.leave_ns == T0 + 20 * S  # held through the silence until the new process reported
     assert len(occ.moves) == 1  # the new process's first cell is not a move
 
