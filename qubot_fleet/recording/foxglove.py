@@ -14,6 +14,12 @@ from types import ModuleType
 from typing import Any
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.recording.scene_parts import box as _box
+from qubot_fleet.recording.scene_parts import colour as _colour
+from qubot_fleet.recording.scene_parts import entity as _entity
+from qubot_fleet.recording.scene_parts import pose as _pose
+from qubot_fleet.recording.scene_parts import stamp
+from qubot_fleet.recording.traffic_scene import TrafficLayer
 
 _orjson: ModuleType | None
 try:  # optional: an accelerator only, never required
@@ -21,12 +27,9 @@ try:  # optional: an accelerator only, never required
 except ImportError:  # pragma: no cover - depends on the environment
     _orjson = None
 
-FRAME = "map"
 WALL_REFRESH_NS = 5_000_000_000  # walls re-sent so a seek in Foxglove still shows the map
 QUBOT_REFRESH_NS = 1_000_000_000  # an unchanged qubot is re-drawn once a second
 QUBOT_MIN_NS = 100_000_000  # and a changing one at most ten times a second (a viewer gains nothing more)
-
-Rgba = tuple[float, float, float, float]
 
 LOG_DEBUG, LOG_INFO, LOG_WARNING, LOG_ERROR = 1, 2, 3, 4
 
@@ -40,50 +43,6 @@ _GOAL = (0.95, 0.85, 0.10, 0.55)
 _MAP_GOAL = (0.20, 0.45, 1.00, 0.45)
 _ANOMALY = (0.90, 0.10, 0.10, 0.85)
 TRAIL_CELLS = 500  # the path so far: each qubot's last 500 drawn cells
-
-
-def stamp(ns: int) -> dict[str, int]:
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
-
-
-def _colour(rgba: Rgba) -> dict[str, float]:
-    return dict(zip("rgba", rgba))
-
-
-def _pose(row: float, col: float, z: float) -> dict[str, Any]:
-    return {
-        "position": {"x": float(col), "y": -float(row), "z": float(z)},
-        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-    }
-
-
-def _box(row: float, col: float, z: float, size: tuple[float, float, float], rgba: Rgba) -> dict[str, Any]:
-    return {
-        "pose": _pose(row, col, z),
-        "size": dict(zip("xyz", (float(s) for s in size))),
-        "color": _colour(rgba),
-    }
-
-
-def _entity(entity_id: str, ns: int, **parts: Any) -> dict[str, Any]:
-    entity: dict[str, Any] = {
-        "timestamp": stamp(ns),
-        "frame_id": FRAME,
-        "id": entity_id,
-        "lifetime": {"sec": 0, "nsec": 0},
-        "frame_locked": False,
-        "metadata": [],
-        "arrows": [],
-        "cubes": [],
-        "spheres": [],
-        "cylinders": [],
-        "lines": [],
-        "triangles": [],
-        "texts": [],
-        "models": [],
-    }
-    entity.update(parts)
-    return entity
 
 
 class SceneBuilder:
@@ -102,6 +61,7 @@ class SceneBuilder:
         self._pending: dict[str, tuple[m.QubotState, int]] = {}  # changed too soon after a draw
         self._trails: dict[str, deque[tuple[int, int]]] = {}  # each qubot's path so far (as drawn)
         self._anomalies: set[tuple[int, int]] = set()
+        self._traffic = TrafficLayer()
 
     def reset(self) -> None:
         """A new file starts: the walls and every qubot are drawn again in it."""
@@ -180,7 +140,8 @@ class SceneBuilder:
         # every 100 ms; a change that comes sooner waits in `pending`, drawn by the next
         # state or by `take_pending` at the recorder's next flush), and otherwise once a
         # second, so a seek in Foxglove finds it within a second.
-        look = (tuple(state.cell), state.status, state.task_id, tuple(state.goal) if state.goal else None)
+        self._traffic.see(state)
+        look = self._look(state)
         drawn = self._drawn.get(state.id)
         if walls is None and drawn is not None:
             since = ns - drawn[1]
@@ -193,12 +154,17 @@ class SceneBuilder:
         out.append(self._draw(state, ns, look))
         return out
 
+    def _look(self, state: m.QubotState) -> Any:
+        """What a draw shows (with its grants and wait): the same look is not re-drawn soon."""
+        goal = tuple(state.goal) if state.goal else None
+        return (tuple(state.cell), state.status, state.task_id, goal, self._traffic.look(state))
+
     def take_pending(self) -> list[tuple[dict[str, Any], int]]:
         """The draws held back by the rate limit, each with its state's log time."""
         pending, self._pending = self._pending, {}
         out = []
         for state, ns in pending.values():
-            look = (tuple(state.cell), state.status, state.task_id, tuple(state.goal) if state.goal else None)
+            look = self._look(state)
             out.append((self._draw(state, ns, look), ns))
         return out
 
@@ -242,7 +208,8 @@ class SceneBuilder:
                 "indices": [],
             }
             entities.append(_entity(f"path/{state.id}", ns, lines=[line]))
-        deletions: list[dict[str, Any]] = []
+        shown, deletions = self._traffic.draw(state, ns)
+        entities.extend(shown)
         goal_id = f"goal/{state.id}"
         if state.goal is not None:
             gr, gc = state.goal
@@ -277,6 +244,7 @@ class SceneBuilder:
                 {"timestamp": stamp(ns), "type": 0, "id": f"qubot/{qubot}"},
                 {"timestamp": stamp(ns), "type": 0, "id": f"goal/{qubot}"},
                 {"timestamp": stamp(ns), "type": 0, "id": f"path/{qubot}"},
+                *self._traffic.gone(qubot, ns),
             ],
             "entities": [],
         }

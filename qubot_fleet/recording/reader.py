@@ -166,6 +166,7 @@ class Recording:
         self._seeking: SeekingReader | None = None
         self._read_summary()
         self.scan_end: ScanEnd | None = None
+        self.scanned_end_ns = 0  # the latest log time a linear scan has passed, any channel
 
     def _read_summary(self) -> None:
         if self.size < 8 + 9 + 20 + 8:
@@ -318,6 +319,8 @@ class Recording:
         counter = 0
         for record in self._scan(chunk_marks=True):
             if isinstance(record, Message):
+                if record.log_time > self.scanned_end_ns:
+                    self.scanned_end_ns = record.log_time
                 info = infos.get(record.channel_id)
                 if info is None:
                     info = ChannelInfo(record.channel_id, f"<channel {record.channel_id}>", "", "", "", {})

@@ -190,12 +190,13 @@ def observations(items: Iterable[Item], skipped: Counter[str]) -> Iterable[Obser
 
 
 def check_recording(rec: Recording, window_ns: int = STATE_PERIOD_NS) -> CheckReport:
-    """The verdict on one open recording; open intervals end at its last message."""
+    """The verdict on one open recording; open intervals end at its last message (of any
+    channel: a qubot killed before the end holds its cell until then)."""
     skipped: Counter[str] = Counter()
     obs = list(observations(rec.messages(topics=wants), skipped))
-    end = None
+    end = rec.scanned_end_ns or None  # a scan passes every message: the file's own end
     if rec.summary is not None and rec.summary.statistics is not None and rec.summary.statistics.message_count:
-        end = rec.summary.statistics.message_end_time
+        end = max(end or 0, rec.summary.statistics.message_end_time)
     report = summarise(rec.path, check(obs, end, window_ns))
     report.skipped = skipped
     scan = rec.scan_end
