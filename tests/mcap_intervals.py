@@ -105,4 +105,14 @@ def conflicts(path: str, window_ns: int = 1_000_000_000) -> dict[str, Any]:
         for qb, sb, db, tb in moves[i + 1 :]:
             if qa != qb and sa == db and da == sb and abs(ta - tb) <= window_ns:
                 found.append((frozenset((qa, qb)), frozenset((sa, da)), min(ta, tb)))
-    return {"vertex": sorted(vertex, key=repr), "swaps": sorted(found, key=repr), "states": len(states), "whole": whole}
+    return {
+        "vertex": sorted(vertex, key=canonical),
+        "swaps": sorted(found, key=canonical),
+        "states": len(states),
+        "whole": whole,
+    }
+
+
+def canonical(item: tuple[Any, ...]) -> str:
+    """A sort key that does not depend on a set's iteration order."""
+    return repr(tuple(sorted(map(repr, part)) if isinstance(part, frozenset) else part for part in item))

@@ -5,11 +5,13 @@ the independent reader (tests/mcap_intervals.py) agrees; the scene draws grants 
 from __future__ import annotations
 
 import json
+import random
 from collections.abc import Iterator
 from pathlib import Path
 
 from conftest import run_cli
 from mcap.reader import make_reader
+from mcap_intervals import canonical
 from mcap_intervals import conflicts as independent
 
 from qubot_fleet.contract import messages as m
@@ -124,7 +126,7 @@ def agree(path: Path) -> dict:
             (c["kind"], tuple(c["cell"]), frozenset((c["first"], c["second"])), c["start_ns"])
             for c in report["vertex_conflicts"]
         ),
-        key=repr,
+        key=canonical,
     )
     theirs = [(k, tuple(c), pair, t) for k, c, pair, t in other["vertex"]]
     assert ours == theirs
@@ -137,10 +139,10 @@ def agree(path: Path) -> dict:
             )
             for s in report["swaps"]
         ),
-        key=repr,
+        key=canonical,
     )
     assert ours_swaps == other["swaps"]
-    assert report["states"] == other["states"]
+    assert report["states"] + report["duplicates"] == other["states"]  # every state read, each counted once
     return report
 
 
@@ -225,3 +227,51 @@ def test_the_scene_draws_grants_in_the_qubots_colour_and_wait_arrows(tmp_path: P
     assert arrows[0]["arrows"][0]["pose"]["orientation"]["w"] == 1.0  # pointing +x: along the row
     deleted = {d["id"] for u in updates for d in u["deletions"]}
     assert "wait/q02" in deleted and "granted/q02" in deleted  # the wait ended, the grants ran out
+
+
+def random_fleet(seed: int, qubots: int = 8, side: int = 4, seconds: float = 20.0) -> list[tuple[int, m.QubotState]]:
+    """Random walks on a small open grid (so conflicts and swaps happen), states on each
+    move and at 2 Hz, some delivered twice or late; one qubot restarts halfway."""
+    rng = random.Random(seed)
+    out: list[tuple[int, m.QubotState]] = []
+    for k in range(qubots):
+        q = f"q{k + 1:02d}"
+        cell = (rng.randrange(side), rng.randrange(side))
+        boot, seq, moved, t = T0 - S, 0, T0, 0.0
+        while t < seconds:
+            t += rng.choice((0.5, rng.uniform(0.05, 0.5)))
+            if rng.random() < 0.5:
+                r, c = cell
+                cell = rng.choice(
+                    [
+                        (r + dr, c + dc)
+                        for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0))
+                        if 0 <= r + dr < side and 0 <= c + dc < side
+                    ]
+                )
+                moved = T0 + int(t * S)
+            if k == 0 and seconds / 2 <= t < seconds / 2 + 0.6 and boot == T0 - S:
+                boot, seq = T0 + int(t * S), 0  # a new process, counting from 0 again
+            state = m.QubotState(
+                id=q, seq=seq, stamp_ns=T0 + int(t * S), cell=list(cell), status="busy", moved_ns=moved, boot_ns=boot
+            )
+            seq += 1
+            log = T0 + int(t * S) + MS + (rng.randrange(300) * MS if rng.random() < 0.1 else 0)  # some late
+            out.append((log, state))
+            if rng.random() < 0.05:
+                out.append((log + 50 * MS, state))  # and some twice
+    return out
+
+
+def test_random_fleets_read_the_same_by_both_readers(tmp_path: Path) -> None:
+    found = 0
+    for seed in range(3):
+        path = tmp_path / f"random-{seed}.mcap"
+        rec = Recorder(str(path), FLEET, {}, chunk_size=4096)
+        for log, state in sorted(random_fleet(seed), key=lambda x: x[0]):
+            rec.record_sample(f"qf/{FLEET}/qubot/{state.id}/state", encode(state), log)
+        rec.close()
+        report = agree(path)
+        assert report["duplicates"] > 0
+        found += len(report["vertex_conflicts"]) + len(report["swaps"])
+    assert found > 0  # the instances do exercise the conflict paths
