@@ -167,3 +167,22 @@ def test_waits_are_episodes_with_who_where_and_how_long() -> None:
         ("q02", "q03", (0, 1), True),
     ]
     assert found[0].start_ns == T0 + 600 * MS and found[0].end_ns == T0 + 2_700 * MS
+
+
+def test_an_operators_clear_frees_a_dead_qubots_cell_and_not_a_live_ones() -> None:
+    dead = walk("q01", [(0, 0), (2, 2)], [0.0, 1.0], until=2.0)
+    passer = walk("q02", [(2, 1), (2, 2), (2, 3)], [0.0, 30.0, 31.0], until=40.0)
+    cleared = {"q01": [T0 + 20 * S]}
+    result = check(dead + passer, end_ns=T0 + 40 * S, cleared=cleared)
+    held = [iv for iv in result.occupancy.intervals if iv.qubot == "q01"][-1]
+    assert held.cleared and not held.open and held.leave_ns == T0 + 20 * S
+    assert result.ok  # entered 10 s after the clear
+    early = walk("q02", [(2, 1), (2, 2)], [0.0, 15.0], until=40.0)
+    assert [c.second for c in check(dead + early, end_ns=T0 + 40 * S, cleared=cleared).conflicts] == ["q02"]
+    alive = walk("q01", [(0, 0), (2, 2)], [0.0, 1.0], until=40.0)  # still reporting: the clear changes nothing
+    live = check(alive + passer, end_ns=T0 + 40 * S, cleared=cleared)
+    assert [c.cell for c in live.conflicts] == [(2, 2)]
+    assert live.occupancy.intervals == check(alive + passer, end_ns=T0 + 40 * S).occupancy.intervals
+    back = walk("q01", [(2, 2)], [25.0], boot=BOOT + 25 * S, until=40.0)  # a new process back on the cleared cell
+    on = [iv for iv in occupancy(dead + back, T0 + 40 * S, cleared).intervals if iv.cell == (2, 2)]
+    assert [(iv.enter_ns - T0, iv.leave_ns - T0) for iv in on] == [(1 * S, 20 * S), (25 * S, 40 * S)]

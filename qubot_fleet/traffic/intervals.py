@@ -22,20 +22,22 @@ The rules of reading, in order:
 * A qubot that goes offline or stops sending keeps its last cell: the interval stays
   open until its next incarnation reports (ending at that report's entry time) or, with
   no later incarnation, until the end of the recording. An incarnation that resumes at
-  the cell the last one held continues that interval.
+  the cell the last one held continues that interval. An operator's clear (given to
+  `occupancy` by the caller) ends a silent qubot's interval at the clear.
 """
 
 from __future__ import annotations
 
 from bisect import bisect_left
 from collections import defaultdict
-from collections.abc import Iterable
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 Cell = tuple[int, int]
 
 STATE_PERIOD_NS = 1_000_000_000  # the contract's slowest state rate (>= 1 Hz): the swap window's default
+SILENT_NS = STATE_PERIOD_NS  # a qubot with no state for this long is silent (so an operator may clear its cell)
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,7 @@ class Interval:
     open: bool = False
     approximate: bool = False
     offline: bool = False  # the last state that showed it said `offline`
+    cleared: bool = False  # ended by an operator's clear while the qubot was silent
 
     @property
     def held_ns(self) -> int:
@@ -191,9 +194,21 @@ def _incarnations(states: list[Observation]) -> tuple[list[list[Observation]], i
     return [[inc.by_seq[s] for s in sorted(inc.by_seq)] for inc in ordered], duplicates
 
 
-def occupancy(observations: Iterable[Observation], end_ns: int | None = None) -> Occupancy:
+def _clear_between(clears: list[int], after: int, before: int) -> int | None:
+    """The first clear at or after `after` and before `before`, if any."""
+    i = bisect_left(clears, after)
+    return clears[i] if i < len(clears) and clears[i] < before else None
+
+
+def occupancy(
+    observations: Iterable[Observation], end_ns: int | None = None, cleared: Mapping[str, Iterable[int]] | None = None
+) -> Occupancy:
     """Every qubot's cell intervals. `end_ns` is the end of the recording (open intervals
-    end there); by default the latest time any state mentions."""
+    end there); by default the latest time any state mentions. `cleared`: the times an
+    operator cleared a qubot's cell; a clear ends the interval of a qubot silent by then
+    (no state for `SILENT_NS` before it), and its next state opens a new one no earlier
+    than the clear. A clear of a qubot that is still reporting changes nothing."""
+    clears = {q: sorted(ts) for q, ts in (cleared or {}).items()}
     per_qubot: dict[str, list[Observation]] = defaultdict(list)
     latest = 0
     for obs in observations:
@@ -215,9 +230,17 @@ def occupancy(observations: Iterable[Observation], end_ns: int | None = None) ->
         last: Observation | None = None  # the latest state on it
         enter = opened_in = n = 0
         approx = False
+        mine = clears.get(qubot, [])
         for k, inc in enumerate(incs):
             for j, obs in enumerate(inc):
                 approximate = approximate or obs.moved_ns is None
+                gone = _clear_between(mine, last.stamp_ns + SILENT_NS, obs.stamp_ns) if mine and last else None
+                if cur is not None and last is not None and gone is not None:
+                    at = max(gone, enter)
+                    offline = last.status == "offline"
+                    intervals.append(Interval(qubot, cur.cell, enter, at, opened_in, n, False, approx, offline, True))
+                    cur, last = None, None
+                    obs = replace(obs, moved_ns=max(_entry(obs), at))  # back no earlier than the clear
                 if cur is not None and last is not None and obs.cell == cur.cell:
                     if j and last.moved_ns is not None and obs.moved_ns is not None and obs.moved_ns > last.moved_ns:
                         unseen += 1
@@ -236,7 +259,10 @@ def occupancy(observations: Iterable[Observation], end_ns: int | None = None) ->
                 cur, last, enter, opened_in, n, approx = obs, obs, at, k, 1, obs.moved_ns is None
         if cur is not None and last is not None:
             offline = last.status == "offline"
-            intervals.append(Interval(qubot, cur.cell, enter, max(end, enter), opened_in, n, True, approx, offline))
+            gone = _clear_between(mine, last.stamp_ns + SILENT_NS, end + 1) if mine else None
+            leave = max(gone if gone is not None else end, enter)
+            cut = gone is not None
+            intervals.append(Interval(qubot, cur.cell, enter, leave, opened_in, n, not cut, approx, offline, cut))
     return Occupancy(intervals, moves, end, approximate, duplicates, incarnations, counts, jumps, unseen)
 
 
@@ -357,9 +383,12 @@ class TrafficCheck:
 
 
 def check(
-    observations: Iterable[Observation], end_ns: int | None = None, window_ns: int = STATE_PERIOD_NS
+    observations: Iterable[Observation],
+    end_ns: int | None = None,
+    window_ns: int = STATE_PERIOD_NS,
+    cleared: Mapping[str, Iterable[int]] | None = None,
 ) -> TrafficCheck:
     """Intervals, vertex conflicts, swaps and waits of one recording's states."""
     obs = list(observations)
-    occ = occupancy(obs, end_ns)
+    occ = occupancy(obs, end_ns, cleared)
     return TrafficCheck(occ, vertex_conflicts(occ.intervals), swaps(occ.moves, window_ns), waits(obs), window_ns)
