@@ -187,6 +187,12 @@ def test_a_cut_file_is_checked_as_far_as_it_goes_and_says_so(tmp_path: Path) -> 
     assert rc == (1 if report["vertex_conflicts"] or report["swaps"] else 0)
     assert "cut at byte" in run_cli("replay", "check", str(cut)).stdout
     agree(cut)
+    unfinished = tmp_path / "unfinished.mcap"  # what a killed recorder leaves: whole chunks, no summary
+    unfinished.write_bytes(data[: victim.chunk_start_offset])
+    rc, report = mine(unfinished)
+    assert report["file_state"] == "eof" and not report["complete"] and not report["lost"]
+    assert rc == (1 if report["vertex_conflicts"] or report["swaps"] else 0)
+    agree(unfinished)
 
 
 def test_a_file_that_is_no_recording_is_one_line_and_exit_2(tmp_path: Path) -> None:
