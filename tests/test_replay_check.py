@@ -155,6 +155,8 @@ def test_a_clean_corridor_exits_0_with_its_waits_and_the_dead_qubots_cell_held(t
     assert rc == 0 and report["ok"] and report["complete"]
     q = {row["qubot"]: row for row in report["qubots"]}
     assert q["q01"]["moves"] == 3 and q["q02"]["moves"] == 3 and q["q03"]["moves"] == 0
+    # last states at 3 s (q03, killed) and 10 s (the others); the file ends at 12 s
+    assert q["q03"]["silent_ns"] == 9 * S and q["q01"]["silent_ns"] == 2 * S
     held = next(iv for iv in report["intervals"] if iv["qubot"] == "q03")
     assert held["open"] and held["leave_ns"] >= T0 + 12 * S  # silent from 3 s, held to the file's end
     assert report["waits"]["count"] == 1 and report["waits"]["pairs"][0]["waiting_for"] == "q01"

@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from qubot_fleet.recording.reader import ChannelInfo, Item, Recording
-from qubot_fleet.traffic.intervals import STATE_PERIOD_NS, Cell, Observation, TrafficCheck, check
+from qubot_fleet.traffic.intervals import STATE_PERIOD_NS, Cell, Interval, Observation, TrafficCheck, check
 
-QUBOT_HEADERS = ("qubot", "runs", "states", "moves", "cells", "held s", "longest hold", "waits", "waited s")
+QUBOT_HEADERS = ("qubot", "runs", "states", "moves", "cells", "held s", "longest hold", "waits", "waited s", "silent s")
 CONFLICT_HEADERS = ("kind", "cell", "first", "second", "at s", "for ms")
 SWAP_HEADERS = ("qubots", "cells", "at s", "apart ms")
 PAIR_HEADERS = ("waiter", "waits for", "waits", "total s", "max s")
@@ -86,6 +86,7 @@ class QubotSummary:
     longest_ns: int
     waits: int
     waited_ns: int
+    silent_ns: int = 0
 
 
 @dataclass(frozen=True)
@@ -152,11 +153,17 @@ class CheckReport:
         }
 
 
-def summarise(path: str, verdict: TrafficCheck) -> CheckReport:
+def summarise(path: str, verdict: TrafficCheck, last_seen: dict[str, int] | None = None) -> CheckReport:
+    """Per-qubot rows and wait pairs; `last_seen` (each qubot's latest stamp) gives how
+    long it had been silent when the file ended (a killed qubot stands out)."""
     occ = verdict.occupancy
+    seen = last_seen or {}
     qubots = []
+    by_qubot: dict[str, list[Interval]] = {}
+    for iv in occ.intervals:
+        by_qubot.setdefault(iv.qubot, []).append(iv)
     for qubot in sorted(occ.states):
-        ivs = [iv for iv in occ.intervals if iv.qubot == qubot]
+        ivs = by_qubot.get(qubot, [])
         longest = max(ivs, key=lambda iv: iv.held_ns, default=None)
         ws = [w for w in verdict.waits if w.qubot == qubot]
         qubots.append(
@@ -171,6 +178,7 @@ def summarise(path: str, verdict: TrafficCheck) -> CheckReport:
                 longest.held_ns if longest else 0,
                 len(ws),
                 sum(w.waited_ns for w in ws),
+                max(0, occ.end_ns - seen[qubot]) if qubot in seen else 0,
             )
         )
     grouped: dict[tuple[str, str], list[int]] = {}
@@ -197,7 +205,10 @@ def check_recording(rec: Recording, window_ns: int = STATE_PERIOD_NS) -> CheckRe
     end = rec.scanned_end_ns or None  # a scan passes every message: the file's own end
     if rec.summary is not None and rec.summary.statistics is not None and rec.summary.statistics.message_count:
         end = max(end or 0, rec.summary.statistics.message_end_time)
-    report = summarise(rec.path, check(obs, end, window_ns))
+    last_seen: dict[str, int] = {}
+    for o in obs:
+        last_seen[o.qubot] = max(last_seen.get(o.qubot, 0), o.stamp_ns)
+    report = summarise(rec.path, check(obs, end, window_ns), last_seen)
     report.skipped = skipped
     scan = rec.scan_end
     if scan is not None:
@@ -225,6 +236,7 @@ def qubot_rows(report: CheckReport) -> list[list[object]]:
                 hold,
                 q.waits,
                 f"{q.waited_ns / 1e9:.1f}",
+                f"{q.silent_ns / 1e9:.1f}",
             ]
         )
     return rows

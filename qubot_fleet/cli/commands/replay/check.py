@@ -44,22 +44,22 @@ def run(args: argparse.Namespace) -> int:
 
     if not 0 <= args.swap_window <= 60:
         raise CliError(f"--swap-window {args.swap_window}: must be between 0 and 60 seconds")
-    with cli_errors(args.file):
+    with cli_errors(args.file):  # a closed pipe (`| head`) ends quietly there too
         with Recording(args.file) as rec:
             report = check_recording(rec, int(args.swap_window * 1e9))
-    if args.json:
-        ui.line(json.dumps(report.to_json()))
-        return 0 if report.ok else 1
-    if not report.qubots:
-        ui.line(f"no qubot states in {args.file}")
-    else:
-        ui.table(QUBOT_HEADERS, qubot_rows(report), title="qubots")
-    if report.verdict.conflicts:
-        ui.table(CONFLICT_HEADERS, conflict_rows(report), title="vertex conflicts")
-    if report.verdict.swaps:
-        ui.table(SWAP_HEADERS, swap_rows(report), title="swaps")
-    if report.pairs:
-        ui.table(PAIR_HEADERS, pair_rows(report), title="who waits for whom")
-    for text in summary_lines(report):
-        ui.line(text)
+        if args.json:
+            ui.line(json.dumps(report.to_json()))
+            return 0 if report.ok else 1
+        if not report.qubots:
+            ui.line(f"no qubot states in {args.file}")
+        else:
+            ui.table(QUBOT_HEADERS, qubot_rows(report), title="qubots")
+        if report.verdict.conflicts:
+            ui.table(CONFLICT_HEADERS, conflict_rows(report), title="vertex conflicts")
+        if report.verdict.swaps:
+            ui.table(SWAP_HEADERS, swap_rows(report), title="swaps")
+        if report.pairs:
+            ui.table(PAIR_HEADERS, pair_rows(report), title="who waits for whom")
+        for text in summary_lines(report):
+            ui.line(text)
     return 0 if report.ok else 1
