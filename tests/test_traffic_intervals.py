@@ -186,3 +186,15 @@ def test_an_operators_clear_frees_a_dead_qubots_cell_and_not_a_live_ones() -> No
     back = walk("q01", [(2, 2)], [25.0], boot=BOOT + 25 * S, until=40.0)  # a new process back on the cleared cell
     on = [iv for iv in occupancy(dead + back, T0 + 40 * S, cleared).intervals if iv.cell == (2, 2)]
     assert [(iv.enter_ns - T0, iv.leave_ns - T0) for iv in on] == [(1 * S, 20 * S), (25 * S, 40 * S)]
+
+
+def test_gaps_in_the_states_are_counted_not_hidden() -> None:
+    states = [
+        Observation("q01", 0, T0, (0, 0), BOOT, T0),
+        Observation("q01", 1, T0 + S, (0, 0), BOOT, T0),
+        Observation("q01", 2, T0 + 3 * S, (0, 0), BOOT, T0 + 2 * S),  # moved_ns changed: away and back, unseen
+        Observation("q01", 3, T0 + 4 * S, (0, 2), BOOT, T0 + 4 * S),  # two cells at once: one state lost
+    ]
+    occ = occupancy(states)
+    assert (occ.unseen_returns, occ.jumps) == (1, 1)
+    assert occupancy(states[:2]).unseen_returns == 0 and occupancy(states[:3]).jumps == 0

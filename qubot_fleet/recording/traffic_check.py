@@ -143,6 +143,7 @@ class CheckReport:
             "skipped": dict(self.skipped),
             "duplicates": occ.duplicates,
             "jumps": occ.jumps,
+            "unseen_returns": occ.unseen_returns,
             "end_ns": occ.end_ns,
             "swap_window_ns": v.window_ns,
             "qubots": [vars(q) for q in self.qubots],
@@ -281,6 +282,8 @@ def summary_lines(report: CheckReport) -> list[str]:
         extra.append(f"{occ.duplicates} duplicate state(s) ignored")
     if occ.jumps:
         extra.append(f"{occ.jumps} move(s) of more than one cell (states missing between)")
+    if occ.unseen_returns:
+        extra.append(f"{occ.unseen_returns} return(s) to a cell with the trip away unrecorded")
     if report.skipped:
         extra.append(
             f"{sum(report.skipped.values())} state(s) skipped: "

@@ -31,7 +31,7 @@ from __future__ import annotations
 from bisect import bisect_left
 from collections import defaultdict
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
 Cell = tuple[int, int]
@@ -187,8 +187,8 @@ def _incarnations(states: list[Observation]) -> tuple[list[list[Observation]], i
         inc.max_seq = max(inc.max_seq, obs.seq)
         inc.max_stamp = max(inc.max_stamp, obs.stamp_ns)
 
-    def order(inc: _Incarnation) -> tuple[int, int]:
-        return (inc.boot_ns if inc.boot_ns is not None else min(o.stamp_ns for o in inc.by_seq.values()), 0)
+    def order(inc: _Incarnation) -> int:
+        return inc.boot_ns if inc.boot_ns is not None else min(o.stamp_ns for o in inc.by_seq.values())
 
     ordered = sorted(incs, key=order)
     return [[inc.by_seq[s] for s in sorted(inc.by_seq)] for inc in ordered], duplicates
@@ -228,7 +228,7 @@ def occupancy(
         counts[qubot] = sum(len(i) for i in incs)
         cur: Observation | None = None  # the state that opened the current interval
         last: Observation | None = None  # the latest state on it
-        enter = opened_in = n = 0
+        enter = opened_in = n = floor = 0  # floor: a cell cleared at `floor` is entered no earlier
         approx = False
         mine = clears.get(qubot, [])
         for k, inc in enumerate(incs):
@@ -239,15 +239,14 @@ def occupancy(
                     at = max(gone, enter)
                     offline = last.status == "offline"
                     intervals.append(Interval(qubot, cur.cell, enter, at, opened_in, n, False, approx, offline, True))
-                    cur, last = None, None
-                    obs = replace(obs, moved_ns=max(_entry(obs), at))  # back no earlier than the clear
+                    cur, last, floor = None, None, at
                 if cur is not None and last is not None and obs.cell == cur.cell:
                     if j and last.moved_ns is not None and obs.moved_ns is not None and obs.moved_ns > last.moved_ns:
                         unseen += 1
                     n += 1
                     last = obs
                     continue
-                at = _entry(obs)
+                at = max(_entry(obs), floor)
                 if cur is not None and last is not None:
                     at = max(at, enter)  # a clock that stepped back never makes a negative interval
                     approx = approx or obs.moved_ns is None
