@@ -1,4 +1,5 @@
-"""What Foxglove draws: the map, the qubots and their goals as a 3-D scene, and a log.
+"""What Foxglove draws: the map, the qubots and their goals as a 3-D scene, and a log
+(the traffic schedule's grants and waits are `traffic_scene.py`'s layer of the scene).
 
 Why derived channels: a recording of raw QubotState JSON shows only numbers in
 Foxglove; the same file with `foxglove.SceneUpdate` shows the qubots moving on the map
