@@ -161,6 +161,9 @@ def test_a_clean_corridor_exits_0_with_its_waits_and_the_dead_qubots_cell_held(t
     assert held["open"] and held["leave_ns"] >= T0 + 12 * S  # silent from 3 s, held to the file's end
     assert report["waits"]["count"] == 1 and report["waits"]["pairs"][0]["waiting_for"] == "q01"
     assert abs(report["waits"]["max_s"] - 1.8) < 0.01  # 2.3 s to 4.1 s, when it entered (0, 4)
+    (episode,) = report["waits"]["episodes"]
+    assert (episode["qubot"], episode["waiting_for"], episode["cell"]) == ("q02", "q01", [0, 4])
+    assert episode["end_ns"] == T0 + int(4.1 * S) and not episode["open"]
     assert agree(path)["ok"]
 
 

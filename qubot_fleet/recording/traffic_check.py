@@ -149,7 +149,11 @@ class CheckReport:
             "qubots": [vars(q) for q in self.qubots],
             "vertex_conflicts": [vars(c) for c in v.conflicts],
             "swaps": [vars(s) for s in v.swaps],
-            "waits": {**self.wait_stats(), "pairs": [vars(p) for p in self.pairs]},
+            "waits": {
+                **self.wait_stats(),
+                "pairs": [vars(p) for p in self.pairs],
+                "episodes": [{**vars(w), "waited_ns": w.waited_ns} for w in v.waits],
+            },
             "intervals": [vars(iv) for iv in occ.intervals],
         }
 
