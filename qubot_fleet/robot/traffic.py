@@ -163,21 +163,23 @@ class TrafficClient:
 
 
 class Patience:
-    """Consecutive ticks without the step a task wanted; a bound turns waiting into failing."""
+    """Ticks since a task last made progress; a bound turns waiting into failing.
+
+    What counts as progress is the task's to say (navigate: a cell closer to its goal than
+    it has ever been), so neither waiting in place nor stepping back and forth on a
+    schedule's directives can go on forever."""
 
     def __init__(self, ticks: int) -> None:
         self.limit = max(1, ticks)
-        self.waited = 0
-        self.total = 0
+        self.stalled = 0
 
-    def moved(self) -> None:
-        self.waited = 0
+    def progress(self) -> None:
+        self.stalled = 0
 
-    def blocked(self) -> bool:
-        """Count one blocked tick; True once the bound is reached."""
-        self.waited += 1
-        self.total += 1
-        return self.waited >= self.limit
+    def stall(self) -> bool:
+        """One more tick without progress; True once the bound is reached."""
+        self.stalled += 1
+        return self.stalled >= self.limit
 
 
 def distances_avoiding(world: World, goal: Cell, walls: Collection[Cell]) -> np.ndarray:

@@ -110,7 +110,7 @@ class NavigateParams(TaskParams):
         default=30.0,
         ge=0.5,
         le=3600.0,
-        description="seconds the qubot waits in one place for cells held by other qubots before the task fails",
+        description="seconds without getting closer to the goal (waiting for cells other qubots hold) before the task fails",
     )
 
 

@@ -58,6 +58,9 @@ class Navigate(Executor[NavigateParams]):
         self._walls: frozenset[Cell] = frozenset()
         self.directed = 0  # steps taken on the traffic schedule's directive
         self._held: Cell | None = None  # the cell a refused step wanted
+        self.waits = 0  # ticks the schedule refused a step
+        self._run = 0  # refused ticks in a row
+        self._best = float(world.distances_to(self._goal)[ctx.robot.cell])  # the closest it has been
 
     @classmethod
     def estimate(cls, robot: Qubot, params: NavigateParams) -> Estimate:
@@ -99,8 +102,8 @@ class Navigate(Executor[NavigateParams]):
             "classical_queries": self.classical if self._planner is not None else 4 * self.moves,
             "actions": self.params.actions,
             "values": self.values_from,
-            "waits": self.patience.total,
-            "waited_s": round(self.patience.total / self.ctx.tick_hz, 3),
+            "waits": self.waits,
+            "waited_s": round(self.waits / self.ctx.tick_hz, 3),
             "directed_moves": self.directed,
             # this task's share of the decision QCU's counters (gates, measurements, differed)
             **{
@@ -128,7 +131,7 @@ class Navigate(Executor[NavigateParams]):
             self.directed += int(moved)
         elif self._planner is not None:
             wanted, moved = True, self._waypoint_step()
-        elif self._held is not None and self.patience.waited % self._reroute_ticks:
+        elif self._held is not None and self._run % self._reroute_ticks:
             # waiting for a cell: ask for it again rather than decide again (the costs are
             # unchanged, so is their minimum); a fresh decision every REROUTE_S
             wanted, moved = True, robot.enter(self._held, self._goal)
@@ -137,18 +140,22 @@ class Navigate(Executor[NavigateParams]):
             self.oracle_queries += decision.oracle_queries
             target = robot.world.step(before, move.action)
             wanted, moved = target != before, move.moved
-            self._held = target if wanted and not moved else None
-        if moved:
-            self._held = None
-        if wanted and not moved:  # the schedule said no: a wait, not a move
-            if self.patience.blocked():
-                reason = traffic.blocked_reason() if traffic is not None else "no grant"
+            self._held = target
+        refused = wanted and not moved  # the schedule said no: a wait, not a move
+        self._held = self._held if refused else None
+        self.waits += int(refused)
+        self._run = self._run + 1 if refused else 0
+        if traffic is not None:
+            if self._closer():
+                self.patience.progress()
+            elif self.patience.stall():
                 return Step.fail(
-                    f"waited {self.patience.waited / self.ctx.tick_hz:.1f} s at {list(robot.cell)} for {reason}",
+                    f"no progress towards {list(self._goal)} for {self.patience.stalled / self.ctx.tick_hz:.1f} s, "
+                    f"at {list(robot.cell)}: waiting for {traffic.blocked_reason()}",
                     result=self._result(),
                 )
+        if refused:
             return Step()
-        self.patience.moved()
         self.moves += 1
         self.blocked += 0 if moved else 1
         if robot.cell == self._goal:
@@ -156,6 +163,15 @@ class Navigate(Executor[NavigateParams]):
         if self.moves % PROGRESS_EVERY == 0:
             return Step(progress={"cell": list(robot.cell), "moves": self.moves, "oracle_queries": self.oracle_queries})
         return Step()
+
+    def _closer(self) -> bool:
+        """True when this tick brought the qubot closer to its goal than it has ever been:
+        only that resets its patience, so stepping back and forth is no way to wait forever."""
+        d = float(self._map_costs[self.ctx.robot.cell]) if self.values_from == "map" else self._best
+        if d < self._best:
+            self._best = d
+            return True
+        return False
 
     def _avoid_stopped(self) -> None:
         """Costs that route around stopped qubots, and around a parked one after a while."""
@@ -168,7 +184,7 @@ class Navigate(Executor[NavigateParams]):
             last is not None
             and last.blocked is not None
             and last.blocker in ("idle", "busy")
-            and self.patience.waited >= self._reroute_ticks
+            and self._run >= self._reroute_ticks
         ):
             walls.add(last.blocked)
         walls.discard(self._goal)

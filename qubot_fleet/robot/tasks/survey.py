@@ -134,11 +134,11 @@ class Survey(Executor[SurveyParams]):
         move, decision = robot.plan_step(robot.action_costs(self._dist[target]), goal=target)
         self.oracle_queries += decision.oracle_queries
         if robot.world.step(before, move.action) != before and not move.moved:
-            if self.patience.blocked():
+            if self.patience.stall():
                 why = robot.traffic.blocked_reason() if robot.traffic is not None else "no grant"
                 return Step.fail(f"waited {WAIT_S:.0f} s at {list(robot.cell)} for {why}", result=self._result())
             return Step()
-        self.patience.moved()
+        self.patience.progress()
         self.moves += 1
         self._read_here()
         if not self.todo:
