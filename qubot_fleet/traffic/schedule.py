@@ -121,7 +121,7 @@ class TrafficSchedule:
         world: World,
         *,
         lookahead: int = 2,
-        yield_after_ns: int = SECOND,
+        yield_after_ns: int = SECOND // 2,
         lead_timeout_ns: int = 2 * SECOND,
         directive_ttl_ns: int = 5 * SECOND,
         recovery_ns: int = 3 * SECOND,

@@ -31,7 +31,8 @@ from qubot_fleet.world.grid import ACTIONS, Cell, action_between
 __all__ = ["Navigate"]
 
 PROGRESS_EVERY = 5  # cells between progress events
-REROUTE_S = 1.0  # waiting this long on a qubot that is not moving: route around its cell
+REROUTE_S = 2.0  # waiting this long on a qubot that is not moving: route around its cell ...
+DETOUR_S = 10.0  # ... for this long (a detour that forgets its wall halfway turns back into it)
 
 
 class Navigate(Executor[NavigateParams]):
@@ -56,6 +57,8 @@ class Navigate(Executor[NavigateParams]):
         self._reroute_ticks = max(1, round(REROUTE_S * ctx.tick_hz))
         self._map_costs = self.cost_to_go
         self._walls: frozenset[Cell] = frozenset()
+        self._detours: dict[Cell, int] = {}  # parked qubots' cells routed around, until this tick
+        self._ticks = 0
         self.directed = 0  # steps taken on the traffic schedule's directive
         self._held: Cell | None = None  # the cell a refused step wanted
         self.waits = 0  # ticks the schedule refused a step
@@ -178,7 +181,7 @@ class Navigate(Executor[NavigateParams]):
         traffic = self.ctx.robot.traffic
         if traffic is None:
             return
-        walls = set(traffic.static)
+        self._ticks += 1
         last = traffic.last
         if (
             last is not None
@@ -186,7 +189,9 @@ class Navigate(Executor[NavigateParams]):
             and last.blocker in ("idle", "busy")
             and self._run >= self._reroute_ticks
         ):
-            walls.add(last.blocked)
+            self._detours[last.blocked] = self._ticks + round(DETOUR_S * self.ctx.tick_hz)
+        self._detours = {c: until for c, until in self._detours.items() if until > self._ticks}
+        walls = set(traffic.static) | set(self._detours)
         walls.discard(self._goal)
         frozen = frozenset(walls)
         if frozen == self._walls:

@@ -1,0 +1,1 @@
+"""`qubot-fleet traffic` commands: the mainframe's traffic schedule."""
