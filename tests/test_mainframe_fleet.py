@@ -323,7 +323,9 @@ def test_restart_resumes_queued_and_catches_up_with_finished_work(fleet: Fleet) 
     sub = fleet.session.declare_subscriber(
         KEYS.qubot_event("q02"), lambda s: events.append(m.TaskEvent.model_validate_json(s.payload.to_bytes()))
     )
-    held = fleet.submit(fleet.far_corner("q02"), qubot="q02")
+    # a task that needs no cell (a qubot cannot move without the traffic schedule), long
+    # enough to still run when the mainframe has stopped
+    held = fleet.submit(kind="learn", params={"algorithm": "q-learning", "episodes": 400}, qubot="q02")
     fleet.wait(held.task_id, {"underway"})
     fleet.mainframe.signal(signal.SIGTERM)
     assert fleet.mainframe.wait_exit(15) == 0
