@@ -20,7 +20,7 @@ from qubot_fleet.ops import local_fleet
 from qubot_fleet.ops.fleet_plan import FleetPlan
 from qubot_fleet.ops.launcher import Fleet, ProcessSpec
 
-SUMMARY_HEADERS = ("task", "kind", "qubot", "state", "moves", "oracle", "result")
+SUMMARY_HEADERS = ("task", "kind", "qubot", "state", "moves", "waited", "oracle", "result")
 POLL_S = 0.5
 
 
@@ -106,5 +106,6 @@ def summary_row(rec: m.TaskRecord) -> list[str]:
     res = rec.result or {}
     moves = res.get("moves", res.get("greedy_path_length", ""))
     oracle = res.get("oracle_queries", "")
+    waited = f"{float(res['waited_s']):.1f} s" if "waited_s" in res else ""  # for cells other qubots held
     learned = result_summary(rec.kind, rec.result, rec.error)
-    return [rec.task_id, rec.kind, rec.qubot or "-", rec.state, str(moves), str(oracle), learned]
+    return [rec.task_id, rec.kind, rec.qubot or "-", rec.state, str(moves), waited, str(oracle), learned]

@@ -57,6 +57,7 @@ class Survey(Executor[SurveyParams]):
         self.moves = 0
         self.oracle_queries = 0
         self.patience = Patience(round(WAIT_S * ctx.tick_hz))  # a survey cell held by another: bounded wait
+        self.waits = 0  # ticks the traffic schedule refused a step
         self.flags_sent = 0
         self._dist: dict[Cell, np.ndarray] = {}
         self._next_progress = PROGRESS_EVERY
@@ -103,6 +104,8 @@ class Survey(Executor[SurveyParams]):
         fit = verdict.fit
         return {
             "sensor": self.sensor,
+            "waits": self.waits,
+            "waited_s": round(self.waits / self.ctx.tick_hz, 3),
             "false_alarm": self.params.false_alarm,
             "threshold_sigma": verdict.threshold_sigma if fit is not None else None,
             "noise_t": fit.sigma_t if fit is not None else None,
@@ -134,6 +137,7 @@ class Survey(Executor[SurveyParams]):
         move, decision = robot.plan_step(robot.action_costs(self._dist[target]), goal=target)
         self.oracle_queries += decision.oracle_queries
         if robot.world.step(before, move.action) != before and not move.moved:
+            self.waits += 1
             if self.patience.stall():
                 why = robot.traffic.blocked_reason() if robot.traffic is not None else "no grant"
                 return Step.fail(f"waited {WAIT_S:.0f} s at {list(robot.cell)} for {why}", result=self._result())
