@@ -7,7 +7,8 @@ The rules are the same as docs say: a qubot holds a cell from the `moved_ns` (el
 `stamp_ns`) of its first state there to that of its first state elsewhere; its last
 cell until the end of the file; one process is one `boot_ns`, its states in `seq`
 order, a repeated `seq` ignored. Entering at the instant the holder left is a conflict
-("instant"); opposite moves at most `window_ns` apart are a swap.
+("instant"); opposite moves at one instant are a swap (at most `window_ns` apart when
+the states carry no move times).
 """
 
 from __future__ import annotations
@@ -100,6 +101,8 @@ def conflicts(path: str, window_ns: int = 1_000_000_000) -> dict[str, Any]:
             elif (la == eb or lb == ea) and not (ea == la and eb == lb):
                 vertex.append(("instant", ca, frozenset((qa, qb)), eb if la == eb else ea))
     moves = _moves(states)
+    exact = all(s.get("moved_ns") is not None for s in states)
+    window_ns = 0 if exact else window_ns  # with move times, a swap happens at one instant
     found = []
     for i, (qa, sa, da, ta) in enumerate(moves):
         for qb, sb, db, tb in moves[i + 1 :]:

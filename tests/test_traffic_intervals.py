@@ -70,11 +70,12 @@ def test_following_with_time_between_is_clean_and_at_the_same_instant_is_not() -
 
 
 def test_a_swap_is_found_at_one_instant_and_within_the_window_only() -> None:
-    for apart, window, expected in [(0.0, 1.0, 1), (0.6, 1.0, 1), (1.5, 1.0, 0), (0.6, 0.5, 0)]:
-        a = walk("q01", [(0, 0), (0, 1)], [0.0, 2.0], until=5.0)
-        b = walk("q02", [(0, 1), (0, 0)], [0.0, 2.0 + apart], until=5.0)
+    cases = [(0.0, 1.0, True, 1), (0.6, 1.0, True, 0), (0.6, 1.0, False, 1), (1.5, 1.0, False, 0), (0.6, 0.5, False, 0)]
+    for apart, window, exact, expected in cases:  # the window is for states without move times only
+        a = walk("q01", [(0, 0), (0, 1)], [0.0, 2.0], until=5.0, exact=exact)
+        b = walk("q02", [(0, 1), (0, 0)], [0.0, 2.0 + apart], until=5.0, exact=exact)
         result = check(a + b, window_ns=int(window * S))
-        assert len(result.swaps) == expected, (apart, window)
+        assert len(result.swaps) == expected, (apart, window, exact)
         if expected:
             s = result.swaps[0]
             assert {s.a, s.b} == {"q01", "q02"} and {s.a_cell, s.b_cell} == {(0, 0), (0, 1)}

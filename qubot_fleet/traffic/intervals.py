@@ -390,4 +390,8 @@ def check(
     """Intervals, vertex conflicts, swaps and waits of one recording's states."""
     obs = list(observations)
     occ = occupancy(obs, end_ns, cleared)
-    return TrafficCheck(occ, vertex_conflicts(occ.intervals), swaps(occ.moves, window_ns), waits(obs), window_ns)
+    # With exact move times two qubots that swap move at one instant (any gap between the
+    # moves is a vertex conflict already); two opposite moves 0.6 s apart are qubots that
+    # passed each other through a third cell. Only reported times need the window.
+    window = window_ns if occ.approximate else 0
+    return TrafficCheck(occ, vertex_conflicts(occ.intervals), swaps(occ.moves, window), waits(obs), window)

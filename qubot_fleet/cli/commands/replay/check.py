@@ -19,7 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=STATE_PERIOD_NS / 1e9,
         metavar="S",
-        help="opposite moves at most S seconds apart are a swap (default: one state period, %(default)s s)",
+        help="in recordings without move times (contract 3), opposite moves at most S seconds apart are a swap "
+        "(default %(default)s s); with move times a swap is two opposite moves at one instant",
     )
 
 
