@@ -38,6 +38,7 @@ class FleetTrafficRun:
     submitted: int = 0
     completed: int = 0
     failed: int = 0
+    canceled: int = 0
     unfinished: int = 0
     waited_s: list[float] = field(default_factory=list)
     vertex_conflicts: int = 0
@@ -132,6 +133,12 @@ def run_fleet_traffic(
                     fl.child(result.killed).signal(signal.SIGKILL)
                     alive.discard(result.killed)
                     say(f"SIGKILL {result.killed}")
+                    held = open_task.get(result.killed)
+                    if held is not None:  # pinned to a dead qubot: an operator cancels it
+                        try:
+                            rpc.call(session, keys.mainframe_cancel(held), m.TaskRecord, timeout=5.0)
+                        except (rpc.NoReply, rpc.RequestError) as exc:
+                            say(f"cancel of {held} refused: {exc}")
                 while True:
                     try:
                         rec = decode(arrivals.get_nowait(), m.TaskRecord)
@@ -177,6 +184,8 @@ def run_fleet_traffic(
             res = rec.result or {}
             if rec.state == "completed":
                 result.completed += 1
+            elif rec.state == "canceled":
+                result.canceled += 1
             elif rec.state == "failed":
                 result.failed += 1
                 head = (rec.error or "?").split(":")[0][:60]
