@@ -92,9 +92,10 @@ def start_qubot(
     rate: float = 10,
     seed: int = 0,
     prefix: list[str] | None = None,
+    extra: list[str] | None = None,
 ) -> Supervised:
     """A real qubot process; `prefix` runs it under another command (`ip netns exec NS`)."""
-    args = ["qubot", "--id", qubot, "--start", start, "--rate", f"{rate:g}", "--seed", str(seed), *mesh]
+    args = ["qubot", "--id", qubot, "--start", start, "--rate", f"{rate:g}", "--seed", str(seed), *(extra or []), *mesh]
     return procs.start(*args, name=qubot, prefix=prefix)
 
 

@@ -46,7 +46,10 @@ def test_killed_mainframe_restarts_on_its_ledger_losing_and_repeating_nothing(
     heard, subs = observe(session)
     db, first, second = tmp_path / "fleet.db", tmp_path / "run1.mcap", tmp_path / "run2.mcap"
     qubots = [
-        start_qubot(procs, q, start, router.mesh_args, rate=8, seed=i) for i, (q, start) in enumerate(QUBOTS.items())
+        # traffic off: the qubots must finish tasks while no mainframe runs, and a qubot on the
+        # traffic schedule does not move without it (test_traffic_fleet kills a mainframe with it on)
+        start_qubot(procs, q, start, router.mesh_args, rate=8, seed=i, extra=["--traffic", "off"])
+        for i, (q, start) in enumerate(QUBOTS.items())
     ]
     mf = start_mainframe(procs, db, router.mesh_args, record=first)
     mf.wait_for("mainframe ready", timeout=60)
