@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -56,6 +57,7 @@ class TrafficDesk:
         self._started = time.monotonic_ns()
         self._next_directives = 0.0
         self._next_save = 0.0
+        self._ask_ns: deque[int] = deque(maxlen=4096)  # the latest asks' service times
         for row in ledger.load_traffic():
             self._restored.setdefault(row.world, []).append(_view(row))
             self._where[row.qubot] = row.world
@@ -142,12 +144,14 @@ class TrafficDesk:
         body = req.body
         if body is None:
             raise rpc.RequestError("empty", "the traffic query carries no TrafficRequest")
+        t0 = time.perf_counter_ns()
         with self._lock:
             floor = self._floor(body.world)
             if floor is None:
                 raise rpc.RequestError("unknown-map", f"no traffic schedule for map {body.world!r}")
             self._where[body.qubot] = body.world or ""
             answer = floor.ask(ask_from_wire(body), time.monotonic_ns())
+            self._ask_ns.append(time.perf_counter_ns() - t0)
         return answer_to_wire(answer)
 
     def on_table(self, req: rpc.Request[Any]) -> t.TrafficTable:
@@ -210,8 +214,14 @@ class TrafficDesk:
         return total
 
     def summary(self) -> dict[str, int]:
+        """The counters, and how long the last asks took under the lock (decode to answer)."""
         with self._lock:
-            return self._counts()
+            out = self._counts()
+            if self._ask_ns:
+                times = sorted(self._ask_ns)
+                out["ask_us_p50"] = times[len(times) // 2] // 1000
+                out["ask_us_p99"] = times[min(len(times) - 1, len(times) * 99 // 100)] // 1000
+            return out
 
 
 def _view(row: t.TrafficHolder) -> HolderView:
