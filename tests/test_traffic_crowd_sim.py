@@ -1,6 +1,6 @@
 """The traffic rules hold on a crowded floor whatever the order, the losses and the deaths.
 
-Real runtimes, robots and executors (robot.floor), one schedule, a seeded random tick
+Real runtimes, robots and executors (robot.crowd), one schedule, a seeded random tick
 order, lost replies, lost, delayed and reordered state reports, and a qubot that stops
 forever halfway. Checked at every single physical move, not only at the end: no qubot
 enters a cell another stands on (so no shared cell and no swap), every qubot's cell is
@@ -13,19 +13,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qubot_fleet.robot.floor import Floor, Losses
+from qubot_fleet.robot.crowd import Crowd, Losses
 from qubot_fleet.robot.traffic import classical_solver
 from qubot_fleet.world.grid import load_world
 
 BUDGET = 6  # Durr-Hoyer queries per decision: noisier choices, the same traffic rules, 10x faster
 
 
-def run_floor(seed: int, n: int, ticks: int, losses: Losses, stop_at: int | None) -> Floor:
+def run_floor(seed: int, n: int, ticks: int, losses: Losses, stop_at: int | None) -> Crowd:
     world = load_world("rooms_with_corridor")
     free = world.free_cells()
     rng = np.random.default_rng(seed)
     starts = [free[i] for i in rng.choice(len(free), n, replace=False)]
-    floor = Floor(
+    floor = Crowd(
         world,
         starts,
         seed=seed,

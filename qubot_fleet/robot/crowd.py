@@ -24,7 +24,7 @@ from qubot_fleet.traffic.protocol import Answer, Ask, Report
 from qubot_fleet.traffic.schedule import TrafficSchedule
 from qubot_fleet.world.grid import Cell, World
 
-__all__ = ["Floor", "FloorQubot", "Losses"]
+__all__ = ["Crowd", "CrowdQubot", "Losses"]
 
 TICK_NS = 100_000_000  # qubots tick at 10 Hz
 
@@ -39,7 +39,7 @@ class Losses:
 
 
 @dataclass
-class FloorQubot:
+class CrowdQubot:
     qubot_id: str
     robot: Qubot
     runtime: QubotRuntime
@@ -48,7 +48,7 @@ class FloorQubot:
     events: list[EventOut] = field(default_factory=list)
 
 
-class Floor:
+class Crowd:
     """A schedule and its qubots, ticked in a seeded random order; `now` is simulated."""
 
     def __init__(
@@ -70,7 +70,7 @@ class Floor:
         self.entries: list[tuple[int, str, Cell, Cell]] = []  # (tick, qubot, from, to): every physical move
         self.tick_no = 0
         self.violations: list[tuple[int, str, str, Cell]] = []  # (tick, mover, occupant, cell)
-        self.qubots: list[FloorQubot] = []
+        self.qubots: list[CrowdQubot] = []
         for i, start in enumerate(starts):
             qid = f"q{i + 1:02d}"
             robot = Qubot(world, start, seed=seed * 1000 + i, decision_budget=decision_budget)
@@ -78,7 +78,7 @@ class Floor:
             robot.traffic = client
             if solver_for is not None:
                 client.solver = solver_for(robot)  # type: ignore[assignment]
-            fq = FloorQubot(qid, robot, QubotRuntime(qid, robot), client)
+            fq = CrowdQubot(qid, robot, QubotRuntime(qid, robot), client)
             robot.on_move = self._mover(fq)
             self.qubots.append(fq)
             self.schedule.report(client.report(robot.cell, "idle", None, False), self.now)
@@ -90,7 +90,7 @@ class Floor:
 
         return send
 
-    def _mover(self, fq: FloorQubot) -> Callable[[Cell], None]:
+    def _mover(self, fq: CrowdQubot) -> Callable[[Cell], None]:
         last = {"cell": fq.robot.cell}
 
         def moved(cell: Cell) -> None:
@@ -129,7 +129,7 @@ class Floor:
         for rep in due:
             self.schedule.report(rep, self.now)
 
-    def _report(self, fq: FloorQubot) -> None:
+    def _report(self, fq: CrowdQubot) -> None:
         snap = fq.runtime.snapshot()
         view = fq.client.state_view()
         rep = Report(
