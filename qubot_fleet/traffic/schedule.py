@@ -138,6 +138,7 @@ class TrafficSchedule:
         self._groups: dict[int, _Group] = {}
         self._next_group = 1
         self._awaiting: set[str] = set()
+        self._static_cache: dict[str, tuple[Cell, ...]] | None = None  # stopped qubots' cells
         self._recover_until = 0
         self.dirty = False  # rows changed since the node last saved them
         self.counts: dict[str, int] = {
@@ -169,6 +170,7 @@ class TrafficSchedule:
             self._index(h, set())
         self._awaiting = alive
         self._recover_until = now + self.recovery_ns
+        self._static_cache = None
 
     def ready(self, now: int) -> bool:
         return not self._awaiting or now >= self._recover_until
@@ -199,6 +201,8 @@ class TrafficSchedule:
             h.granted = {c: r for c, r in h.granted.items() if (c in claim or r >= rep.report) and c != rep.cell}
             h.cell, h.report = rep.cell, rep.report
             self._index(h, old)
+        if (h.status == "offline") != (rep.status == "offline") or not h.alive:
+            self._static_cache = None
         h.status, h.moving, h.goal, h.alive, h.confirmed = rep.status, rep.moving, rep.goal, True, True
         if h.directive is not None and h.cell == h.directive.cell:
             self._drop_directive(h)
@@ -212,6 +216,7 @@ class TrafficSchedule:
         if h is None:
             return
         h.alive = alive
+        self._static_cache = None
         if not alive:
             h.wait, h.moving = None, False
             self._drop_directive(h)
@@ -227,6 +232,7 @@ class TrafficSchedule:
         self._index_remove(h)
         self._drop_directive(h)
         del self._holders[qubot]
+        self._static_cache = None
         self.counts["cleared"] += 1
         self.dirty = True
         return None
@@ -401,8 +407,9 @@ class TrafficSchedule:
     def _expire(self, now: int) -> None:
         for g in [g for g in self._groups.values() if g.until_ns < now]:
             del self._groups[g.group]
-        for h in self._holders.values():
-            if h.directive is not None and h.directive.until_ns < now:
+        for qubot in [q for q in self._reserved.values()]:
+            h = self._holders.get(qubot)
+            if h is not None and h.directive is not None and h.directive.until_ns < now:
                 self._drop_directive(h)
 
     def _drop_directive(self, h: _Holder) -> None:
@@ -442,7 +449,10 @@ class TrafficSchedule:
         return (h for h in self._holders.values() if self._status(h) in STOPPED)
 
     def _static(self, me: _Holder) -> tuple[Cell, ...]:
-        cells = sorted({c for h in self._stopped() if h is not me for c in h.cells()})
+        """Cells of stopped qubots (never `me`'s own), cached until a holder stops or starts."""
+        if self._static_cache is None:
+            self._static_cache = {h.qubot: tuple(sorted(h.cells())) for h in self._stopped()}
+        cells = sorted({c for q, held in self._static_cache.items() if q != me.qubot for c in held})
         return tuple(cells[:MAX_STATIC])
 
     def _view(self, h: _Holder) -> HolderView:
