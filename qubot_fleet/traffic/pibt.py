@@ -62,9 +62,10 @@ class PIBTPlanner:
 
         def pibt(a: int, parent: int | None) -> bool:
             goal = goals[a]
-            assert goal is not None
-            h = floor.distances(goal)
             here = positions[a]
+            if goal is None:  # a stopped agent: decided before anyone, so never asked
+                return False
+            h = floor.distances(goal)
             order = sorted(
                 floor.options(here),
                 key=lambda c: (h.get(c, UNREACHABLE), c in now and c != here, self._rng.random()),

@@ -66,7 +66,7 @@ class WindowedPlanner:
             self._first = failed | self._first
             if attempt + 1 >= self.attempts:
                 stay |= failed  # from here on, the agents that keep failing wait out the window
-        raise AssertionError("unreachable: once every mover stays, a round cannot fail")
+        raise RuntimeError("unreachable: once every mover stays, a round cannot fail")
 
     def _round(
         self,
@@ -89,7 +89,8 @@ class WindowedPlanner:
         failed: set[int] = set()
         for i in order:
             goal = goals[i]
-            assert goal is not None
+            if goal is None:  # stopped agents are not in the order
+                continue
             path = space_time_astar(floor, positions[i], goal, table, window=self.window)
             if path is None:
                 failed.add(i)
