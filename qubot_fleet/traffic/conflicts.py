@@ -113,9 +113,8 @@ def find_conflicts(paths: Sequence[Sequence[Cell]]) -> ConflictCount:
     if any(len(p) == 0 for p in paths):
         raise ValueError("every path needs at least its start cell")
     horizon = max((len(p) for p in paths), default=0)
-    total = step_conflicts([], [], 0)
     starts = [p[0] for p in paths]
-    total = total + step_conflicts(starts, starts, 0)  # only vertex conflicts at t = 0
+    total = step_conflicts(starts, starts, 0)  # no one moved: only vertex conflicts at t = 0
     for t in range(1, horizon):
         total = total + step_conflicts([position(p, t - 1) for p in paths], [position(p, t) for p in paths], t)
     return total

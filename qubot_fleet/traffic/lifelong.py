@@ -6,15 +6,15 @@ cells, and agent i's k-th goal (a cell drawn from the floor by a generator seede
 cut off by stopped agents is skipped (the agent takes its (k+1)-th), which depends only
 on the previous goal, so every planner sees the same goals in the same order per agent. Stopped agents (a dead
 qubot) never get a task and never move. The fixed batch of the makespan: one goal per
-agent, all distinct (a second seeded draw), run until all stand on them at once.
+agent, all distinct (a second seeded draw), run until each has arrived on its own.
 
 A tick is 0.1 s (the qubots run at 10 Hz). The figures, per run:
 
 * throughput: goals reached per moving agent per minute;
 * wait: agent-ticks spent not moving while not on the goal, as a share of all moving
   agents' ticks, and per goal reached (in seconds);
-* makespan: ticks until every agent of the batch is on its goal (None: not within the
-  limit);
+* makespan: ticks until every agent of the batch has arrived on its goal (None: not
+  within the limit);
 * conflicts: vertex, swap and following counts (traffic.conflicts) over every tick;
 * planning time per tick, mean and 99th percentile, read from the clock the caller
   hands in (this module has none of its own).
@@ -164,17 +164,22 @@ def run_lifelong(floor: Floor, planner: StepPlanner, stream: TaskStream, ticks: 
 
 
 def run_batch(floor: Floor, planner: StepPlanner, stream: TaskStream, limit: int) -> BatchRun:
+    """Ticks until every agent has arrived on its batch goal (a task completes on
+    arrival, as a navigate task does; an agent that has arrived keeps its goal, so it
+    stays there unless its planner moves it aside and back)."""
     positions = list(stream.starts())
     goals = list(stream.batch_goals())
+    waiting = {i for i, g in enumerate(goals) if g is not None and positions[i] != g}
     total = ConflictCount()
     for tick in range(limit + 1):
-        if all(g is None or p == g for p, g in zip(positions, goals)):
+        if not waiting:
             return BatchRun(tick, limit, total)
         if tick == limit:
             break
         nxt = checked_step(floor, planner, positions, goals)
         total = total + step_conflicts(positions, nxt, keep=False)
         positions = nxt
+        waiting = {i for i in waiting if positions[i] != goals[i]}
     return BatchRun(None, limit, total)
 
 

@@ -8,14 +8,19 @@ Between replans the agents follow the plan; an agent that reaches its goal insid
 window holds it until the next replan picks up its new goal (RHCR plans a sequence of
 goals instead; one goal per agent keeps the stream identical for every planner).
 
-Priorities: the agents planned first are those whose last plan failed, then the
-longest remaining trip, ties by index. When some agent finds no path in the window
-(a higher one's path runs over its cell), the failed agents go first and the round is
-tried again, up to ``attempts`` times; after that, agents that still fail wait out the
-window in place (their cells reserved before anyone plans) and the others are planned
-again, until a round succeeds. It always does: with every agent staying, nobody moves
-and the agents stand on distinct cells. ``fallbacks`` counts the rounds that needed
-stayers; the stayers go first at the next replan.
+Priorities: the agent that has waited longest for its goal goes first (ticks since
+each last stood on its goal or got a new one, as PIBT's), then the longest remaining
+trip, ties by index. The waiting time keeps the order stable from one replan to the
+next: with the trip length alone, two agents meeting head-on in a one-cell aisle take
+turns to win and swing back and forth for ever. When some agent finds no path in the
+window (one planned before it runs over its cell while it cannot see the agents
+planned after it), the round is tried again with the failed agents planned early:
+first right after the top agent (so the one that waited longest still moves, and the
+agents in its way plan their escape knowing its path), then before everyone, up to
+``attempts`` rounds; after that, agents that still fail wait out the window in place
+(their cells reserved before anyone plans) and the others are planned again, until a
+round succeeds. It always does: with every agent staying, nobody moves and the agents
+stand on distinct cells. ``fallbacks`` counts the rounds that needed stayers.
 """
 
 from __future__ import annotations
@@ -40,9 +45,11 @@ class WindowedPlanner:
         self.fallbacks = 0
         self._plan: list[list[Cell]] = []
         self._age = 0
-        self._first: set[int] = set()
+        self._since: list[int] = []  # ticks since each agent last stood on its goal or got a new one
+        self._goals: list[Cell | None] = []
 
     def step(self, positions: Sequence[Cell], goals: Sequence[Cell | None]) -> list[Cell]:
+        self._count(positions, goals)
         fresh = len(self._plan) == len(positions) and all(p[0] == c for p, c in zip(self._plan, positions))
         if not fresh or self._age >= self.replan:
             self._plan, self._age = self._plan_window(positions, goals), 0
@@ -51,21 +58,34 @@ class WindowedPlanner:
         self._plan = [p[1:] if len(p) > 1 else p for p in self._plan]
         return nxt
 
+    def _count(self, positions: Sequence[Cell], goals: Sequence[Cell | None]) -> None:
+        if len(self._since) != len(positions):
+            self._since, self._goals = [0] * len(positions), [None] * len(positions)
+        for i, (cell, goal) in enumerate(zip(positions, goals)):
+            fresh = goal != self._goals[i] or cell == goal
+            self._since[i] = 0 if fresh else self._since[i] + 1
+        self._goals = list(goals)
+
     def _plan_window(self, positions: Sequence[Cell], goals: Sequence[Cell | None]) -> list[list[Cell]]:
         floor = self.floor.around_stopped(positions, goals)
         movers = [i for i, g in enumerate(goals) if g is not None]
         trip = {i: floor.distance(positions[i], goals[i]) for i in movers}  # type: ignore[arg-type]
+        base = sorted(movers, key=lambda i: (-self._since[i], -trip[i], i))
+        failed: list[int] = []  # every agent that failed in this replan, in the order it first did
         stay: set[int] = set()
         for attempt in range(self.attempts + len(movers)):
-            order = sorted(movers, key=lambda i: (i not in self._first, -trip[i], i))
-            plans, failed = self._round(floor, positions, goals, [i for i in order if i not in stay], stay)
-            if not failed:
-                self._first = set()
+            if attempt == 0:
+                order = base
+            else:  # the failed agents plan early: right after the top agent, then before it too
+                head = [] if attempt > 1 or not base or base[0] in failed else [base[0]]
+                order = [*head, *failed, *(i for i in base if i not in failed and i not in head)]
+            plans, lost = self._round(floor, positions, goals, [i for i in order if i not in stay], stay)
+            if not lost:
                 self.fallbacks += bool(stay)
                 return plans
-            self._first = failed | self._first
+            failed += sorted(lost - set(failed))
             if attempt + 1 >= self.attempts:
-                stay |= failed  # from here on, the agents that keep failing wait out the window
+                stay |= lost  # from here on, the agents that keep failing wait out the window
         raise RuntimeError("unreachable: once every mover stays, a round cannot fail")
 
     def _round(
