@@ -14,12 +14,14 @@ def test_bench_traffic_json_has_a_row_per_planner() -> None:
     r = run_cli("bench", "traffic", "--qubots", "6", "--seconds", "5", "--stopped", "1", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert [row["planner"] for row in out["rows"]] == ["independent", "rhcr", "pibt"]
+    assert [row["planner"] for row in out["rows"]] == ["independent", "rhcr", "rhcr-gap", "pibt"]
     assert out["stopped"] == [0] and out["qubots"] == 6
     for row in out["rows"]:
         assert row["ticks"] == 50
         if row["planner"] != "independent":
             assert row["vertex"] == 0 and row["swap"] == 0
+        if row["planner"] == "rhcr-gap":
+            assert row["following"] == 0
 
 
 def test_bench_traffic_table() -> None:

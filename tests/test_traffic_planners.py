@@ -146,10 +146,27 @@ def test_independent_agents_break_the_rules() -> None:
     assert out.paths is not None and instance.conflicts(out.paths).classic > 0
 
 
-@pytest.mark.parametrize("name", ["pibt", "rhcr"])
+@pytest.mark.parametrize("name", ["pibt", "rhcr", "rhcr-gap"])
 def test_lifelong_planners_never_collide_and_route_round_a_stopped_agent(name: str) -> None:
     floor = Floor(random_map(12, 12, 0.15, 5))
     stream = TaskStream(floor, 12, seed=3, stopped=frozenset({0, 1}))
     run = run_lifelong(floor, STEP_PLANNERS[name](floor, 3), stream, 150, clock=lambda: 0.0)
     assert run.conflicts.vertex == 0 and run.conflicts.swap == 0
     assert run.goals_reached > 0  # the others kept working around the stopped ones
+    if name == "rhcr-gap":
+        assert run.conflicts.following == 0  # the fleet's rule: no one enters a cell as its holder leaves
+    else:
+        assert run.conflicts.following > 0  # classic planners do follow: the check above can fail
+
+
+@pytest.mark.parametrize("name", ["rhcr", "pibt"])
+def test_a_warehouse_batch_finishes_despite_head_on_meetings(name: str) -> None:
+    """16 agents in one-cell aisles: two meeting head-on must not swing back and forth
+    for ever (RHCR once did, ordering them by trip length alone)."""
+    from qubot_fleet.traffic.lifelong import run_batch
+    from qubot_fleet.world.grid import load_world
+
+    floor = Floor(load_world("warehouse"))
+    batch = run_batch(floor, STEP_PLANNERS[name](floor, 0), TaskStream(floor, 16, seed=0), 300)
+    assert batch.makespan is not None
+    assert batch.conflicts.classic == 0

@@ -14,15 +14,22 @@ from qubot_fleet.traffic.windowed import WindowedPlanner
 
 __all__ = ["PLANNER_HELP", "STEP_PLANNERS", "make_planner"]
 
+
+def _rhcr_gap(floor: Floor, seed: int) -> StepPlanner:
+    return WindowedPlanner(floor, seed, following=False)
+
+
 STEP_PLANNERS: dict[str, PlannerFactory] = {
     "independent": IndependentPlanner,
     "rhcr": WindowedPlanner,
+    "rhcr-gap": _rhcr_gap,
     "pibt": PIBTPlanner,
 }
 
 PLANNER_HELP = {
     "independent": "each agent on its own shortest path, no traffic rules (the throughput ceiling)",
     "rhcr": "windowed prioritized planning (RHCR: plan 10 ticks ahead, replan every 5)",
+    "rhcr-gap": "RHCR without following: a one-tick gap between a cell's holders, the fleet's rule",
     "pibt": "priority inheritance with backtracking (Okumura 2019)",
 }
 

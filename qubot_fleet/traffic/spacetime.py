@@ -29,14 +29,29 @@ __all__ = ["Reservations", "space_time_astar"]
 
 
 class Reservations:
-    """Cells and moves taken at given ticks, and cells held for good from a tick on."""
+    """Cells and moves taken at given ticks, and cells held for good from a tick on.
 
-    def __init__(self) -> None:
+    With ``gap`` a reserved path also takes each of its cells one tick before and one
+    after the agent is there: no one enters a cell in the tick its holder leaves it (no
+    following, the fleet's rule; it rules out swaps too). Then the cells the agents
+    stand on when planning starts (``stand``) are theirs for that tick and the next, so
+    an agent planned early cannot enter the cell of one planned later as it leaves.
+    """
+
+    def __init__(self, *, gap: bool = False) -> None:
+        self.gap = gap
         self._vertex: set[tuple[Cell, int]] = set()
         self._edge: set[tuple[Cell, Cell, int]] = set()
         self._held: dict[Cell, int] = {}
         self._last: dict[Cell, int] = {}  # the last tick each cell is reserved at
+        self._standing: dict[Cell, int] = {}  # cell -> the agent on it at tick t0
+        self._t0 = 0
         self.horizon = 0
+
+    def stand(self, cell: Cell, t0: int, agent: int) -> None:
+        """``agent`` is on ``cell`` at t0 (every stand of one table has the same t0)."""
+        self._standing[cell] = agent
+        self._t0 = t0
 
     def block(self, cell: Cell, t: int) -> None:
         """No one (else) may be in ``cell`` at t."""
@@ -59,18 +74,26 @@ class Reservations:
         with ``hold``, its last cell from its last tick on."""
         for k, cell in enumerate(path):
             self.block(cell, start + k)
+            if self.gap:
+                self.block(cell, start + k + 1)
+                if k:
+                    self.block(cell, start + k - 1)
             if k:
                 self.block_move(cell, path[k - 1], start + k)  # the reverse move would be a swap
         if hold and path:
             self.hold(path[-1], start + len(path) - 1)
 
-    def free(self, cell: Cell, t: int) -> bool:
+    def free(self, cell: Cell, t: int, agent: int | None = None) -> bool:
         held = self._held.get(cell)
-        return (held is None or t < held) and (cell, t) not in self._vertex
+        if (held is not None and t >= held) or (cell, t) in self._vertex:
+            return False
+        if self._standing and t <= self._t0 + self.gap:
+            return self._standing.get(cell, agent) == agent
+        return True
 
-    def can_move(self, a: Cell, b: Cell, t: int) -> bool:
+    def can_move(self, a: Cell, b: Cell, t: int, agent: int | None = None) -> bool:
         """The move a -> b arriving at t is not reserved against (b free at t, no swap)."""
-        return self.free(b, t) and (a, b, t) not in self._edge
+        return self.free(b, t, agent) and (a, b, t) not in self._edge
 
     def stay_ok(self, cell: Cell, t: int) -> bool:
         """Staying in ``cell`` from t on is never in anyone's way."""
@@ -89,15 +112,17 @@ def space_time_astar(
     start_time: int = 0,
     window: int | None = None,
     max_expansions: int = 200_000,
+    agent: int | None = None,
 ) -> list[Cell] | None:
     """A cheapest path from ``start`` at ``start_time`` to ``goal`` that the table allows
     (entry k is the cell at start_time + k), or None if none exists (or the search ran
     out of ``max_expansions``). Without a window the path ends on the goal at a tick
-    from which staying there is allowed forever."""
+    from which staying there is allowed forever. ``agent`` names the searcher for the
+    table's ``stand`` entries (its own cell is not in its way)."""
     h = floor.distances(goal)
     if start not in h:
         return None
-    if not table.free(start, start_time):
+    if not table.free(start, start_time, agent):
         return None
     end = None if window is None else start_time + window
     # past the table's last tick, states with t >= fold are one per cell (a window bounds t itself)
@@ -125,7 +150,7 @@ def space_time_astar(
         for nxt in floor.options(cell):
             if end is not None and nt > end:
                 continue
-            if not table.can_move(cell, nxt, nt):
+            if not table.can_move(cell, nxt, nt, agent):
                 continue
             ng = g + (0 if nxt == cell == goal else 1)
             nkey = (nxt, nt if nt < fold else fold)

@@ -21,6 +21,10 @@ agents in its way plan their escape knowing its path), then before everyone, up 
 (their cells reserved before anyone plans) and the others are planned again, until a
 round succeeds. It always does: with every agent staying, nobody moves and the agents
 stand on distinct cells. ``fallbacks`` counts the rounds that needed stayers.
+
+With ``following=False`` the reservations keep a one-tick gap between holders of a
+cell (``Reservations(gap=True)``): no agent enters a cell in the tick another leaves
+it, the fleet's rule, so the planner is a yardstick that plays by the fleet's rules.
 """
 
 from __future__ import annotations
@@ -35,13 +39,23 @@ __all__ = ["WindowedPlanner"]
 
 
 class WindowedPlanner:
-    def __init__(self, floor: Floor, seed: int = 0, *, window: int = 10, replan: int = 5, attempts: int = 3) -> None:
+    def __init__(
+        self,
+        floor: Floor,
+        seed: int = 0,
+        *,
+        window: int = 10,
+        replan: int = 5,
+        attempts: int = 3,
+        following: bool = True,
+    ) -> None:
         if not 1 <= replan <= window:
             raise ValueError(f"need 1 <= replan <= window, got replan={replan}, window={window}")
         self.floor = floor
         self.window = window
         self.replan = replan
         self.attempts = attempts
+        self.following = following
         self.fallbacks = 0
         self._plan: list[list[Cell]] = []
         self._age = 0
@@ -98,12 +112,15 @@ class WindowedPlanner:
     ) -> tuple[list[list[Cell]], set[int]]:
         """One planning round: stopped and staying agents reserve their cells for the
         window, then each agent of ``order`` plans around those before it."""
-        table = Reservations()
+        table = Reservations(gap=not self.following)
         plans: list[list[Cell]] = [[c] for c in positions]
         for i, g in enumerate(goals):
             if g is None:
                 table.hold(positions[i], 0)
-            elif i in stay:
+                continue
+            if not self.following:
+                table.stand(positions[i], 0, i)
+            if i in stay:
                 plans[i] = [positions[i]] * (self.window + 1)
                 table.reserve_path(plans[i], hold=False)
         failed: set[int] = set()
@@ -111,7 +128,7 @@ class WindowedPlanner:
             goal = goals[i]
             if goal is None:  # stopped agents are not in the order
                 continue
-            path = space_time_astar(floor, positions[i], goal, table, window=self.window)
+            path = space_time_astar(floor, positions[i], goal, table, window=self.window, agent=i)
             if path is None:
                 failed.add(i)
                 continue

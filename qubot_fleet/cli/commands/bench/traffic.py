@@ -9,7 +9,9 @@ import json
 from qubot_fleet.cli import CliError
 
 COMMAND = ("bench", "traffic")
-HELP = "lifelong MAPF: throughput, waits, makespan, conflicts of independent, RHCR and PIBT on one task stream"
+HELP = (
+    "lifelong MAPF: throughput, waits, makespan, conflicts of independent, RHCR (with and without following) and PIBT"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
