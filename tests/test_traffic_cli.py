@@ -58,6 +58,14 @@ def test_mapf_oneshot_quick_json() -> None:
         assert 0.0 <= s["success_lo"] <= s["solved"] / s["n"] <= s["success_hi"] <= 1.0
 
 
+def test_mapf_oneshot_runs_any_step_planner() -> None:
+    args = ["--agents", "3", "--sizes", "8", "--instances", "3", "--planners", "rhcr-gap", "independent", "--json"]
+    r = run_cli("experiment", "mapf-oneshot", *args)
+    assert r.returncode == 0, r.stderr
+    rows = {s["planner"]: s for s in json.loads(r.stdout)["summaries"]}
+    assert set(rows) == {"cbs", "rhcr-gap", "independent"}
+
+
 def test_mapf_oneshot_table_and_plot(tmp_path: Path) -> None:
     pytest.importorskip("matplotlib")
     png = tmp_path / "o.png"
@@ -71,7 +79,15 @@ def test_mapf_oneshot_table_and_plot(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    "args", [["--agents", "9"], ["--sizes", "2"], ["--instances", "0"], ["--obstacles", "0.9"], ["--preset", "huge"]]
+    "args",
+    [
+        ["--agents", "9"],
+        ["--sizes", "2"],
+        ["--instances", "0"],
+        ["--obstacles", "0.9"],
+        ["--preset", "huge"],
+        ["--planners", "nope"],
+    ],
 )
 def test_mapf_oneshot_bad_arguments_exit_2(args: list[str]) -> None:
     r = run_cli("experiment", "mapf-oneshot", *args)

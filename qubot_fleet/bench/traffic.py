@@ -10,6 +10,7 @@ same table as the yardsticks they are measured against.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
@@ -101,5 +102,6 @@ def as_json(world: World, stream: TaskStream, seconds: float, metrics: Sequence[
         "seconds": seconds,
         "tick_s": TICK_S,
         "seed": stream.seed,
+        "loadavg": list(os.getloadavg()),
         "rows": [asdict(m) for m in metrics],
     }

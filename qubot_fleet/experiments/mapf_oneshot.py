@@ -37,6 +37,7 @@ __all__ = [
     "OneShotConfig",
     "Summary",
     "Trial",
+    "known_planners",
     "make_instance",
     "plot",
     "run_study",
@@ -78,6 +79,11 @@ class Trial:
         if self.cost is None or self.optimal is None or self.status != "solved":
             return None
         return self.cost / self.optimal if self.optimal else 1.0
+
+
+def known_planners() -> tuple[str, ...]:
+    """What the study can run: one-shot prioritized planning and every step planner."""
+    return ("prioritized", *STEP_PLANNERS)
 
 
 def make_instance(size: int, agents: int, seed: int, obstacles: float) -> Instance:

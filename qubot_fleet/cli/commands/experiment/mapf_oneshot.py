@@ -21,6 +21,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--seed", type=int, default=0, help="seed of every instance (default 0)")
     add("--obstacles", type=float, default=None, help="blocked share of each map, [0, 0.4] (default 0.2)")
     add("--cbs-nodes", type=int, default=None, help="CBS's node budget per instance (default 2000)")
+    add(
+        "--planners",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help="prioritized and/or step planners run to completion (default: prioritized pibt rhcr)",
+    )
     add("--preset", choices=["quick"], default=None, help="quick: 2 and 4 agents on 8x8, 4 instances each")
     add("--by-size", action="store_true", help="one row per map size too, not only pooled")
     add("--json", action="store_true", help="print the summaries and every trial as one JSON object")
@@ -42,9 +49,12 @@ def run(args: argparse.Namespace) -> int:
         "instances": args.instances,
         "obstacles": args.obstacles,
         "cbs_nodes": args.cbs_nodes,
+        "planners": tuple(args.planners) if args.planners else None,
     }
     config = replace(config, seed=args.seed, **{k: v for k, v in given.items() if v is not None})
+    known = study.known_planners()
     require(
+        (all(p in known for p in config.planners), f"--planners must be among {', '.join(known)}"),
         (all(1 <= k <= 8 for k in config.agents), f"--agents must be in 1..8, got {list(config.agents)}"),
         (all(4 <= n <= 32 for n in config.sizes), f"--sizes must be in 4..32, got {list(config.sizes)}"),
         (config.instances >= 1, f"--instances must be >= 1, got {config.instances}"),
