@@ -14,8 +14,10 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
+from qubot_fleet.bench.traffic_fleet import FleetTrafficRun, run_fleet_traffic
 from qubot_fleet.traffic.floor import Floor
 from qubot_fleet.traffic.lifelong import TICK_S, TaskStream, TrafficMetrics, measure
 from qubot_fleet.traffic.planners import STEP_PLANNERS
@@ -67,11 +69,54 @@ def run_reference(
     return out
 
 
-def run_fleet(stream: TaskStream, seconds: float) -> TrafficMetrics:
+def run_fleet(
+    stream: TaskStream,
+    seconds: float,
+    run_dir: Path,
+    *,
+    kill_at: float | None = None,
+    on_progress: Callable[[str], None] | None = None,
+) -> tuple[TrafficMetrics, FleetTrafficRun]:
     """The real fleet on the same stream: qubot processes on the mesh, the mainframe's
-    traffic schedule granting cells, the metrics read from the recording. Not built here
-    yet: the reference rows above are its yardsticks."""
-    raise NotImplementedError("the fleet run of bench traffic (qubot processes on the mesh) is not built yet")
+    traffic schedule granting cells, conflicts read from the recording (bench.traffic_fleet).
+    Planning time is the schedule's own service time per ask (the qubots decide on their
+    MQCUs in their own processes); waits are what the qubots' results report."""
+    world = stream.floor.world
+    run = run_fleet_traffic(
+        world.name,
+        stream.agents,
+        seconds,
+        stream.seed,
+        run_dir,
+        starts=stream.starts(),
+        next_goal=stream.next_goal,
+        stopped=stream.stopped,
+        batch_goals=stream.batch_goals(),
+        batch_limit_s=seconds,
+        kill_at=kill_at,
+        progress=on_progress,
+    )
+    moving = stream.agents - len(stream.stopped) - (1 if run.killed else 0)
+    goals = run.completed
+    waited = sum(run.waited_s)
+    ticks = ticks_for(seconds)
+    metrics = TrafficMetrics(
+        planner="fleet (processes)",
+        agents=stream.agents,
+        ticks=ticks,
+        goals_reached=goals,
+        throughput=run.throughput(moving),
+        wait_share=waited / (moving * seconds) if moving else 0.0,
+        wait_per_goal_s=waited / goals if goals else None,
+        makespan_ticks=None if run.makespan_s is None else ticks_for(run.makespan_s),
+        batch_limit=ticks,
+        vertex=run.vertex_conflicts,
+        swap=run.swaps,
+        following=run.following,
+        plan_ms_mean=run.schedule.get("ask_us_p50", 0) / 1000.0,
+        plan_ms_p99=run.schedule.get("ask_us_p99", 0) / 1000.0,
+    )
+    return metrics, run
 
 
 def _s(ticks: int | None) -> str:

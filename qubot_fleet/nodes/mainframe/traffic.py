@@ -168,7 +168,7 @@ class TrafficDesk:
                 if refusal is not None:
                     raise rpc.RequestError("not-cleared", refusal)
                 log.info("traffic: %s's cells cleared by an operator", target)
-            return t.TrafficTable(holders=self._rows(), counts=self._counts(), cleared=target)
+            return t.TrafficTable(holders=self._rows(), counts=self._counts_and_times(), cleared=target)
 
     # -- views ----------------------------------------------------------------------------
     def _rows(self) -> list[t.TrafficHolder]:
@@ -213,15 +213,18 @@ class TrafficDesk:
                 total[k] = total.get(k, 0) + v
         return total
 
+    def _counts_and_times(self) -> dict[str, int]:
+        """The counters, and how long the latest asks took under the lock (decoded to answered)."""
+        out = self._counts()
+        if self._ask_ns:
+            times = sorted(self._ask_ns)
+            out["ask_us_p50"] = times[len(times) // 2] // 1000
+            out["ask_us_p99"] = times[min(len(times) - 1, len(times) * 99 // 100)] // 1000
+        return out
+
     def summary(self) -> dict[str, int]:
-        """The counters, and how long the last asks took under the lock (decode to answer)."""
         with self._lock:
-            out = self._counts()
-            if self._ask_ns:
-                times = sorted(self._ask_ns)
-                out["ask_us_p50"] = times[len(times) // 2] // 1000
-                out["ask_us_p99"] = times[min(len(times) - 1, len(times) * 99 // 100)] // 1000
-            return out
+            return self._counts_and_times()
 
 
 def _view(row: t.TrafficHolder) -> HolderView:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from qubot_fleet.cli import CliError
 
@@ -30,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help="; ".join(f"{k}: {v}" for k, v in PLANNER_HELP.items()) + " (default: all)",
     )
+    add("--fleet", action="store_true", help="also the real fleet: qubot processes under the traffic schedule")
+    add("--kill-at", type=float, metavar="S", help="with --fleet: SIGKILL one qubot S seconds in")
+    add("--run-dir", default="runs/bench-traffic", help="with --fleet: logs, ledger, recording (default %(default)s)")
     add("--json", action="store_true", help="print the rows as one JSON object")
 
 
@@ -52,9 +56,15 @@ def run(args: argparse.Namespace) -> int:
         stream = bench.make_stream(floor_map, args.qubots, args.seed, args.stopped)
     except ValueError as exc:
         raise CliError(str(exc)) from None
-    with ui.progress(len(args.planners), "bench traffic") as bar:
+    with ui.progress(len(args.planners) + args.fleet, "bench traffic") as bar:
         metrics = bench.run_reference(stream, args.planners, args.seconds, on_progress=bar.show)
         bar.update(len(args.planners))
+        if args.fleet:
+            row, run = bench.run_fleet(
+                stream, args.seconds, Path(args.run_dir), kill_at=args.kill_at, on_progress=bar.show
+            )
+            metrics.append(row)
+            bar.show(f"fleet: recording {run.recording}, {run.unfinished} tasks unfinished, killed {run.killed}")
     if args.json:
         ui.line(json.dumps(bench.as_json(floor_map, stream, args.seconds, metrics)))
         return 0
