@@ -18,9 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from qubot_fleet.bench.traffic_fleet import FleetTrafficRun, run_fleet_traffic
+from qubot_fleet.experiments.planners import ALL_PLANNERS as STEP_PLANNERS
 from qubot_fleet.traffic.floor import Floor
 from qubot_fleet.traffic.lifelong import TICK_S, TaskStream, TrafficMetrics, measure
-from qubot_fleet.traffic.planners import STEP_PLANNERS
 from qubot_fleet.world.grid import World
 
 __all__ = ["HEADERS", "as_json", "make_stream", "row", "run_fleet", "run_reference", "ticks_for"]

@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from qubot_fleet.experiments.planners import ALL_PLANNERS as STEP_PLANNERS
 from qubot_fleet.experiments.stats import bootstrap_ci, wilson_interval
 from qubot_fleet.traffic.cbs import solve_cbs
 from qubot_fleet.traffic.floor import Floor
 from qubot_fleet.traffic.instance import Instance, Solution
-from qubot_fleet.traffic.planners import STEP_PLANNERS
 from qubot_fleet.traffic.prioritized import plan_prioritized
 from qubot_fleet.traffic.stepping import run_to_completion
 from qubot_fleet.world.mapf_maps import random_map

@@ -18,13 +18,13 @@ import numpy as np
 
 from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.runtime import EventOut, QubotRuntime
-from qubot_fleet.robot.traffic import TrafficClient
+from qubot_fleet.robot.traffic import TrafficClient, classical_solver
 from qubot_fleet.tasks.params import NavigateParams
 from qubot_fleet.traffic.protocol import Answer, Ask, Report
 from qubot_fleet.traffic.schedule import TrafficSchedule
 from qubot_fleet.world.grid import Cell, World
 
-__all__ = ["Crowd", "CrowdQubot", "Losses"]
+__all__ = ["Crowd", "CrowdPlanner", "CrowdQubot", "Losses"]
 
 TICK_NS = 100_000_000  # qubots tick at 10 Hz
 
@@ -165,3 +165,43 @@ class Crowd:
 
     def busy(self) -> list[str]:
         return [fq.qubot_id for fq in self.qubots if not fq.stopped and fq.runtime.snapshot().task_id is not None]
+
+
+class CrowdPlanner:
+    """The fleet's own rules as a step planner (traffic.stepping): a `Crowd` of real
+    runtimes under one schedule, ticked once per step, so the fleet sits in the same
+    tables as the reference planners. An agent whose goal changes while it is idle gets a
+    navigate task to it; an agent whose goal is None is stopped for good."""
+
+    def __init__(self, floor: object, seed: int, decision_budget: int | None = None) -> None:
+        self.world: World = floor.world  # type: ignore[attr-defined]
+        self.seed = seed
+        self.decision_budget = decision_budget
+        self.crowd: Crowd | None = None
+        self._given: list[Cell | None] = []
+        self._tasks = 0
+
+    def step(self, positions: Sequence[Cell], goals: Sequence[Cell | None]) -> list[Cell]:
+        if self.crowd is None:
+            self.crowd = Crowd(
+                self.world,
+                list(positions),
+                seed=self.seed,
+                solver_for=lambda robot: classical_solver(robot.world),
+                decision_budget=self.decision_budget,
+            )
+            self._given = [None] * len(positions)
+        crowd = self.crowd
+        for i, goal in enumerate(goals):
+            fq = crowd.qubots[i]
+            if goal is None:
+                if not fq.stopped:
+                    crowd.stop(i)
+                continue
+            idle = fq.runtime.snapshot().task_id is None
+            if idle and fq.robot.cell != goal and (goal != self._given[i] or idle):
+                crowd.assign(i, f"t{self._tasks:05d}", goal)
+                self._tasks += 1
+                self._given[i] = goal
+        crowd.tick()
+        return [fq.robot.cell for fq in crowd.qubots]

@@ -16,7 +16,7 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from qubot_fleet.traffic.planners import PLANNER_HELP
+    from qubot_fleet.experiments.planners import ALL_PLANNER_HELP as PLANNER_HELP
 
     add = parser.add_argument
     add("--map", default="random-32-32-10", help="shipped world or map file (default random-32-32-10)")
@@ -27,9 +27,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add(
         "--planners",
         nargs="+",
-        default=list(PLANNER_HELP),
+        default=[p for p in PLANNER_HELP if p != "fleet-rules"],
         metavar="NAME",
-        help="; ".join(f"{k}: {v}" for k, v in PLANNER_HELP.items()) + " (default: all)",
+        help="; ".join(f"{k}: {v}" for k, v in PLANNER_HELP.items())
+        + " (default: all but fleet-rules, which is slow in one process; --fleet runs the real fleet)",
     )
     add("--fleet", action="store_true", help="also the real fleet: qubot processes under the traffic schedule")
     add("--kill-at", type=float, metavar="S", help="with --fleet: SIGKILL one qubot S seconds in")
@@ -42,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from qubot_fleet.bench.measure import machine_line
     from qubot_fleet.cli import ui
     from qubot_fleet.cli.flags import require, world
-    from qubot_fleet.traffic.planners import STEP_PLANNERS
+    from qubot_fleet.experiments.planners import ALL_PLANNERS as STEP_PLANNERS
 
     unknown = [p for p in args.planners if p not in STEP_PLANNERS]
     require(
