@@ -29,6 +29,7 @@ __all__ = [
     "bbht_search",
     "durr_hoyer_budget",
     "durr_hoyer_minimum",
+    "grover_pays",
     "grover_search",
 ]
 
@@ -172,6 +173,13 @@ def durr_hoyer_budget(n_items: int) -> int:
     """ceil(22.5 sqrt(N) + 1.4 lg^2 N): enough queries for the minimum with p >= 1/2."""
     n = max(1, int(n_items))
     return int(math.ceil(22.5 * math.sqrt(n) + 1.4 * math.log2(n) ** 2)) if n > 1 else 1
+
+
+def grover_pays(n_items: int) -> bool:
+    """Whether Durr-Hoyer's budget over ``n_items`` values is at most a classical scan's
+    N - 1 comparisons: the one rule for searching quantumly or scanning (true from N = 741)."""
+    n = int(n_items)
+    return n > 1 and durr_hoyer_budget(n) <= n - 1
 
 
 class DurrHoyerRounds:

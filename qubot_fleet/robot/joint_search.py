@@ -1,0 +1,179 @@
+"""A group leader's choice of joint move: Durr-Hoyer on its MQCU where Grover pays, else a scan.
+
+Why here: the search is the paper's Sec. 3.2 planning (the best action is an
+unstructured minimum over action costs) with the group's 5^k joint moves as the
+actions (traffic.joint holds the table).  The rule that decides between the two
+methods is ``quantum.search.grover_pays``: Durr-Hoyer's budget ceil(22.5 sqrt N +
+1.4 lg^2 N) must not exceed the N - 1 comparisons of a classical scan, which first
+holds at N = 741, so k <= 4 (625 joint moves) scans and k >= 5 (3,125) searches.
+
+The quantum search runs Durr-Hoyer's rounds (``quantum.search.DurrHoyerRounds``, the
+same rules as the decision QCU's register) on an exact Grover path of the register's
+2^n states (dense up to 4096, the subspace path beyond: a register of 17 qubits for
+k = 7 is out of reach of gate-level trajectories), counting every oracle query
+(iterates + checks).  Noise is the leader's decision QCU's model (``qubot --noise``),
+applied to each round in the white-noise approximation (the one experiments.noise_table
+uses for Table 1): the round's circuit has n H gates, j iterates of one oracle gate and
+the 4n + 1 gates of the diffusion, and the controller's n CNOTs; each gate errs with
+the depolarizing probability p, and each register qubit decoheres during each gate time
+with probability 1 - exp(-gate_time / T2).  A round in which anything erred reads a
+uniformly random basis state (the maximally mixed state is what a depolarized register
+holds, and the later iterates leave it so); otherwise it reads the path's state.
+Counting the oracle as one gate is the case most favourable to Grover: the register's
+own compiled oracle (one multi-controlled Z per marked state, robot.decision.round_ops)
+has ~N gates per iterate.  The classical check T[x] < T[y] is exact, so noise never
+makes the leader pick a worse move than one it already holds: it spends the budget on
+useless rounds, and the minimum is found less often.
+
+Whether the chosen move is the true minimum is computed beside the search (a classical
+argmin), never used to choose it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from qubot_fleet.quantum.exact import make_path
+from qubot_fleet.quantum.noise import NoiseModel
+from qubot_fleet.quantum.search import DurrHoyerRounds, grover_pays
+from qubot_fleet.robot.decision import DecisionQCU
+from qubot_fleet.traffic.joint import JointSpace, execution_order
+from qubot_fleet.world.grid import Cell, World
+
+__all__ = ["METHODS", "JointChoice", "choose_joint_move", "joint_method", "round_survival"]
+
+METHODS = ("auto", "grover", "classical")
+
+
+@dataclass(frozen=True)
+class JointChoice:
+    """The leader's chosen joint move and what choosing it cost.
+
+    cells: each member's next cell, in the members' order.  valid: the move obeys the
+    traffic rules (a noisy search that found no valid move says so; never propose it).
+    order: the members that move, each after the holder of its target has left.
+    optimal: its cost is the minimum of the table (a check, never used to choose).
+    """
+
+    cells: tuple[Cell, ...]
+    index: int
+    cost: float
+    method: str
+    oracle_queries: int
+    classical_queries: int
+    optimal: bool
+    valid: bool
+    order: tuple[int, ...]
+    n_moves: int
+    rounds: int = 0
+    budget: int = 0
+    queries_to_last_improvement: int = 0  # what a leader that knew when to stop would pay
+    minima: int = 1  # joint moves tied at the least cost (checks beside the search)
+    valid_moves: int = 0
+
+
+def joint_method(n_moves: int, method: str = "auto") -> str:
+    """'grover' or 'classical' for a table of ``n_moves`` (``auto``: ``grover_pays``)."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method == "auto":
+        return "grover" if grover_pays(n_moves) else "classical"
+    return method
+
+
+def round_survival(noise: NoiseModel, n_qubits: int, iterations: int) -> float:
+    """P(no error in one round of ``iterations`` iterates): see the module doc."""
+    if noise.is_noiseless:
+        return 1.0
+    n = int(n_qubits)
+    gates = n + int(iterations) * (1 + 4 * n + 1) + n
+    log_keep = gates * math.log1p(-min(noise.depolarizing, 1.0 - 1e-300))
+    if math.isfinite(noise.t2):
+        log_keep -= gates * n * noise.gate_time / noise.t2
+    return math.exp(log_keep)
+
+
+def choose_joint_move(
+    decision: DecisionQCU,
+    world: World,
+    members: Sequence[tuple[Cell, Cell | None]],
+    occupied: Collection[Cell],
+    rng: np.random.Generator,
+    *,
+    deadlocked: bool,
+    method: str = "auto",
+    path: str = "auto",
+) -> JointChoice:
+    """The group's joint move of least cost, searched by ``method`` (see the module doc).
+
+    ``members``: (cell, goal or None) per member, the leader among them; ``occupied``:
+    cells held by qubots outside the group.  ``path``: the Grover simulator path
+    ('auto', 'dense', 'subspace').  Raises ValueError when no joint move is valid.
+    """
+    space = JointSpace.build(world, members, occupied, deadlocked=deadlocked)
+    if not space.valid.any():
+        raise ValueError("no joint move of this group obeys the traffic rules")
+    costs = space.costs
+    n = space.size
+    chosen = joint_method(n, method)
+    if chosen == "classical":
+        index, queries, rounds, budget, last = int(np.argmin(costs)), 0, 0, 0, 0
+    else:
+        index, queries, rounds, budget, last = _durr_hoyer(costs, decision, rng, path)
+    optimal = bool(costs[index] <= costs.min())
+    valid = bool(space.valid[index])
+    if chosen == "grover":
+        decision.oracle_queries += queries
+        decision.decisions += 1
+        decision.differed += 0 if optimal else 1
+    targets = space.target_cells(index)
+    return JointChoice(
+        cells=targets,
+        index=index,
+        cost=float(costs[index]),
+        method=chosen,
+        oracle_queries=queries,
+        classical_queries=n - 1,
+        optimal=optimal,
+        valid=valid,
+        order=execution_order(space.cells, targets) if valid else (),
+        n_moves=n,
+        rounds=rounds,
+        budget=budget,
+        queries_to_last_improvement=last,
+        minima=int(np.count_nonzero(costs <= costs.min())),
+        valid_moves=int(np.count_nonzero(space.valid)),
+    )
+
+
+def _durr_hoyer(
+    costs: np.ndarray, decision: DecisionQCU, rng: np.random.Generator, path_method: str
+) -> tuple[int, int, int, int, int]:
+    """(index, oracle queries, rounds, budget, queries to the last improvement): Durr-Hoyer's rounds on a Grover path, noisy."""
+    machine = DurrHoyerRounds(costs, max_queries=decision.max_queries)
+    machine.start(int(rng.integers(machine.n)))  # round 0: H and a measurement, a uniform index
+    n_qubits = max(1, (machine.n - 1).bit_length())
+    noise, noise_rng = decision.noise, decision.noise_rng
+    path = None
+    threshold = -1
+    while (rnd := machine.next_round(rng)) is not None:
+        if path is None or rnd.threshold != threshold:  # a new threshold: a new oracle
+            path, threshold = make_path(machine.n, rnd.marked, path_method), rnd.threshold
+        path.reset()
+        path.iterate(rnd.iterations)
+        if noise_rng.random() < round_survival(noise, n_qubits, rnd.iterations):
+            machine.record(path.measure(rng))
+        else:
+            machine.record(int(noise_rng.integers(path.dim)))
+    res = machine.result()
+    return (
+        int(res.index),
+        int(res.oracle_queries),
+        int(res.rounds),
+        int(res.budget),
+        int(res.queries_to_last_improvement),
+    )
