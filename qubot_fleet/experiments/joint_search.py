@@ -132,6 +132,7 @@ class JointRow:
     found_lo: float
     found_hi: float
     valid: int  # chosen moves that obey the traffic rules
+    excess_mean: float  # mean cost above the minimum of the legal moves chosen that were not the minimum
     minima_mean: float  # joint moves tied at the least cost
     valid_share: float  # share of the 5^k joint moves that are valid
     ms_mean: float  # wall time per decision (simulator, not a quantum speed-up)
@@ -147,6 +148,7 @@ class Crossover:
     k_lo: int | None  # from the intervals' lower ends (earliest plausible)
     k_hi: int | None  # from their upper ends (latest plausible)
     last_k: int | None  # from the queries to the last improvement
+    first_swept: int = 2  # a crossover here may lie below the sweep
 
 
 @dataclass(frozen=True)
@@ -169,6 +171,7 @@ def crossover(rows: Sequence[JointRow]) -> Crossover:
         _first(rows, lambda r: r.queries_lo),
         _first(rows, lambda r: r.queries_hi),
         _first(rows, lambda r: r.last_mean),
+        min(r.k for r in rows),
     )
 
 
@@ -195,6 +198,7 @@ def joint_search_experiment(
         for spec, model in models:
             for k in ks:
                 queries, last, found, valid, ms, minima, share = [], [], 0, 0, 0.0, 0.0, 0.0
+                excess: list[float] = []
                 for i in range(instances):
                     inst = make_instance(world, k, np.random.default_rng([seed, mi, k, i]))
                     rng = np.random.default_rng([seed, mi, k, i, 1])
@@ -208,6 +212,8 @@ def joint_search_experiment(
                     last.append(float(c.queries_to_last_improvement))
                     found += int(c.optimal)
                     valid += int(c.valid)
+                    if c.valid and not c.optimal:
+                        excess.append(c.cost - c.best_cost)
                     minima += c.minima / instances
                     share += c.valid_moves / c.n_moves / instances
                     done += 1
@@ -218,24 +224,25 @@ def joint_search_experiment(
                 n = BASE**k
                 rows.append(
                     JointRow(
-                        world.name,
-                        spec,
-                        k,
-                        n,
-                        joint_method(n),
-                        instances,
-                        mean,
-                        lo,
-                        hi,
-                        float(np.mean(last)),
-                        n - 1,
-                        found,
-                        flo,
-                        fhi,
-                        valid,
-                        minima,
-                        share,
-                        ms / instances,
+                        map=world.name,
+                        noise=spec,
+                        k=k,
+                        moves=n,
+                        auto=joint_method(n),
+                        decisions=instances,
+                        queries_mean=mean,
+                        queries_lo=lo,
+                        queries_hi=hi,
+                        last_mean=float(np.mean(last)),
+                        classical=n - 1,
+                        found=found,
+                        found_lo=flo,
+                        found_hi=fhi,
+                        valid=valid,
+                        excess_mean=float(np.mean(excess)) if excess else 0.0,
+                        minima_mean=minima,
+                        valid_share=share,
+                        ms_mean=ms / instances,
                     )
                 )
     groups: dict[tuple[str, str], list[JointRow]] = {}
@@ -259,8 +266,10 @@ def report_table(report: JointReport) -> tuple[list[str], list[list[str]]]:
         "q/c",
         "found min",
         "Wilson 95%",
+        "legal chosen",
+        "excess cost",
         "minima",
-        "valid",
+        "legal share",
         "ms",
     ]
     body = [
@@ -277,6 +286,8 @@ def report_table(report: JointReport) -> tuple[list[str], list[list[str]]]:
             f"{r.queries_mean / r.classical:.2f}",
             f"{r.found}/{r.decisions}",
             f"{r.found_lo:.3f}-{r.found_hi:.3f}",
+            f"{r.valid}/{r.decisions}",
+            f"{r.excess_mean:.2f}",
             f"{r.minima_mean:.1f}",
             f"{r.valid_share:.2f}",
             f"{r.ms_mean:.1f}",
@@ -287,12 +298,13 @@ def report_table(report: JointReport) -> tuple[list[str], list[list[str]]]:
 
 
 def crossover_lines(report: JointReport) -> list[str]:
-    def k(v: int | None) -> str:
-        return "none" if v is None else str(v)
+    def k(v: int | None, first: int) -> str:
+        return "none" if v is None else f"{v} or less" if v == first and first > 2 else str(v)
 
     return [
-        f"{c.map}, noise {c.noise}: crossover k = {k(c.k)} (interval {k(c.k_lo)}-{k(c.k_hi)}; "
-        f"to the last improvement: k = {k(c.last_k)}); the budget rule says k = "
+        f"{c.map}, noise {c.noise}: crossover k = {k(c.k, c.first_swept)} (interval {k(c.k_lo, c.first_swept)}"
+        f" to {k(c.k_hi, c.first_swept)}; to the last improvement: k = {k(c.last_k, c.first_swept)}); the budget rule "
+        "says k = "
         f"{next((j for j in range(2, MAX_MEMBERS + 1) if joint_method(BASE**j) == 'grover'), None)}"
         for c in report.crossovers
     ]

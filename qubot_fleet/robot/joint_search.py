@@ -72,7 +72,8 @@ class JointChoice:
     rounds: int = 0
     budget: int = 0
     queries_to_last_improvement: int = 0  # what a leader that knew when to stop would pay
-    minima: int = 1  # joint moves tied at the least cost (checks beside the search)
+    best_cost: float = 0.0  # the table's minimum (checks beside the search, never used to choose)
+    minima: int = 1  # joint moves tied at the least cost
     valid_moves: int = 0
 
 
@@ -145,6 +146,7 @@ def choose_joint_move(
         rounds=rounds,
         budget=budget,
         queries_to_last_improvement=last,
+        best_cost=float(costs.min()),
         minima=int(np.count_nonzero(costs <= costs.min())),
         valid_moves=int(np.count_nonzero(space.valid)),
     )
