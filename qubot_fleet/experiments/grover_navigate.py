@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from qubot_fleet.quantum.exact import DENSE_AUTO_MAX, register_size
-from qubot_fleet.quantum.search import durr_hoyer_budget
+from qubot_fleet.quantum.search import durr_hoyer_budget, grover_pays
 from qubot_fleet.robot.waypoints import WaypointPlanner, waypoint_route
 from qubot_fleet.world.grid import World
 from qubot_fleet.world.largemaps import generate_map
@@ -182,7 +182,7 @@ def decision_sweep(
 def budget_crossover(limit: int = 10**6) -> int:
     """The smallest N whose Durr-Hoyer budget is at most the N - 1 classical comparisons."""
     for n in range(2, limit):
-        if durr_hoyer_budget(n) <= n - 1:
+        if grover_pays(n):
             return n
     raise ValueError(f"no crossover below {limit}")
 
