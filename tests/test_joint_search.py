@@ -11,8 +11,9 @@ from qubot_fleet.experiments.joint_search import make_instance, open_grid
 from qubot_fleet.experiments.stats import wilson
 from qubot_fleet.quantum.noise import NOISELESS, NoiseModel, parse_noise
 from qubot_fleet.quantum.search import durr_hoyer_budget, grover_pays
-from qubot_fleet.robot.decision import DecisionQCU
-from qubot_fleet.robot.joint_search import choose_joint_move, joint_method, round_survival
+from qubot_fleet.robot.decision import DecisionQCU, round_ops
+from qubot_fleet.robot.decision_model import round_distribution
+from qubot_fleet.robot.joint_search import choose_joint_move, gate_survival, joint_method, round_survival
 from qubot_fleet.traffic.joint import JointSpace, execution_order
 from qubot_fleet.world.grid import World
 
@@ -93,6 +94,22 @@ def test_round_survival_is_the_product_over_the_rounds_gates() -> None:
     assert round_survival(model, n, j + 1) < round_survival(model, n, j)
     t2 = NoiseModel(t1=1e-5, t2=1e-5, gate_time=1e-8)
     assert math.isclose(round_survival(t2, 2, 0), math.exp(-4 * 2 * 1e-8 / 1e-5))
+
+
+def test_white_noise_rounds_are_conservative_against_the_exact_channel() -> None:
+    """The approximation (any error leaves a uniform reading) against the density matrix of
+    the same compiled round (robot.decision_model), gate for gate: it never overstates the
+    chance of reading a marked state, and is within 0.15 of it on 3 qubits (6 with the
+    actuator's: the density matrices of 4 qubits take minutes)."""
+    model = NoiseModel(depolarizing=0.03)
+    for n, marked in ((3, [5]), (3, [1, 6])):
+        dim, m = 1 << n, len(marked)
+        theta = math.asin(math.sqrt(m / dim))
+        for j in (1, 2, 4):
+            exact = float(round_distribution(n, marked, j, model)[marked].sum())
+            keep = gate_survival(model, n, len(round_ops(n, marked, j)) + n)
+            approx = keep * math.sin((2 * j + 1) * theta) ** 2 + (1 - keep) * m / dim
+            assert approx <= exact + 1e-9 and exact - approx < 0.15, (n, j, exact, approx)
 
 
 def test_a_group_with_no_legal_move_is_refused() -> None:

@@ -21,7 +21,9 @@ uniformly random basis state (the maximally mixed state is what a depolarized re
 holds, and the later iterates leave it so); otherwise it reads the path's state.
 Counting the oracle as one gate is the case most favourable to Grover: the register's
 own compiled oracle (one multi-controlled Z per marked state, robot.decision.round_ops)
-has ~N gates per iterate.  The classical check T[x] < T[y] is exact, so noise never
+has ~N gates per iterate.  Gate for gate the approximation is pessimistic (some Pauli
+errors leave the state as it was): on small registers it never overstates the exact
+density matrix's chance of a marked reading (tests/test_joint_search.py).  The classical check T[x] < T[y] is exact, so noise never
 makes the leader pick a worse move than one it already holds: it spends the budget on
 useless rounds, and the minimum is found less often.
 
@@ -44,7 +46,7 @@ from qubot_fleet.robot.decision import DecisionQCU
 from qubot_fleet.traffic.joint import JointSpace, execution_order
 from qubot_fleet.world.grid import Cell, World
 
-__all__ = ["METHODS", "JointChoice", "choose_joint_move", "joint_method", "round_survival"]
+__all__ = ["METHODS", "JointChoice", "choose_joint_move", "gate_survival", "joint_method", "round_survival"]
 
 METHODS = ("auto", "grover", "classical")
 
@@ -87,14 +89,18 @@ def joint_method(n_moves: int, method: str = "auto") -> str:
 
 
 def round_survival(noise: NoiseModel, n_qubits: int, iterations: int) -> float:
-    """P(no error in one round of ``iterations`` iterates): see the module doc."""
+    """P(no error in one round of ``iterations`` iterates, the oracle one gate): see the module doc."""
+    n = int(n_qubits)
+    return gate_survival(noise, n, n + int(iterations) * (1 + 4 * n + 1) + n)
+
+
+def gate_survival(noise: NoiseModel, n_qubits: int, gates: int) -> float:
+    """P(none of ``gates`` gates on an ``n_qubits`` register errs): (1 - p)^G exp(-G n t / T2)."""
     if noise.is_noiseless:
         return 1.0
-    n = int(n_qubits)
-    gates = n + int(iterations) * (1 + 4 * n + 1) + n
     log_keep = gates * math.log1p(-min(noise.depolarizing, 1.0 - 1e-300))
     if math.isfinite(noise.t2):
-        log_keep -= gates * n * noise.gate_time / noise.t2
+        log_keep -= gates * int(n_qubits) * noise.gate_time / noise.t2
     return math.exp(log_keep)
 
 
