@@ -40,6 +40,21 @@ def test_the_method_switches_where_the_budget_falls_below_a_scan() -> None:
     assert decide(5, 0, method="auto")[2].method == "grover"
 
 
+def test_a_lean_budget_is_spent_exactly_and_finds_the_minimum_less_often() -> None:
+    full = sum(decide(7, seed)[2].optimal for seed in range(20))
+    lean = []
+    for seed in range(20):
+        inst = make_instance(WORLD, 7, np.random.default_rng([1, 7, seed]))
+        qcu = DecisionQCU(4, np.random.default_rng([2, seed]), max_queries=8)  # its single-move budget: unused
+        c = choose_joint_move(
+            qcu, WORLD, inst.members, inst.occupied, np.random.default_rng([3, seed]), deadlocked=True,
+            method="grover", max_queries=60,
+        )  # fmt: skip
+        assert c.oracle_queries <= 60 and c.budget == 60
+        lean.append(c.optimal)
+    assert sum(lean) <= full - 10  # 60 queries for 78,125 moves: seeded, observed 1/20 against 20/20
+
+
 def test_a_classical_scan_takes_the_argmin_and_spends_no_oracle_query() -> None:
     inst, qcu, choice = decide(4, 1, method="classical")
     space = JointSpace.build(WORLD, inst.members, inst.occupied, deadlocked=True)

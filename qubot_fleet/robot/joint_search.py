@@ -114,12 +114,16 @@ def choose_joint_move(
     deadlocked: bool,
     method: str = "auto",
     path: str = "auto",
+    max_queries: int | None = None,
 ) -> JointChoice:
     """The group's joint move of least cost, searched by ``method`` (see the module doc).
 
     ``members``: (cell, goal or None) per member, the leader among them; ``occupied``:
     cells held by qubots outside the group.  ``path``: the Grover simulator path
-    ('auto', 'dense', 'subspace').  Raises ValueError when no joint move is valid.
+    ('auto', 'dense', 'subspace').  ``max_queries``: Durr-Hoyer's budget (None: its full
+    budget for 5^k values; the decision QCU's own ``max_queries`` is sized for its single
+    moves and is not used).  Raises ValueError for a group that breaks the rules (a member
+    on a wall or an occupied cell, two on one cell) or has no legal joint move.
     """
     space = JointSpace.build(world, members, occupied, deadlocked=deadlocked)
     if not space.valid.any():
@@ -130,7 +134,7 @@ def choose_joint_move(
     if chosen == "classical":
         index, queries, rounds, budget, last = int(np.argmin(costs)), 0, 0, 0, 0
     else:
-        index, queries, rounds, budget, last = _durr_hoyer(costs, decision, rng, path)
+        index, queries, rounds, budget, last = _durr_hoyer(costs, decision, rng, path, max_queries)
     optimal = bool(costs[index] <= costs.min())
     valid = bool(space.valid[index])
     if chosen == "grover":
@@ -159,10 +163,10 @@ def choose_joint_move(
 
 
 def _durr_hoyer(
-    costs: np.ndarray, decision: DecisionQCU, rng: np.random.Generator, path_method: str
+    costs: np.ndarray, decision: DecisionQCU, rng: np.random.Generator, path_method: str, max_queries: int | None
 ) -> tuple[int, int, int, int, int]:
     """(index, oracle queries, rounds, budget, queries to the last improvement): Durr-Hoyer's rounds on a Grover path, noisy."""
-    machine = DurrHoyerRounds(costs, max_queries=decision.max_queries)
+    machine = DurrHoyerRounds(costs, max_queries=max_queries)
     machine.start(int(rng.integers(machine.n)))  # round 0: H and a measurement, a uniform index
     n_qubits = max(1, (machine.n - 1).bit_length())
     noise, noise_rng = decision.noise, decision.noise_rng
