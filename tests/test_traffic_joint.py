@@ -22,6 +22,7 @@ from qubot_fleet.traffic.joint import (
     decode,
     encode,
     execution_order,
+    refusal,
 )
 from qubot_fleet.world.grid import DELTAS, World
 
@@ -215,6 +216,26 @@ def test_the_table_equals_a_brute_force_loop_on_small_groups() -> None:
         assert np.array_equal(space.costs, costs)
         assert space.costs.min() == costs.min()
         checked += 1
+
+
+def test_refusal_of_one_move_agrees_with_the_table() -> None:
+    """A schedule's check of one proposal says no exactly where the table says illegal."""
+    rng = np.random.default_rng(11)
+    checked = 0
+    while checked < 15:
+        case = random_case(rng, int(rng.integers(2, 4)))
+        if case is None:
+            continue
+        world, members, occupied, deadlocked = case
+        space = JointSpace.build(world, members, occupied, deadlocked=deadlocked)
+        for index in range(space.size):
+            reason = refusal(world, members, occupied, space.target_cells(index), deadlocked=deadlocked)
+            assert (reason is None) == bool(space.valid[index]), (members, index, reason)
+        checked += 1
+    assert "one move" in (
+        refusal(floor(), [((0, 0), None), ((2, 2), None)], [], [(0, 2), (2, 2)], deadlocked=False) or ""
+    )
+    assert "3 cells" in (refusal(floor(), [((0, 0), None), ((2, 2), None)], [], [(0, 0)] * 3, deadlocked=False) or "")
 
 
 def test_rotations_are_found_on_a_crowded_open_floor() -> None:

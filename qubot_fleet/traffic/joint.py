@@ -48,6 +48,7 @@ __all__ = [
     "decode",
     "encode",
     "execution_order",
+    "refusal",
 ]
 
 MOVES: tuple[str, ...] = (*ACTIONS, "wait")
@@ -251,3 +252,37 @@ def execution_order(cells: Sequence[Cell], targets: Sequence[Cell]) -> tuple[int
             order.append(i)
         pending = [i for i in pending if i not in ready]
     return tuple(order)
+
+
+def refusal(
+    world: World,
+    members: Sequence[tuple[Cell, Cell | None]],
+    occupied: Collection[Cell],
+    targets: Sequence[Cell],
+    *,
+    deadlocked: bool,
+) -> str | None:
+    """Why the schedule must refuse a proposed joint move (one line), or None when it is legal.
+
+    The same rules as ``JointSpace`` checked on one move, without the 5^k table: what a
+    schedule needs to check a leader's proposal against the cells as they are now.
+    """
+    cells = [(int(c[0]), int(c[1])) for c, _ in members]
+    there = [(int(r), int(c)) for r, c in targets]
+    if len(there) != len(cells):
+        return f"{len(there)} cells proposed for {len(cells)} members"
+    held = {(int(r), int(c)) for r, c in occupied}
+    for i, (a, b) in enumerate(zip(cells, there)):
+        if abs(a[0] - b[0]) + abs(a[1] - b[1]) > 1:
+            return f"member {i}: {list(b)} is not one move from {list(a)}"
+        if not world.is_free(b):
+            return f"member {i}: {list(b)} is blocked or off the grid"
+        if b != a and b in held:
+            return f"member {i}: {list(b)} is held by a qubot outside the group"
+    if deadlocked and there == cells:
+        return "every member waits: that is the deadlock"
+    try:
+        execution_order(cells, there)
+    except ValueError as exc:
+        return str(exc)
+    return None
