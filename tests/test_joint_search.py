@@ -78,6 +78,25 @@ def test_a_grover_choice_is_counted_on_the_decision_qcu_and_executable() -> None
         held.add(choice.cells[i])
 
 
+def test_the_register_path_runs_the_gates_on_a_register_sized_for_the_table() -> None:
+    """k = 2: 25 moves on 5 qubits, gate by gate (compiled oracle, controller, actuator)."""
+    for seed in range(4):
+        inst = make_instance(WORLD, 2, np.random.default_rng([1, 2, seed]))
+        qcu = DecisionQCU(4, np.random.default_rng([2, seed]))
+        c = choose_joint_move(
+            qcu, WORLD, inst.members, inst.occupied, np.random.default_rng(seed), deadlocked=True,
+            method="grover", path="register",
+        )  # fmt: skip
+        assert c.optimal and c.valid and c.oracle_queries == durr_hoyer_budget(25)
+        assert qcu.gates > c.oracle_queries and qcu.round_measurements >= c.rounds + 1  # round 0, redrawn past 24
+    inst = make_instance(WORLD, 4, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="qubits"):
+        choose_joint_move(
+            DecisionQCU(4, np.random.default_rng(0)), WORLD, inst.members, inst.occupied, np.random.default_rng(0),
+            deadlocked=True, method="grover", path="register",
+        )  # fmt: skip
+
+
 def test_grover_finds_the_true_minimum_over_seeds() -> None:
     """40 decisions on the dense path (k = 5) and 40 on the subspace path (k = 7), noise-free.
 

@@ -41,7 +41,8 @@ import numpy as np
 
 from qubot_fleet.quantum.exact import make_path
 from qubot_fleet.quantum.noise import NoiseModel
-from qubot_fleet.quantum.search import DurrHoyerRounds, grover_pays
+from qubot_fleet.quantum.search import DurrHoyerRounds, durr_hoyer_budget, grover_pays
+from qubot_fleet.robot.controller import Actuator, QuantumController
 from qubot_fleet.robot.decision import DecisionQCU
 from qubot_fleet.traffic.joint import JointSpace, execution_order
 from qubot_fleet.world.grid import Cell, World
@@ -49,6 +50,8 @@ from qubot_fleet.world.grid import Cell, World
 __all__ = ["METHODS", "JointChoice", "choose_joint_move", "gate_survival", "joint_method", "round_survival"]
 
 METHODS = ("auto", "grover", "classical")
+# gate-level rounds on 5^3 = 125 moves take ~2 s a decision noise-free, ~15 s with noise
+REGISTER_MAX_QUBITS = 7
 
 
 @dataclass(frozen=True)
@@ -73,7 +76,7 @@ class JointChoice:
     n_moves: int
     rounds: int = 0
     budget: int = 0
-    queries_to_last_improvement: int = 0  # what a leader that knew when to stop would pay
+    queries_to_last_improvement: int = 0  # what a leader that knew when to stop would pay (0: not on 'register')
     best_cost: float = 0.0  # the table's minimum (checks beside the search, never used to choose)
     minima: int = 1  # joint moves tied at the least cost
     valid_moves: int = 0
@@ -120,7 +123,9 @@ def choose_joint_move(
 
     ``members``: (cell, goal or None) per member, the leader among them; ``occupied``:
     cells held by qubots outside the group.  ``path``: the Grover simulator path
-    ('auto', 'dense', 'subspace').  ``max_queries``: Durr-Hoyer's budget (None: its full
+    ('auto', 'dense', 'subspace'), or 'register': the rounds gate by gate on a decision
+    register of ceil(log2 5^k) qubits with the leader's noise model and measurement stream,
+    its compiled oracle and trajectory noise (``DecisionQCU.decide``; k <= 3).  ``max_queries``: Durr-Hoyer's budget (None: its full
     budget for 5^k values; the decision QCU's own ``max_queries`` is sized for its single
     moves and is not used).  Raises ValueError for a group that breaks the rules (a member
     on a wall or an occupied cell, two on one cell) or has no legal joint move.
@@ -133,6 +138,8 @@ def choose_joint_move(
     chosen = joint_method(n, method)
     if chosen == "classical":
         index, queries, rounds, budget, last = int(np.argmin(costs)), 0, 0, 0, 0
+    elif path == "register":
+        index, queries, rounds, budget, last = _on_register(costs, decision, max_queries)
     else:
         index, queries, rounds, budget, last = _durr_hoyer(costs, decision, rng, path, max_queries)
     optimal = bool(costs[index] <= costs.min())
@@ -160,6 +167,20 @@ def choose_joint_move(
         minima=int(np.count_nonzero(costs <= costs.min())),
         valid_moves=int(np.count_nonzero(space.valid)),
     )
+
+
+def _on_register(costs: np.ndarray, decision: DecisionQCU, max_queries: int | None) -> tuple[int, int, int, int, int]:
+    """Durr-Hoyer gate by gate on a register sized for the table (module doc: the exact noise)."""
+    n_qubits = max(1, (costs.size - 1).bit_length())
+    if n_qubits > REGISTER_MAX_QUBITS:
+        raise ValueError(f"path 'register' simulates up to {REGISTER_MAX_QUBITS} qubits (k <= 3), not {n_qubits}")
+    register = DecisionQCU(costs.size, decision.rng, noise=decision.noise, max_queries=max_queries)
+    controller = QuantumController(register, Actuator(register.n_qubits, decision.rng))
+    d = register.decide(costs, controller)
+    decision.gates += d.gates
+    decision.round_measurements += d.measurements
+    budget = durr_hoyer_budget(costs.size) if max_queries is None else int(max_queries)
+    return d.action, d.oracle_queries, d.rounds, budget, 0
 
 
 def _durr_hoyer(
