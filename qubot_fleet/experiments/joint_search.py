@@ -32,16 +32,21 @@ from qubot_fleet.world.frontier import bfs_distances
 from qubot_fleet.world.grid import Cell, World, load_world
 
 __all__ = [
+    "DEFAULT_MAPS",
+    "DEFAULT_NOISE",
     "PRESETS",
     "Crossover",
     "Instance",
     "JointReport",
     "JointRow",
     "crossover",
+    "crossover_lines",
     "joint_search_experiment",
     "make_instance",
     "open_grid",
+    "report_table",
     "resolve_maps",
+    "sqrt_fit",
 ]
 
 # preset: (group sizes, instances per (map, noise, k))
