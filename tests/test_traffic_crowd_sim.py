@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from qubot_fleet.robot.crowd import Crowd, Losses
-from qubot_fleet.robot.traffic import classical_solver
+from qubot_fleet.robot.traffic import joint_solver
 from qubot_fleet.world.grid import load_world
 
 BUDGET = 6  # Durr-Hoyer queries per decision: noisier choices, the same traffic rules, 10x faster
@@ -30,7 +30,7 @@ def run_floor(seed: int, n: int, ticks: int, losses: Losses, stop_at: int | None
         starts,
         seed=seed,
         losses=losses,
-        solver_for=lambda robot: classical_solver(robot.world),
+        solver_for=lambda robot: joint_solver(robot),
         decision_budget=BUDGET,
     )
     tasks = 0

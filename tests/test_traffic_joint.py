@@ -15,6 +15,7 @@ import pytest
 
 from qubot_fleet.traffic.joint import (
     IDLE_MOVE_COST,
+    IN_THE_WAY,
     INVALID,
     UNREACHABLE,
     WAIT,
@@ -175,9 +176,11 @@ def brute_force(world: World, members, occupied, deadlocked: bool) -> tuple[np.n
             except ValueError:
                 ok = False
         cost = 0.0
+        ways = [(d, d.get(c, UNREACHABLE)) for (c, _), d in zip(members, dists) if d is not None]
         for (_cell, goal), t, d, a in zip(members, targets, dists, moves):
             if goal is None:
                 cost += 0.0 if a == WAIT else IDLE_MOVE_COST
+                cost += IN_THE_WAY if any(dj.get(t, UNREACHABLE) < here for dj, here in ways) else 0.0
             else:
                 cost += 1 + d.get(t, UNREACHABLE)
         valid.append(ok)

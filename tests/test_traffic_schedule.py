@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from qubot_fleet.traffic.joint import execution_order, refusal
 from qubot_fleet.traffic.protocol import Ask, Member, Problem, Proposal, Report
-from qubot_fleet.traffic.rules import check_joint_move, follow_order
 from qubot_fleet.traffic.schedule import SECOND, TrafficSchedule
 from qubot_fleet.world.grid import Cell, parse_map
 
@@ -168,18 +168,22 @@ def test_waiting_on_an_idle_qubot_forms_a_yield_group_after_a_while(world) -> No
     assert parked.cell == (0, 3)
 
 
-def test_joint_move_rules(world) -> None:  # type: ignore[no-untyped-def]
-    cells = [(0, 1), (0, 2)]
-    assert check_joint_move(world, cells, [(0, 2), (0, 1)], set()) is not None  # swap
-    assert check_joint_move(world, cells, [(0, 2), (0, 3)], set()) is None  # a follow
-    assert check_joint_move(world, cells, [(0, 2), (0, 3)], {(0, 3)}) is not None  # held outside
-    assert check_joint_move(world, cells, [(1, 1), (0, 2)], set()) is not None  # a wall
-    assert check_joint_move(world, cells, [(0, 1), (0, 2)], set(), deadlocked=True) is not None
-    assert check_joint_move(world, cells, [(0, 1), (0, 2)], set(), deadlocked=False) is None
-    assert check_joint_move(world, cells, [(0, 0), (0, 1)], set()) is None
-    assert follow_order(cells, [(0, 2), (0, 3)]) == [1, 0]  # the front one first
+def test_joint_move_rules_as_the_schedule_checks_them(world) -> None:  # type: ignore[no-untyped-def]
+    members = [((0, 1), (0, 5)), ((0, 2), (0, 0))]
+
+    def why(targets, occupied=(), deadlocked=False):  # type: ignore[no-untyped-def]
+        return refusal(world, members, set(occupied), targets, deadlocked=deadlocked)
+
+    assert why([(0, 2), (0, 1)]) is not None  # a swap
+    assert why([(0, 2), (0, 3)]) is None  # a follow: the front one first
+    assert why([(0, 2), (0, 3)], occupied={(0, 3)}) is not None  # held outside the group
+    assert why([(1, 1), (0, 2)]) is not None  # a wall
+    assert why([(0, 1), (0, 2)], deadlocked=True) is not None  # waiting together is the deadlock
+    assert why([(0, 1), (0, 2)]) is None
+    assert execution_order([(0, 1), (0, 2)], [(0, 2), (0, 3)]) == (1, 0)
     ring = [(0, 0), (0, 1), (1, 1), (1, 0)]
-    assert follow_order(ring, ring[1:] + ring[:1]) is None  # a rotation cannot be done
+    with pytest.raises(ValueError):
+        execution_order(ring, ring[1:] + ring[:1])  # a rotation cannot be done
 
 
 def test_a_problem_names_cells_held_near_the_group(world) -> None:  # type: ignore[no-untyped-def]

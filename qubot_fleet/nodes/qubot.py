@@ -43,7 +43,7 @@ from qubot_fleet.robot.runtime import EventOut, QubotRuntime
 from qubot_fleet.robot.sensors import SensorSample
 from qubot_fleet.robot.tasks.base import Incoming, Outgoing
 from qubot_fleet.robot.tasks.qkd.keys import keystore
-from qubot_fleet.robot.traffic import TrafficClient, classical_solver
+from qubot_fleet.robot.traffic import TrafficClient, joint_solver
 from qubot_fleet.traffic.protocol import Answer, Ask
 from qubot_fleet.world.grid import Cell, load_world
 
@@ -106,7 +106,7 @@ class QubotNode:
         self.traffic: TrafficClient | None = None
         if config.traffic:
             self.traffic = TrafficClient(config.qubot_id, self.boot_ns, self._ask_traffic, time.monotonic_ns)
-            self.traffic.solver = classical_solver(world)
+            self.traffic.solver = joint_solver(self.robot)
             self.robot.traffic = self.traffic
         self.robot.on_move = self._on_move
         if resumed is not None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.runtime import EventOut, QubotRuntime
-from qubot_fleet.robot.traffic import TrafficClient, classical_solver
+from qubot_fleet.robot.traffic import TrafficClient, joint_solver
 from qubot_fleet.tasks.params import NavigateParams
 from qubot_fleet.traffic.protocol import Answer, Ask, Report
 from qubot_fleet.traffic.schedule import TrafficSchedule
@@ -187,7 +187,7 @@ class CrowdPlanner:
                 self.world,
                 list(positions),
                 seed=self.seed,
-                solver_for=lambda robot: classical_solver(robot.world),
+                solver_for=lambda robot: joint_solver(robot),
                 decision_budget=self.decision_budget,
             )
             self._given = [None] * len(positions)

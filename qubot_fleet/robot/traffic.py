@@ -16,14 +16,17 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from qubot_fleet.traffic.protocol import STOPPED, Answer, Ask, Problem, Proposal, Report
-from qubot_fleet.traffic.rules import scan_joint_moves
 from qubot_fleet.world.grid import Cell, World
 
-__all__ = ["Patience", "TrafficClient", "TrafficView", "classical_solver", "distances_avoiding"]
+if TYPE_CHECKING:
+    from qubot_fleet.robot.mqcu import Qubot
+
+__all__ = ["Patience", "TrafficClient", "TrafficView", "distances_avoiding", "joint_solver"]
 
 Send = Callable[[Ask], Answer | None]
 Solver = Callable[[Problem], Proposal | None]
@@ -204,17 +207,26 @@ def distances_avoiding(world: World, goal: Cell, walls: Collection[Cell]) -> np.
     return dist
 
 
-def classical_solver(world: World) -> Solver:
-    """A leader that scans every joint move classically (the reference search)."""
+def joint_solver(robot: Qubot) -> Solver:
+    """A leader that searches its group's joint moves on its own decision QCU: Dürr–Høyer
+    where Grover pays, a classical scan below the crossover (robot.joint_search)."""
+    from qubot_fleet.robot.joint_search import choose_joint_move
 
     def solve(problem: Problem) -> Proposal | None:
-        cells = [m.cell for m in problem.members]
-        goals = [m.goal for m in problem.members]
-        occupied = set(problem.occupied)
-        dists = [distances_avoiding(world, g, occupied) if g is not None else None for g in goals]
-        best = scan_joint_moves(world, cells, goals, occupied, dists, deadlocked=problem.deadlocked)
-        if best is None:
+        members = [(m.cell, m.goal) for m in problem.members]
+        try:
+            choice = choose_joint_move(
+                robot.mqcu.decision,
+                robot.world,
+                members,
+                set(problem.occupied),
+                robot.task_rng,
+                deadlocked=problem.deadlocked,
+            )
+        except ValueError:  # no legal joint move: the group waits, and the schedule asks again
             return None
-        return Proposal(problem.group, tuple(best[0]), "classical", 0, 5 ** len(cells) - 1)
+        if not choice.valid:
+            return None
+        return Proposal(problem.group, choice.cells, choice.method, choice.oracle_queries, choice.classical_queries)
 
     return solve

@@ -21,7 +21,9 @@ A joint move is valid when (the fleet's traffic rules, docs/traffic.md):
 
 Cost: for a member with a goal, 1 + d_i(target), d_i the BFS distance to its goal on
 the map with ``occupied`` as walls (UNREACHABLE when the goal cannot be reached); an
-idle member (goal None) costs IDLE_MOVE_COST per move and nothing for waiting.  An
+idle member (goal None) costs IDLE_MOVE_COST per move and nothing for waiting, and
+IN_THE_WAY more wherever it ends on a cell closer to a goal member's goal than that
+member stands (so an idle qubot asked to yield steps out of the way, not along it).  An
 invalid joint move costs INVALID, larger than any sum of valid costs: Durr-Hoyer
 needs finite values.
 """
@@ -40,6 +42,7 @@ __all__ = [
     "BASE",
     "IDLE_MOVE_COST",
     "INVALID",
+    "IN_THE_WAY",
     "MAX_MEMBERS",
     "MOVES",
     "UNREACHABLE",
@@ -56,6 +59,7 @@ WAIT = len(ACTIONS)
 BASE = len(MOVES)
 MAX_MEMBERS = 7  # 5^7 = 78,125 joint moves (contract.traffic.MAX_GROUP)
 IDLE_MOVE_COST = 0.5
+IN_THE_WAY = 1.0  # an idle member ending on a cell closer to a goal member's goal than that member is
 # A member whose goal cannot be reached from its target: more than any route on a map of
 # up to 10^6 cells; INVALID exceeds MAX_MEMBERS such members, so no valid move reaches it.
 UNREACHABLE = 1e6
@@ -135,15 +139,18 @@ class JointSpace:
         steps = np.empty((k, BASE, 2), dtype=np.int64)
         ok = np.zeros((k, BASE), dtype=bool)
         cost = np.zeros((k, BASE))
-        for i, (cell, goal) in enumerate(zip(cells, goals)):
-            dist = None if goal is None else bfs_distances(free, [goal])
+        dists = [None if goal is None else bfs_distances(free, [goal]) for goal in goals]
+        ahead = [(d, float(d[c])) for d, c in zip(dists, cells) if d is not None]  # each goal member's way
+        for i, cell in enumerate(cells):
+            dist = dists[i]
             for a in range(BASE):
                 dr, dc = DELTAS[a] if a < WAIT else (0, 0)
                 t = (cell[0] + dr, cell[1] + dc)
                 steps[i, a] = t
                 ok[i, a] = a == WAIT or (0 <= t[0] < world.rows and 0 <= t[1] < world.cols and bool(free[t]))
                 if dist is None:
-                    cost[i, a] = 0.0 if a == WAIT else IDLE_MOVE_COST
+                    in_way = ok[i, a] and any(float(d[t]) < here_d for d, here_d in ahead)
+                    cost[i, a] = (0.0 if a == WAIT else IDLE_MOVE_COST) + (IN_THE_WAY if in_way else 0.0)
                 elif ok[i, a]:
                     d = float(dist[t])
                     cost[i, a] = 1.0 + (d if np.isfinite(d) else UNREACHABLE)

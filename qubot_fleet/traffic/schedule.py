@@ -34,6 +34,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field, replace
 
+from qubot_fleet.traffic.joint import refusal
 from qubot_fleet.traffic.protocol import (
     MAX_GROUP,
     STOPPED,
@@ -45,7 +46,6 @@ from qubot_fleet.traffic.protocol import (
     Proposal,
     Report,
 )
-from qubot_fleet.traffic.rules import check_joint_move
 from qubot_fleet.world.grid import Cell, World
 
 __all__ = ["HolderView", "TrafficSchedule"]
@@ -399,9 +399,8 @@ class TrafficSchedule:
         names = {m.qubot for m in group.members}
         occupied = {c for c, q in self._owner.items() if q not in names}
         occupied |= {c for c, q in self._reserved.items() if q not in names}
-        return check_joint_move(
-            self.world, [m.cell for m in group.members], list(p.cells), occupied, deadlocked=group.deadlocked
-        )
+        members = [(m.cell, m.goal) for m in group.members]
+        return refusal(self.world, members, occupied, list(p.cells), deadlocked=group.deadlocked)
 
     # -- bookkeeping ----------------------------------------------------------------------
     def _expire(self, now: int) -> None:
