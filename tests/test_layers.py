@@ -23,7 +23,20 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "qubot_fleet"
 
 _ALL = frozenset(
-    {"world", "quantum", "learning", "tasks", "traffic", "robot", "contract", "mesh", "recording", "nodes", "ops"}
+    {
+        "world",
+        "quantum",
+        "learning",
+        "tasks",
+        "traffic",
+        "robot",
+        "contract",
+        "mesh",
+        "ros2",
+        "recording",
+        "nodes",
+        "ops",
+    }
     | {"experiments", "bench", "cli"}
 )
 
@@ -52,15 +65,21 @@ LAYERS: dict[str, frozenset[str]] = {
     "contract": frozenset({"tasks"}),
     # zenoh sessions and query/reply, speaking the contract's codec.
     "mesh": frozenset({"contract"}),
+    # ROS 2's view of the contract's messages (rmw_zenoh's graph, CDR by rosbags): pure,
+    # below the recording (rosbag2 export) and the nodes (the ROS 2 bridge).
+    "ros2": frozenset({"contract"}),
     # MCAP of the contract's messages, written and read offline; draws the world's map.
-    "recording": frozenset({"contract", "world", "traffic"}),
+    "recording": frozenset({"contract", "world", "traffic", "ros2"}),
     # The processes compose every layer below them. Not ops (ops starts nodes as
     # subprocesses by module name, never the other way) and nothing above.
-    "nodes": frozenset({"world", "quantum", "learning", "tasks", "traffic", "robot", "contract", "mesh", "recording"}),
+    "nodes": frozenset(
+        {"world", "quantum", "learning", "tasks", "traffic", "robot", "contract", "mesh", "ros2", "recording"}
+    ),
     # The supervisor, fleet plans, manifests, security configs and certs: it starts nodes
     # by module name (no import), reads world maps, checks ids with the contract, and the
     # lab asks the mesh.
-    "ops": frozenset({"contract", "mesh", "world", "quantum"}),  # quantum: a launch checks --noise before start
+    # quantum: a launch checks --noise before start; ros2: and --ros2
+    "ops": frozenset({"contract", "mesh", "world", "quantum", "ros2"}),
     # Studies may run anything a user could, but are not driven by the benches or the CLI.
     "experiments": _ALL - {"cli", "bench"},
     # Benchmarks measure every layer, experiments included; only the CLI sits above them.
@@ -70,7 +89,7 @@ LAYERS: dict[str, frozenset[str]] = {
 }
 
 # Packages whose code is pure computation or data: none of it may open a zenoh session.
-NO_ZENOH = frozenset({"quantum", "world", "learning", "traffic", "robot", "contract", "recording"})
+NO_ZENOH = frozenset({"quantum", "world", "learning", "traffic", "robot", "contract", "ros2", "recording"})
 
 _ROOT_MODULES = {"qubot_fleet": frozenset(), "qubot_fleet.__main__": frozenset({"cli"})}
 

@@ -3,7 +3,7 @@
 
 Absence is simulated, not real (the packages are installed here): the command runs as a
 subprocess whose PYTHONPATH starts with a shim folder holding `matplotlib/__init__.py` and
-`cryptography/__init__.py` that raise ImportError, so `import matplotlib` fails as it would
+`cryptography/__init__.py` (and `rosbags`) that raise ImportError, so `import matplotlib` fails as it would
 on an install without the `plot` extra, while everything else imports as usual."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 
-BLOCKED = ("matplotlib", "cryptography")
+BLOCKED = ("matplotlib", "cryptography", "rosbags")
 
 
 def without(tmp_path: Path, *args: str) -> tuple[subprocess.CompletedProcess[str], float]:
@@ -42,6 +42,8 @@ def without(tmp_path: Path, *args: str) -> tuple[subprocess.CompletedProcess[str
         (["bench", "recorder", "--plot", "r.png"], "'qubot-fleet[plot]'"),
         (["bench", "fleet", "--plot", "f.png"], "'qubot-fleet[plot]'"),
         (["deploy", "certs", "--out", "certs", "--qubots", "q01"], "'qubot-fleet[deploy]'"),
+        (["qubot", "--id", "q01", "--ros2"], "'qubot-fleet[ros2]'"),
+        (["launch", "--ros2", "--port", "0", "--run-dir", "run"], "'qubot-fleet[ros2]'"),
     ],
 )
 def test_a_missing_optional_package_is_one_line_before_any_work(tmp_path: Path, args: list[str], needle: str) -> None:

@@ -139,3 +139,19 @@ def cell(text: str) -> tuple[int, int]:
     if r < 0 or c < 0:
         raise argparse.ArgumentTypeError(f"cells are 0-based and non-negative, got {text!r}")
     return (r, c)
+
+
+def checked_ros2(args: argparse.Namespace) -> int | None:
+    """The ROS 2 domain of `--ros2` (None when off), checked before anything starts:
+    a bad domain or a missing `rosbags` is one line."""
+    from qubot_fleet.cli import CliError
+    from qubot_fleet.ros2.flags import ros2_domain
+    from qubot_fleet.ros2.messages import missing
+
+    try:
+        domain = ros2_domain(args)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    if domain is not None and (reason := missing()) is not None:
+        raise CliError(f"--ros2: {reason}")
+    return domain

@@ -33,6 +33,7 @@ from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
 from qubot_fleet.nodes.qkd_files import KeyDump, load_preshared
 from qubot_fleet.nodes.qubot_outbox import FinalOutbox
 from qubot_fleet.nodes.qubot_state import StateEncoder
+from qubot_fleet.nodes.ros2_bridge import open_ros2
 from qubot_fleet.quantum.noise import NOISELESS, NoiseModel
 from qubot_fleet.robot.decision import make_backend
 from qubot_fleet.robot.mqcu import Qubot, planted_field
@@ -63,6 +64,7 @@ class QubotConfig:
     noise: NoiseModel = NOISELESS  # per-QCU noise (quantum.noise); the bus's pairs keep `depolarizing`
     backend: str = "numpy"  # where decision rounds run (robot.decision.BACKENDS)
     qkd_secret: str | None = None  # the deployment's pre-shared QKD secrets (nodes.qkd_files)
+    ros2_domain: int | None = None  # also publish to ROS 2 (nodes.ros2_bridge) on this domain; None: off
 
 
 class QubotNode:
@@ -101,6 +103,7 @@ class QubotNode:
         self._outbox: FinalOutbox | None = None  # final events until acknowledged (run() opens it)
         self._states = StateEncoder(config.qubot_id, self.robot.world.name, self.runtime.kinds)
         self._state_pub: Any = None  # the state key's publisher while run() has a session
+        self.ros2: Any = None  # nodes.ros2_bridge.QubotRos2 while run() has a session and --ros2 is on
 
     # -- query handlers (QueryServer worker threads) -----------------------------------------
     def handle_bid(self, req: Request[m.TaskRecord]) -> m.Bid:
@@ -230,6 +233,8 @@ class QubotNode:
                 task_id=task_id,
             ),
         )
+        if self.ros2 is not None:
+            self.ros2.on_sample(s)
         self.reading_seq += 1
 
     def _publish_outgoing(self, session: Any, o: Outgoing) -> None:
@@ -271,6 +276,8 @@ class QubotNode:
             self._state_pub.put(payload, encoding=ENCODING)
         else:
             session.put(self.keys.qubot_state(self.config.qubot_id), payload, encoding=ENCODING)
+        if self.ros2 is not None:
+            self.ros2.on_tick(self.state_seq, snap, status or snap.status, self.rejections.snapshot())
         self.state_seq += 1
 
     def tick(self, session: Any) -> None:
@@ -335,6 +342,7 @@ class QubotNode:
             ]
             sub = session.declare_subscriber(self.keys.qcomm_to(cfg.qubot_id), self.on_qcomm)
             self._outbox = FinalOutbox(session, self.keys)
+            self.ros2 = open_ros2(session, cfg.fleet, cfg.qubot_id, cfg.ros2_domain, self.robot.world.name)
             log.info(
                 "qubot %s at cell %s on %s, %g Hz, seed %d (%s)",
                 cfg.qubot_id,
@@ -364,6 +372,8 @@ class QubotNode:
                 for server in servers:
                     server.close()
                 sub.undeclare()
+                if self.ros2 is not None:
+                    self.ros2.close()
                 token.undeclare()
         log.info(
             "qubot %s stopped on %s after %d ticks; rejected %s; tasks %s",

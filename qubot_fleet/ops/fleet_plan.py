@@ -38,6 +38,7 @@ class FleetPlan:
     # the fleet's pre-shared QKD secrets (contract.qkd_secrets), given to every qubot; the
     # launch/demo write a fresh one into the run folder (ops.local_fleet.plan_from_args)
     qkd_secret: Path | None = None
+    ros2_domain: int | None = None  # `--ros2 --ros2-domain N` for the mainframe and every qubot; None: off
 
 
 def has_command(module: str) -> bool:
@@ -80,6 +81,8 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
         mainframe += ["--record", str(plan.record), "--map", plan.world]
     if plan.foxglove is not None:
         mainframe += ["--foxglove", plan.foxglove]
+    ros2 = [] if plan.ros2_domain is None else ["--ros2", "--ros2-domain", str(plan.ros2_domain)]
+    mainframe += ros2
     specs.append(ProcessSpec("mainframe", mainframe + plan.extra_mainframe, ready="mainframe ready", critical=True))
     if plan.qnet and has_command("qnet"):
         specs.append(qnet_spec(plan.fleet, plan.qnet_args, plan.endpoint))
@@ -113,5 +116,6 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
             args += ["--noise", plan.noise]
         if plan.qkd_secret is not None:
             args += ["--qkd-secret", str(plan.qkd_secret)]
+        args += ros2
         specs.append(ProcessSpec(qid, args, ready=f"qubot {qid} ready"))
     return specs

@@ -69,6 +69,9 @@ def add_fleet_arguments(parser: argparse.ArgumentParser, qubots: int = 4) -> Non
     parser.add_argument(
         "--noise", default=None, metavar="SPEC", help="per-QCU noise of every qubot, e.g. depolarizing=0.01,t1=50e-6"
     )
+    from qubot_fleet.ros2.flags import add_ros2_arguments
+
+    add_ros2_arguments(parser, "every qubot (pose, readings, diagnostics) and the mainframe's map and fleet")
 
 
 def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpec], Path]:
@@ -105,6 +108,15 @@ def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpe
             noise = parse_noise(args.noise).spec()
         except ValueError as exc:
             raise PlanError(str(exc)) from None
+    from qubot_fleet.ros2.flags import ros2_domain
+    from qubot_fleet.ros2.messages import missing
+
+    try:
+        domain = ros2_domain(args)
+    except ValueError as exc:
+        raise PlanError(str(exc)) from None
+    if domain is not None and (reason := missing()) is not None:
+        raise PlanError(f"--ros2: {reason}")
     if args.rate <= 0 or args.rate > 1000:
         raise PlanError(f"--rate must be in (0, 1000] Hz, not {args.rate:g}")
     run_dir = Path(args.run_dir or Path("runs") / time.strftime("%Y%m%d-%H%M%S"))
@@ -125,6 +137,7 @@ def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpe
         site_seed=args.site_seed,
         qnet_args=qnet_args,
         noise="" if noise == "none" else noise,
+        ros2_domain=domain,
     )
     plan.foxglove, note = foxglove_address(args.foxglove)
     if note:

@@ -12,6 +12,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.flags import address, duration, size
     from qubot_fleet.mesh.session import add_mesh_arguments
     from qubot_fleet.nodes.mainframe.books import AUCTIONS
+    from qubot_fleet.ros2.flags import add_ros2_arguments
 
     add = parser.add_argument
     add("--fleet", default="default", help="fleet name (default: default)")
@@ -36,6 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--progress-deadline", type=float, default=15.0, metavar="S", help=silent)
     ack = "wait for each Ack this long before retrying (default: 1)"
     add("--assign-timeout", type=float, default=1.0, metavar="S", help=ack)
+    add_ros2_arguments(parser, "the map (latched) and a marker per qubot")
     add_mesh_arguments(parser)
 
 
@@ -43,7 +45,7 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
     """Check the flags and turn them into MainframeOptions; CliError names what was wrong."""
     from pathlib import Path
 
-    from qubot_fleet.cli.flags import checked_id, output_folders, require, world
+    from qubot_fleet.cli.flags import checked_id, checked_ros2, output_folders, require, world
     from qubot_fleet.nodes.mainframe.books import AUCTIONS
     from qubot_fleet.nodes.mainframe.dispatcher import DispatcherConfig
     from qubot_fleet.nodes.mainframe.node import MainframeOptions
@@ -74,6 +76,7 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
             batch_max=AUCTIONS[args.auction],
         ),
         assign_timeout_s=args.assign_timeout,
+        ros2_domain=checked_ros2(args),
     )
 
 

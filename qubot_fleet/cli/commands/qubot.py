@@ -13,6 +13,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.flags import cell
     from qubot_fleet.mesh.session import add_mesh_arguments
     from qubot_fleet.robot.decision import BACKENDS
+    from qubot_fleet.ros2.flags import add_ros2_arguments
     from qubot_fleet.tasks.params import ID_PATTERN
 
     add = parser.add_argument
@@ -44,12 +45,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="pre-shared secrets for each peer's first qkd (default: $QUBOT_FLEET_QKD_SECRET)",
     )
+    add_ros2_arguments(parser, "its pose, readings and diagnostics")
     add_mesh_arguments(parser, mode_note="; `launch` runs its qubots as clients of its router")
 
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError
-    from qubot_fleet.cli.flags import checked_id, require
+    from qubot_fleet.cli.flags import checked_id, checked_ros2, require
     from qubot_fleet.mesh.session import options_from_args
     from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
     from qubot_fleet.nodes.qkd_files import SECRET_ENV
@@ -72,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(str(exc)) from None
     if args.backend == "qiskit" and (reason := qiskit_available()) is not None:
         raise CliError(f"--backend qiskit: {reason}")
+    domain = checked_ros2(args)
     config = QubotConfig(
         qubot_id=args.id,
         fleet=args.fleet,
@@ -85,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         noise=noise,
         backend=args.backend,
         qkd_secret=args.qkd_secret or os.environ.get(SECRET_ENV) or None,
+        ros2_domain=domain,
     )
     try:
         node = QubotNode(config)

@@ -73,9 +73,16 @@ def run_mainframe(opts: MainframeOptions, mesh: Any, stop: Any, ready: Callable[
 def _serve(session: Any, opts: MainframeOptions, recorder: Any, stop: Any, ready: Callable[[], None] | None) -> int:
     """The node on an open session, with the recorder's subscriber and the live view;
     returns how many acknowledged records the ledger still could not keep."""
-    subscriber = live = None
+    subscriber = live = ros2 = None
     node = Mainframe(session, opts, recorder)
     try:
+        if opts.ros2_domain is not None:
+            from qubot_fleet.nodes.ros2_bridge import FleetRos2
+
+            try:
+                ros2 = FleetRos2(session, opts.fleet, opts.ros2_domain, opts.world)
+            except Exception as exc:  # the ROS 2 view is a view: it never costs the fleet
+                log.error("ROS 2 view not started: %s", exc)
         if recorder is not None:
             from qubot_fleet.nodes.recorder import RecordingSubscriber
 
@@ -100,6 +107,8 @@ def _serve(session: Any, opts: MainframeOptions, recorder: Any, stop: Any, ready
         node.run(stop, announce)
         log.info("mainframe stopping on %s", getattr(stop, "signal_name", None) or "request")
     finally:
+        if ros2 is not None:
+            ros2.close()
         if live is not None:
             live.close()
         node.close()
