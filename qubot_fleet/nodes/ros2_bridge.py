@@ -31,8 +31,6 @@ log = logging.getLogger("qubot_fleet.ros2")
 
 __all__ = ["FleetRos2", "QubotRos2", "RosNode", "open_ros2"]
 
-DIAGNOSTICS_PERIOD_NS = 1_000_000_000  # /diagnostics at 1 Hz, the ROS convention
-
 
 class _Publisher:
     def __init__(self, session: Any, entity: Entity) -> None:
@@ -131,7 +129,7 @@ class QubotRos2:
     def on_state(self, state: m.QubotState) -> None:
         try:
             self._pose.put(rm.encode(rm.pose_stamped(state)))
-            due = self._last_diag_ns is None or state.stamp_ns - self._last_diag_ns >= DIAGNOSTICS_PERIOD_NS
+            due = self._last_diag_ns is None or state.stamp_ns - self._last_diag_ns >= rm.DIAGNOSTICS_PERIOD_NS
             if due or state.status == "offline":
                 self._diagnostics.put(rm.encode(rm.diagnostics(state, self.fleet)))
                 self._last_diag_ns = state.stamp_ns
@@ -173,7 +171,7 @@ class FleetRos2:
     mainframe's and never calls zenoh inside a zenoh callback.
     """
 
-    PERIOD_S = 0.5
+    PERIOD_S = rm.MARKERS_PERIOD_NS / 1e9
 
     def __init__(self, session: Any, fleet: str, domain: int, world: Any) -> None:
         topics = rm.FleetTopics.of(fleet)

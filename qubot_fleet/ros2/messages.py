@@ -27,8 +27,10 @@ from qubot_fleet.ros2.graph import DEFAULT_QOS, LATCHED_QOS, Topic, namespace
 
 __all__ = [
     "DIAGNOSTICS",
+    "DIAGNOSTICS_PERIOD_NS",
     "FRAME",
     "MAGNETIC_FIELD",
+    "MARKERS_PERIOD_NS",
     "MARKER_ARRAY",
     "OCCUPANCY_GRID",
     "POSE_STAMPED",
@@ -54,6 +56,8 @@ DIAGNOSTICS = "diagnostic_msgs/msg/DiagnosticArray"
 OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 SENSORS = ("squid", "hall")
+DIAGNOSTICS_PERIOD_NS = 1_000_000_000  # /diagnostics at 1 Hz per qubot, the ROS convention
+MARKERS_PERIOD_NS = 500_000_000  # the fleet's markers twice a second
 _STATUS_RGBA = {"idle": (0.2, 0.75, 0.3, 1.0), "busy": (1.0, 0.55, 0.1, 1.0), "offline": (0.5, 0.5, 0.5, 0.6)}
 
 
