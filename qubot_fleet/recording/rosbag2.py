@@ -103,12 +103,15 @@ def export_rosbag2(rec: Recording, out_dir: str) -> dict[str, int]:
                 bag.write(fleet_topics.map, ns, rm.occupancy_grid(world, ns))
                 world = None
             try:
-                msg = decode(item.data, m.QubotState if ch.type_name == "QubotState" else m.SensorReading)
+                if ch.type_name == "SensorReading":
+                    reading = decode(item.data, m.SensorReading)
+                    bag.write(
+                        rm.qubot_topics(fleet, reading.qubot).sensors[reading.sensor], ns, rm.magnetic_field(reading)
+                    )
+                    continue
+                msg = decode(item.data, m.QubotState)
             except DecodeError:
                 continue  # `replay info` counts what does not decode; a bag holds what does
-            if isinstance(msg, m.SensorReading):
-                bag.write(rm.qubot_topics(fleet, msg.qubot).sensors[msg.sensor], ns, rm.magnetic_field(msg))
-                continue
             topics = rm.qubot_topics(fleet, msg.id)
             bag.write(topics.pose, ns, rm.pose_stamped(msg))
             if msg.id not in last_diag or ns - last_diag[msg.id] >= rm.DIAGNOSTICS_PERIOD_NS or msg.status == "offline":
