@@ -63,11 +63,11 @@ LAYERS: dict[str, frozenset[str]] = {
     # The wire contract (messages, keys, codec, schemas): pydantic only, so every process
     # and every offline reader shares it without pulling in the simulation.
     "contract": frozenset({"tasks"}),
-    # zenoh sessions and query/reply, speaking the contract's codec.
-    "mesh": frozenset({"contract"}),
     # ROS 2's view of the contract's messages (rmw_zenoh's graph, CDR by rosbags): pure,
-    # below the recording (rosbag2 export) and the nodes (the ROS 2 bridge).
+    # below the mesh (`mesh echo`), the recording (rosbag2 export) and the nodes.
     "ros2": frozenset({"contract"}),
+    # zenoh sessions and query/reply, speaking the contract's codec (and reading ROS 2's).
+    "mesh": frozenset({"contract", "ros2"}),
     # MCAP of the contract's messages, written and read offline; draws the world's map.
     "recording": frozenset({"contract", "world", "traffic", "ros2"}),
     # The processes compose every layer below them. Not ops (ops starts nodes as

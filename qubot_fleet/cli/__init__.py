@@ -37,6 +37,7 @@ _GROUPS = {
     "quantum": "the quantum core's tools (OpenQASM export)",
     "deploy": "certificates, zenoh configs and systemd units for a secure multi-host fleet",
     "protocols": "the wire contract for outsiders (JSON Schemas, key table)",
+    "mesh": "the live mesh as `ros2 topic` shows it: keys, kinds, rates, tokens, decoded samples",
 }
 
 

@@ -36,6 +36,7 @@ __all__ = [
     "dds_type",
     "gid",
     "namespace",
+    "parse_data_key",
     "parse_qos",
     "parse_token",
     "ros_type",
@@ -81,6 +82,18 @@ def ros_type(dds: str) -> str:
 
 def data_key(domain: int, topic: str, type_name: str, type_hash: str) -> str:
     return f"{domain}/{topic.strip('/')}/{dds_type(type_name)}/{type_hash}"
+
+
+def parse_data_key(key: str) -> Topic | None:
+    """A data key read back into its topic (domain dropped), or None when it is not one."""
+    parts = key.split("/")
+    if len(parts) < 4 or not parts[0].isdigit() or not parts[-1].startswith("RIHS01_"):
+        return None
+    try:
+        type_name = ros_type(parts[-2])
+    except ValueError:
+        return None
+    return Topic("/" + "/".join(parts[1:-2]), type_name, parts[-1])
 
 
 def _mangle(name: str) -> str:

@@ -46,6 +46,7 @@ __all__ = [
     "occupancy_grid",
     "pose_stamped",
     "qubot_topics",
+    "to_dict",
     "type_hash",
 ]
 
@@ -100,6 +101,20 @@ def encode(msg: Any) -> bytes:
 
 def decode(type_name: str, raw: bytes) -> Any:
     return _store().deserialize_cdr(raw, type_name)
+
+
+def to_dict(msg: Any) -> Any:
+    """A decoded message as plain JSON values (what `mesh echo --json` prints)."""
+    fields = getattr(msg, "__dataclass_fields__", None)
+    if fields is not None:
+        return {name: to_dict(getattr(msg, name)) for name in fields if name != "__msgtype__" and not name.isupper()}
+    if isinstance(msg, np.ndarray):
+        return msg.tolist()
+    if isinstance(msg, (list, tuple)):
+        return [to_dict(v) for v in msg]
+    if isinstance(msg, np.generic):
+        return msg.item()
+    return msg
 
 
 def _header(ns: int, frame: str = FRAME) -> Any:
