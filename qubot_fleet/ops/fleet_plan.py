@@ -38,6 +38,7 @@ class FleetPlan:
     # the fleet's pre-shared QKD secrets (contract.qkd_secrets), given to every qubot; the
     # launch/demo write a fresh one into the run folder (ops.local_fleet.plan_from_args)
     qkd_secret: Path | None = None
+    layout: str | None = None  # where the launch wrote this fleet's Foxglove layout (a line for the user)
     ros2_domain: int | None = None  # `--ros2 --ros2-domain N` for the mainframe and every qubot; None: off
 
 

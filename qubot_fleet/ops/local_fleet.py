@@ -40,6 +40,15 @@ def foxglove_address(text: str) -> tuple[str | None, str | None]:
     return None, f"ports {wanted}-{wanted + 19} are taken: no Foxglove live view"
 
 
+def default_foxglove_address() -> tuple[tuple[str, int], str | None]:
+    """127.0.0.1:8765, or the next free port after it (with a note saying so); PlanError when none is."""
+    chosen, note = foxglove_address(f"127.0.0.1:{FOXGLOVE_PORT}")
+    if chosen is None:
+        raise PlanError(note or "no free port for a Foxglove server")
+    host, _, port = chosen.rpartition(":")
+    return (host, int(port)), note
+
+
 def add_fleet_arguments(parser: argparse.ArgumentParser, qubots: int = 4) -> None:
     """Flags shared by `launch` and `demo`."""
     parser.add_argument("--qubots", type=int, default=qubots, help=f"number of qubot processes (default {qubots})")

@@ -6,7 +6,7 @@ import datetime as dt
 from dataclasses import dataclass, field
 from typing import Any
 
-from qubot_fleet.recording.reader import ChannelInfo, Recording
+from qubot_fleet.recording.reader import ChannelInfo, Expander, Recording
 from qubot_fleet.recording.tasks import TaskBook
 
 
@@ -108,8 +108,11 @@ def gather(rec: Recording) -> Info:
         for item in rec.messages(topics=TaskBook.wants):
             book.feed(item)
     else:
+        # Counted per channel as written (a family is one channel, whatever keys it holds,
+        # as the summary counts it); the task book reads the expanded items.
         seen: dict[tuple[int, str], ChannelStats] = {}
-        for item in rec.messages(ordered=False):
+        expander = Expander()
+        for item in rec.messages(ordered=False, expand=False):
             key = (item.channel.id, item.channel.topic)
             cs = seen.get(key)
             if cs is None:
@@ -120,8 +123,9 @@ def gather(rec: Recording) -> Info:
             info.messages += 1
             info.start_ns = item.log_time if info.start_ns is None else min(info.start_ns, item.log_time)
             info.end_ns = item.log_time if info.end_ns is None else max(info.end_ns, item.log_time)
-            if TaskBook.wants(item.channel):
-                book.feed(item)
+            expanded = expander.expand(item) if item.channel.metadata.get("layout") else item
+            if TaskBook.wants(expanded.channel):
+                book.feed(expanded)
         info.channels = sorted(seen.values(), key=lambda c: c.channel.topic)
         end = rec.scan_end
         if end is not None:

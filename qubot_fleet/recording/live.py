@@ -1,7 +1,8 @@
 """The live view's server: the Foxglove SDK's WebSocket server on a recorder's channels.
 
 Why here, below the nodes: the standalone recorder (`record --foxglove`) and the
-mainframe serve the same way; the mainframe adds its task services (nodes/mainframe/live.py).
+mainframe serve the same way; the mainframe adds its task services and takes clicked
+goals (nodes/mainframe/live.py), so it alone passes a `listener` and asks clients to publish.
 """
 
 from __future__ import annotations
@@ -12,14 +13,20 @@ import foxglove
 from foxglove.websocket import Capability
 
 
-def start_live_server(context: Any, name: str, host: str, port: int, services: list[Any] | None = None) -> Any:
+def start_live_server(
+    context: Any, name: str, host: str, port: int, services: list[Any] | None = None, listener: Any = None
+) -> Any:
     """The server, started; `.port` is the port it listens on (0 asks for a free one)."""
+    capabilities = [Capability.Services] if services else []
+    if listener is not None:
+        capabilities.append(Capability.ClientPublish)
     return foxglove.start_server(
         name=name,
         host=host,
         port=port,
         context=context,
         services=services or None,
-        capabilities=[Capability.Services] if services else [],
+        capabilities=capabilities,
+        server_listener=listener,
         supported_encodings=["json"],
     )

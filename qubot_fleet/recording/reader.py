@@ -249,6 +249,7 @@ class Recording:
         end_ns: int | None = None,
         *,
         ordered: bool = True,
+        expand: bool = True,
     ) -> Iterator[Item]:
         """Messages with start_ns <= log_time < end_ns on channels passing `topics`.
 
@@ -258,7 +259,11 @@ class Recording:
         `mcap` reader's index instead.
 
         A family channel (one channel for many keys, `layout` in its metadata) is expanded
-        here: each message comes out on a channel of its own key, as if it had one."""
+        here: each message comes out on a channel of its own key, as if it had one (unless
+        `expand` is False: then each comes out on the channel it was written on)."""
+        if not expand:
+            yield from self._raw_messages(topics, start_ns, end_ns, ordered=ordered)
+            return
         expander = Expander()
         inner: TopicFilter | None = None
         if topics is not None:

@@ -313,6 +313,11 @@ class Recorder:
     def _log(self, log_ns: int, level: int, text: str, name: str) -> None:
         self._derived(ch.log_channel(), log_record(log_ns, level, text, name), log_ns)
 
+    def note(self, log_time_ns: int, text: str, name: str, warning: bool = False) -> None:
+        """A line for the Foxglove log (and the file's log channel) from a node: e.g. a
+        clicked goal the mainframe refused, which has no reply to carry its reason."""
+        self._log(log_time_ns, LOG_WARNING if warning else LOG_INFO, text, name)
+
     def record_liveliness(self, key: str, kind: Literal["put", "delete"], log_time_ns: int) -> None:
         """A liveliness token appearing (`put`) or going (`delete`)."""
         if kind not in ("put", "delete"):

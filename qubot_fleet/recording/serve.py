@@ -33,6 +33,16 @@ log = logging.getLogger("qubot_fleet.replay")
 MIN_SPEED, MAX_SPEED = 0.01, 100.0
 
 
+class PortTaken(OSError):
+    """The address to serve on cannot be bound (another server has it, or it is not ours)."""
+
+    def __init__(self, host: str, port: int, detail: str) -> None:
+        taken = "in use" in detail.lower()
+        why = "is taken" if taken else f"cannot be bound ({detail.split(': ', 1)[-1]})"
+        super().__init__(f"port {port} on {host} {why}: pass --foxglove {host}:0 for a free one")
+        self.host, self.port = host, port
+
+
 class ReplayServer(ServerListener):
     """Serves `path` on host:port until `close()`; Foxglove drives it (PlaybackControl)."""
 
@@ -67,16 +77,20 @@ class ReplayServer(ServerListener):
         self._pending: tuple[str, int, bytes] | None = None
         self._stop = threading.Event()
         self.sent = 0
-        self.server = foxglove.start_server(
-            name=f"qubot-fleet replay {path}",
-            host=host,
-            port=port,
-            context=self.context,
-            capabilities=[Capability.PlaybackControl, Capability.Time],
-            playback_time_range=(self.start_ns, self.end_ns),
-            server_listener=self,
-            supported_encodings=["json"],
-        )
+        try:
+            self.server = foxglove.start_server(
+                name=f"qubot-fleet replay {path}",
+                host=host,
+                port=port,
+                context=self.context,
+                capabilities=[Capability.PlaybackControl, Capability.Time],
+                playback_time_range=(self.start_ns, self.end_ns),
+                server_listener=self,
+                supported_encodings=["json"],
+            )
+        except RuntimeError as exc:  # the SDK's error for a port it cannot bind
+            self._file.close()
+            raise PortTaken(host, port, str(exc)) from None
         self.host, self.port = host, self.server.port
         self._thread = threading.Thread(target=self._run, name="replay-serve", daemon=True)
         self._thread.start()

@@ -26,6 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import ui
+    from qubot_fleet.cli.layout_file import write_fleet_layout
     from qubot_fleet.nodes.lifecycle import StopFlag
     from qubot_fleet.ops.demo import SUMMARY_HEADERS, run_demo, summary_row
     from qubot_fleet.ops.local_fleet import PlanError, plan_from_args
@@ -36,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
         plan, specs, run_dir = plan_from_args(args)
     except PlanError as exc:
         raise CliError(str(exc)) from None
+    plan.layout = write_fleet_layout(plan, specs, run_dir)
     stop = StopFlag()
     t0 = time.monotonic()
     try:

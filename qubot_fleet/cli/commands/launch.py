@@ -28,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import ui
+    from qubot_fleet.cli.layout_file import write_fleet_layout
     from qubot_fleet.nodes.lifecycle import StopFlag
     from qubot_fleet.ops import local_fleet
     from qubot_fleet.ops.launcher import Fleet
@@ -37,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     except local_fleet.PlanError as exc:
         raise CliError(str(exc)) from None
     ours = local_fleet.new_run_dir(run_dir)
+    layout = write_fleet_layout(plan, specs, run_dir)
     with Fleet(specs, run_dir, restart=args.restart, max_restarts=args.max_restarts) as fleet:
         try:  # Ctrl-C here stops what started (the Fleet's exit) and ends with 130
             local_fleet.start(fleet, specs)
@@ -57,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
         for note in plan.notes:
             ui.line(f"  note:      {note}")
         if plan.foxglove:
-            ui.line(f"  foxglove:  ws://{plan.foxglove} (Open connection, Foxglove WebSocket; deploy/foxglove/)")
+            ui.line(f"  foxglove:  ws://{plan.foxglove} (Open connection, Foxglove WebSocket)")
+            ui.line(f"  layout:    {layout}")
         ui.line(f"  ledger:    {plan.db}")
         ui.line(f"  try:       qubot-fleet status -e {plan.endpoint}")
         ui.line("Ctrl-C stops the fleet.")

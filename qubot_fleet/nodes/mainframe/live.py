@@ -5,8 +5,15 @@ MCAP file is written from, so Foxglove shows live exactly what the file will hol
 (scene, task table, log, every qubot's state and sensors). The services submit, cancel
 and retry tasks through the mainframe's own query handlers (`Mainframe._on_submit`,
 `_on_get`, `_on_cancel`, the functions the zenoh queryables call), so a task from
-Foxglove takes the dispatcher path a task from the CLI takes, and is recorded as an
-exchange the same way.
+Foxglove takes the dispatcher path a task from the CLI takes, is refused for the same
+reasons, and is recorded as an exchange the same way.
+
+A submit without a `request_id` gets a fresh one here, so a Service Call panel that
+sends the same payload on every click makes a new task each time. A point clicked in the
+3-D panel (published on `recording.layout.CLICK_TOPIC`) becomes a navigate task to that
+cell, submitted the same way; a refusal goes to the Foxglove log, as a click has no reply.
+A refused call reaches Foxglove as one sentence: the SDK shows `<exception class>: <text>`,
+so the class is named as the sentence's start (`Refused`).
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import DecodeError, decode, encode
 from qubot_fleet.contract.schemas import schema_text
 from qubot_fleet.mesh import rpc
+from qubot_fleet.recording.layout import CLICK_TOPIC
 from qubot_fleet.recording.live import start_live_server
 
 log = logging.getLogger("qubot_fleet.mainframe")
@@ -38,6 +46,18 @@ _TASK_ID_SCHEMA = json.dumps(
 ).encode()
 
 
+class Refused(Exception):
+    """A service call the mainframe refused; its text ends the sentence the class name starts."""
+
+
+Refused.__qualname__ = Refused.__name__ = "The mainframe refused the request"
+
+
+def _sentence(text: str) -> str:
+    text = " ".join(str(text).split())
+    return text if text.endswith((".", "!", "?")) else text + "."
+
+
 def _schema(name: str, data: bytes) -> MessageSchema:
     return MessageSchema(encoding="json", schema=Schema(name=name, encoding="jsonschema", data=data))
 
@@ -46,12 +66,43 @@ def _model_schema(model: type[BaseModel]) -> MessageSchema:
     return _schema(f"qubot_fleet.{model.__name__}", schema_text(model).encode())
 
 
+def fresh_request_id(origin: str) -> str:
+    return f"{origin}-{uuid.uuid4().hex[:12]}"
+
+
+def with_request_id(payload: bytes) -> bytes:
+    """The submit payload with a fresh `request_id` when it has none (or an empty one)."""
+    try:
+        value = json.loads(payload)
+    except (ValueError, UnicodeDecodeError):
+        return payload  # the decoder says what is wrong with it
+    if isinstance(value, dict) and not value.get("request_id"):
+        value["request_id"] = fresh_request_id("foxglove")
+        return json.dumps(value).encode()
+    return payload
+
+
+def clicked_cell(payload: bytes) -> list[int] | None:
+    """The grid cell of a clicked point (geometry_msgs PointStamped as JSON: x = col,
+    y = -row, one metre a cell), or None when the payload is not such a point."""
+    try:
+        value = json.loads(payload)
+        x, y = float(value["point"]["x"]), float(value["point"]["y"])
+    except (ValueError, UnicodeDecodeError, KeyError, TypeError):
+        return None
+    if not (abs(x) < 1e6 and abs(y) < 1e6):
+        return None
+    return [round(-y), round(x)]
+
+
 class LiveView:
     """The SDK's WebSocket server on `recorder.context`, with task services on `node`."""
 
     def __init__(self, recorder: Any, node: Any, host: str, port: int) -> None:
         self._node = node
+        self._recorder = recorder
         self._keys = node.keys
+        self._click_channels: set[tuple[int, int]] = set()  # (client id, its channel id) on CLICK_TOPIC
         record = _model_schema(m.TaskRecord)
         task_id = _schema("qubot_fleet.TaskId", _TASK_ID_SCHEMA)
         services = [
@@ -71,7 +122,9 @@ class LiveView:
                 handler=self._retry,
             ),
         ]
-        self.server = start_live_server(recorder.context, f"qubot-fleet {recorder.fleet}", host, port, services)
+        self.server = start_live_server(
+            recorder.context, f"qubot-fleet {recorder.fleet}", host, port, services, listener=self
+        )
         self.host = host
         self.port = self.server.port
 
@@ -85,7 +138,7 @@ class LiveView:
             reply = encode(handler(rpc.Request(key=key, body=body, parameters={}, raw=raw)))
         except rpc.RequestError as exc:
             self._node._observe(key, raw, encode(m.ErrorReply(error=exc.error, detail=exc.detail)), False)
-            raise RuntimeError(str(exc)) from None
+            raise Refused(_sentence(exc.detail if exc.detail is not None else exc.error)) from None
         self._node._observe(key, raw, reply, True)
         return reply
 
@@ -95,15 +148,15 @@ class LiveView:
         except ValueError:
             value = None
         if not isinstance(value, dict) or not isinstance(value.get("task_id"), str):
-            raise RuntimeError('the request must be {"task_id": "<id>"}')
+            raise Refused('the request must be {"task_id": "<id>"}.')
         return str(value["task_id"])
 
     def _submit(self, request: ServiceRequest) -> bytes:
-        payload = bytes(request.payload)
+        payload = with_request_id(bytes(request.payload))
         try:
             body = decode(payload, m.TaskRequest)
         except DecodeError as exc:
-            raise RuntimeError(str(exc)) from None
+            raise Refused(_sentence(exc.detail)) from None
         return self._call(self._keys.mainframe_submit, payload, self._node._on_submit, body)
 
     def _cancel(self, request: ServiceRequest) -> bytes:
@@ -115,13 +168,43 @@ class LiveView:
         task_id = self._task_id(bytes(request.payload))
         old = decode(self._call(self._keys.mainframe_task(task_id), b"", self._node._on_get, None), m.TaskRecord)
         again = m.TaskRequest(
-            request_id=f"retry-{task_id}-{uuid.uuid4().hex[:8]}",
+            request_id=fresh_request_id(f"retry-{task_id}"),
             kind=old.kind,
             params=old.params,
             priority=old.priority,
             qubot=old.pinned,
         )
         return self._call(self._keys.mainframe_submit, encode(again), self._node._on_submit, again)
+
+    # ---- clicks in the 3-D panel (the SDK's listener; its own thread, never zenoh's) ----
+
+    def on_client_advertise(self, client: Any, channel: Any) -> None:
+        if channel.topic == CLICK_TOPIC and len(self._click_channels) < 10_000:
+            self._click_channels.add((client.id, channel.id))
+
+    def on_client_unadvertise(self, client: Any, client_channel_id: int) -> None:
+        self._click_channels.discard((client.id, client_channel_id))
+
+    def on_message_data(self, client: Any, client_channel_id: int, payload: bytes) -> None:
+        if (client.id, client_channel_id) not in self._click_channels:
+            return
+        cell = clicked_cell(bytes(payload))
+        if cell is None:
+            self._recorder.note(m.now_ns(), "a click that is not a point was ignored.", "foxglove", warning=True)
+            return
+        request = m.TaskRequest(request_id=fresh_request_id("click"), kind="navigate", params={"goal": cell})
+        try:
+            record = decode(
+                self._call(self._keys.mainframe_submit, encode(request), self._node._on_submit, request), m.TaskRecord
+            )
+        except Refused as exc:
+            self._recorder.note(m.now_ns(), f"navigate to {cell} refused: {exc}", "foxglove", warning=True)
+            return
+        except Exception as exc:  # a click must never take the live view down
+            log.exception("clicked goal %s not submitted", cell)
+            self._recorder.note(m.now_ns(), f"navigate to {cell} not submitted: {exc}.", "foxglove", warning=True)
+            return
+        self._recorder.note(m.now_ns(), f"navigate to {cell} submitted as task {record.task_id}.", "foxglove")
 
     def close(self) -> None:
         try:

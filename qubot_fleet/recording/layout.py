@@ -1,0 +1,148 @@
+"""The Foxglove layout of a fleet: generated for the fleet it shows, never hand-kept.
+
+Why generated: a layout names topics, and topics carry the fleet's name and its qubots'
+ids; a fixed file showed `default`'s q01 only, whatever was served. Here the scene, the
+task table, the log, a plot series per qubot and sensor (the field each reading implies,
+in tesla, so SQUID and Hall share an axis) and a Service Call panel whose request has no
+`request_id` (the server makes a fresh one per call, so each click is a new task). The
+3-D panel offers click-to-navigate only where the server takes clicks (`goals`): a
+clicked point on `CLICK_TOPIC` becomes a navigate task through the submit path.
+
+The file format is the one Foxglove's "Import layout from file" reads (`configById` and
+a split tree of panel ids); `deploy/foxglove/qubot-fleet.json` is this function's output
+for a four-qubot `launch`, written by `qubot-fleet deploy foxglove-layout`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from typing import Any
+
+from qubot_fleet.contract.keys import Keys
+from qubot_fleet.recording.channels import LOG_TOPIC, SCENE_TOPIC, TASKS_TOPIC
+
+__all__ = ["CLICK_TOPIC", "SENSOR_LABELS", "dumps", "fleet_layout", "recording_layout"]
+
+CLICK_TOPIC = "/clicked_point"  # Foxglove's default for the 3-D panel's "publish point"
+SENSOR_LABELS = {"squid": "SQUID", "hall": "QW Hall"}
+
+
+def _goal_hint(world: Any) -> list[int]:
+    if world is None:
+        return [0, 3]
+    return [int(world.goal[0]), int(world.goal[1])]
+
+
+def fleet_layout(fleet: str, qubots: Sequence[str], world: Any = None, *, goals: bool = True) -> dict[str, Any]:
+    """The layout as a JSON value; `world` (a grid World or None) centres the camera."""
+    keys = Keys(fleet)
+    rows, cols = (world.rows, world.cols) if world is not None else (13, 13)
+    scene: dict[str, Any] = {
+        "cameraState": {
+            "distance": float(max(rows, cols) * 2.3),
+            "perspective": False,
+            "phi": 0,
+            "thetaOffset": 0,
+            "target": [(cols - 1) / 2, -(rows - 1) / 2, 0],
+            "targetOffset": [0, 0, 0],
+            "targetOrientation": [0, 0, 0, 1],
+            "fovy": 45,
+            "near": 0.5,
+            "far": 5000,
+        },
+        "followMode": "follow-none",
+        "followTf": "map",
+        "scene": {"enableStats": False},
+        "transforms": {},
+        "topics": {SCENE_TOPIC: {"visible": True}},
+        "layers": {"grid": {"layerId": "foxglove.Grid", "visible": False, "frameLocked": True, "instanceId": "grid"}},
+        "imageMode": {},
+    }
+    if goals:
+        scene["publish"] = {"type": "point", "pointTopic": CLICK_TOPIC}
+    paths = [
+        {
+            "value": f"{keys.qubot_sensor(q, sensor)}.field_t",
+            "enabled": True,
+            "timestampMethod": "receiveTime",
+            "label": f"{q} {label}",
+        }
+        for q in sorted(qubots)
+        for sensor, label in SENSOR_LABELS.items()
+    ]
+    request = {"kind": "navigate", "params": {"goal": _goal_hint(world)}}
+    return {
+        "configById": {
+            "3D!scene": scene,
+            "Table!tasks": {"topicPath": f"{TASKS_TOPIC}.tasks"},
+            "RosOut!log": {"searchTerms": [], "minLogLevel": 1, "topicToRender": LOG_TOPIC, "nameFilter": {}},
+            "Plot!sensor": {
+                "title": f"{fleet}: field at each reading (T)",
+                "paths": paths,
+                "showXAxisLabels": True,
+                "showYAxisLabels": True,
+                "showLegend": True,
+                "legendDisplay": "floating",
+                "isSynced": True,
+                "xAxisVal": "timestamp",
+                "sidebarDimension": 240,
+            },
+            "CallService!submit": {
+                "serviceName": "submit",
+                "requestPayload": json.dumps(request, indent=2),
+                "layout": "vertical",
+            },
+        },
+        "globalVariables": {},
+        "userNodes": {},
+        "playbackConfig": {"speed": 1},
+        "layout": {
+            "first": {"first": "3D!scene", "second": "Plot!sensor", "direction": "column", "splitPercentage": 65},
+            "second": {
+                "first": "Table!tasks",
+                "second": {
+                    "first": "RosOut!log",
+                    "second": "CallService!submit",
+                    "direction": "column",
+                    "splitPercentage": 60,
+                },
+                "direction": "column",
+                "splitPercentage": 45,
+            },
+            "direction": "row",
+            "splitPercentage": 60,
+        },
+    }
+
+
+def dumps(layout: dict[str, Any]) -> str:
+    return json.dumps(layout, indent=2) + "\n"
+
+
+def recording_layout(rec: Any) -> dict[str, Any]:
+    """The layout of the fleet a recording holds: its fleet and map from the mainframe's
+    metadata, its qubots from the liveliness tokens it saw; no click-to-navigate (a
+    replay takes no tasks)."""
+    from qubot_fleet.contract.keys import BadKey, check_id, parse_key
+    from qubot_fleet.world.grid import load_world, shipped_worlds
+
+    fleet, world = "default", None
+    for _name, md in rec.metadata():
+        try:
+            fleet = check_id(md.get("fleet", fleet), "fleet")
+        except BadKey:
+            pass
+        if world is None and md.get("world", "") in shipped_worlds():
+            world = load_world(md["world"])
+    qubots: set[str] = set()
+    for item in rec.messages(topics=lambda c: c.role == "liveliness"):
+        value = item.decoded()
+        key = value.get("key") if isinstance(value, dict) else None
+        try:
+            parsed = parse_key(key) if isinstance(key, str) else None
+        except BadKey:
+            parsed = None
+        if parsed is not None and parsed.kind == "qubot_token" and parsed.fleet == fleet and len(qubots) < 1024:
+            qubots.add(str(parsed.qubot))
+    return fleet_layout(fleet, sorted(qubots), world, goals=False)
