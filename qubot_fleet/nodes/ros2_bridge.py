@@ -15,6 +15,8 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import zenoh
@@ -86,6 +88,29 @@ class RosNode:
         self._token.undeclare()
 
 
+@dataclass(frozen=True, slots=True)
+class _Tick:
+    """A tick's state as `ros2.messages` reads it (`StateLike`), built without validation."""
+
+    id: str
+    seq: int
+    stamp_ns: int
+    cell: Sequence[int]
+    status: str
+    task_id: str | None
+    goal: Sequence[int] | None
+    world: str | None
+    rejected: Mapping[str, int]
+    decisions: Mapping[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class _Reading:
+    stamp_ns: int
+    field_t: float
+    noise_t: float
+
+
 def open_ros2(session: Any, fleet: str, qubot: str, domain: int | None, world: str | None = None) -> QubotRos2 | None:
     """The qubot's ROS 2 publishers, or None when `--ros2` is off (or they could not be declared:
     the ROS 2 view never costs the robot)."""
@@ -112,21 +137,11 @@ class QubotRos2:
 
     def on_tick(self, seq: int, snap: Any, status: str, rejected: dict[str, int]) -> None:
         """The tick's state as the qubot published it (a `robot.runtime.Snapshot`), unvalidated."""
-        state = m.QubotState.model_construct(
-            id=self.qubot,
-            seq=seq,
-            stamp_ns=time.time_ns(),
-            cell=tuple(snap.cell),
-            status=status,  # type: ignore[arg-type]  # the runtime's own statuses
-            task_id=snap.task_id,
-            world=self.world,
-            goal=tuple(snap.goal) if snap.goal is not None else None,
-            rejected=rejected,
-            decisions={},
+        self.on_state(
+            _Tick(self.qubot, seq, time.time_ns(), snap.cell, status, snap.task_id, snap.goal, self.world, rejected)
         )
-        self.on_state(state)
 
-    def on_state(self, state: m.QubotState) -> None:
+    def on_state(self, state: rm.StateLike) -> None:
         try:
             self._pose.put(rm.encode(rm.pose_stamped(state)))
             due = self._last_diag_ns is None or state.stamp_ns - self._last_diag_ns >= rm.DIAGNOSTICS_PERIOD_NS
@@ -138,24 +153,10 @@ class QubotRos2:
 
     def on_sample(self, s: Any) -> None:
         """A `robot.sensors.SensorSample` as the qubot published it."""
-        reading = m.SensorReading.model_construct(
-            qubot=self.qubot,
-            sensor=s.sensor,
-            seq=0,
-            stamp_ns=time.time_ns(),
-            cell=tuple(s.cell),
-            value=s.value,
-            unit=s.unit,
-            field_t=s.field_t,
-            noise_t=s.noise_t,
-        )
-        self.on_reading(reading)
-
-    def on_reading(self, reading: m.SensorReading) -> None:
-        pub = self._sensors.get(reading.sensor)
+        pub = self._sensors.get(s.sensor)
         try:
             if pub is not None:
-                pub.put(rm.encode(rm.magnetic_field(reading)))
+                pub.put(rm.encode(rm.magnetic_field(_Reading(time.time_ns(), s.field_t, s.noise_t))))
         except Exception:
             log.exception("ROS 2 reading of %s not published", self.qubot)
 

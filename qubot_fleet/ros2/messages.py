@@ -17,12 +17,12 @@ is the `ros2` extra, imported only when a ROS 2 view is asked for.
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from qubot_fleet.contract import messages as m
 from qubot_fleet.ros2.graph import DEFAULT_QOS, LATCHED_QOS, Topic, namespace
 
 __all__ = [
@@ -36,6 +36,8 @@ __all__ = [
     "POSE_STAMPED",
     "FleetTopics",
     "QubotTopics",
+    "ReadingLike",
+    "StateLike",
     "decode",
     "diagnostics",
     "encode",
@@ -60,6 +62,41 @@ SENSORS = ("squid", "hall")
 DIAGNOSTICS_PERIOD_NS = 1_000_000_000  # /diagnostics at 1 Hz per qubot, the ROS convention
 MARKERS_PERIOD_NS = 500_000_000  # the fleet's markers twice a second
 _STATUS_RGBA = {"idle": (0.2, 0.75, 0.3, 1.0), "busy": (1.0, 0.55, 0.1, 1.0), "offline": (0.5, 0.5, 0.5, 0.6)}
+
+
+class StateLike(Protocol):
+    """What the builders read of a state: a QubotState, or the node's own lighter view of
+    the tick (a pydantic model costs more to build than the ROS message it becomes)."""
+
+    @property
+    def id(self) -> str: ...
+    @property
+    def seq(self) -> int: ...
+    @property
+    def stamp_ns(self) -> int: ...
+    @property
+    def cell(self) -> Sequence[int]: ...
+    @property
+    def status(self) -> str: ...
+    @property
+    def task_id(self) -> str | None: ...
+    @property
+    def goal(self) -> Sequence[int] | None: ...
+    @property
+    def world(self) -> str | None: ...
+    @property
+    def rejected(self) -> Mapping[str, int]: ...
+    @property
+    def decisions(self) -> Mapping[str, int]: ...
+
+
+class ReadingLike(Protocol):
+    @property
+    def stamp_ns(self) -> int: ...
+    @property
+    def field_t(self) -> float: ...
+    @property
+    def noise_t(self) -> float: ...
 
 
 def missing() -> str | None:
@@ -129,12 +166,12 @@ def _pose(x: float, y: float, z: float = 0.0) -> Any:
     )
 
 
-def pose_stamped(state: m.QubotState) -> Any:
+def pose_stamped(state: StateLike) -> Any:
     row, col = state.cell
     return _t(POSE_STAMPED)(header=_header(state.stamp_ns), pose=_pose(col, -row))
 
 
-def magnetic_field(reading: m.SensorReading) -> Any:
+def magnetic_field(reading: ReadingLike) -> Any:
     covariance = np.zeros(9, dtype=np.float64)
     covariance[8] = reading.noise_t**2
     return _t(MAGNETIC_FIELD)(
@@ -144,7 +181,7 @@ def magnetic_field(reading: m.SensorReading) -> Any:
     )
 
 
-def diagnostics(state: m.QubotState, fleet: str) -> Any:
+def diagnostics(state: StateLike, fleet: str) -> Any:
     """One DiagnosticStatus: OK while it works, WARN once it refused input, STALE when offline."""
     Status = _t("diagnostic_msgs/msg/DiagnosticStatus")
     KeyValue = _t("diagnostic_msgs/msg/KeyValue")
@@ -187,7 +224,7 @@ def occupancy_grid(world: Any, ns: int) -> Any:
     return _t(OCCUPANCY_GRID)(header=_header(ns), info=info, data=data)
 
 
-def fleet_markers(states: list[m.QubotState], ns: int) -> Any:
+def fleet_markers(states: Sequence[StateLike], ns: int) -> Any:
     """A sphere and a label per qubot (marker ids from the qubot's order in the list)."""
     Marker = _t("visualization_msgs/msg/Marker")
     Vector3 = _t("geometry_msgs/msg/Vector3")
