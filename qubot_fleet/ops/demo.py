@@ -75,7 +75,7 @@ def run_demo(
         for note in plan.notes:
             say(f"demo: {note}")
         if plan.foxglove:
-            say(f"demo: watch it live in Foxglove at ws://{plan.foxglove} (layout: {plan.layout})")
+            say(f"demo: watch it live in Foxglove at ws://{plan.foxglove}; layout: {plan.layout}")
         with open_session(MeshOptions(mode="client", connect=[plan.endpoint])) as session:
             for i, spec in enumerate(script(has_qnet, qubots)):
                 req = m.TaskRequest(request_id=f"demo-{i}", **spec)
