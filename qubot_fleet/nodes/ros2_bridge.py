@@ -36,8 +36,9 @@ __all__ = ["FleetRos2", "QubotRos2", "RosNode", "open_ros2"]
 
 class _Publisher:
     def __init__(self, session: Any, entity: Entity) -> None:
-        assert entity.topic is not None
         topic = entity.topic
+        if topic is None:
+            raise ValueError(f"a publisher needs a topic: {entity}")
         self.key = data_key(entity.domain, topic.name, topic.type_name, topic.type_hash)
         self.token_key = entity.token()
         self.gid = gid(self.token_key)

@@ -190,7 +190,7 @@ def remove_failed_run(run_dir: Path, ours: Path | None) -> bool:
 
     if ours is None or not run_dir.is_dir():
         return False
-    written = {".log", ".db", ".mcap", ".db-wal", ".db-shm", ".tmp"}
+    written = {".log", ".db", ".mcap", ".db-wal", ".db-shm", ".tmp", ".json"}  # .json: the Foxglove layout
     if any(p.suffix not in written for p in run_dir.rglob("*") if p.is_file()):
         return False  # something we did not write: leave the folder alone
     shutil.rmtree(run_dir, ignore_errors=True)
