@@ -157,9 +157,11 @@ def test_mainframe_map_is_latched_and_fleet_markers_follow(procs, router, sessio
     mainframe = procs.start("mainframe", "--db", ":memory:", "--map", "rooms_with_corridor", "--ros2",
                             *router.mesh_args, name="mainframe")  # fmt: skip
     mainframe.wait_for("mainframe ready", timeout=20)
-    procs.start("qubot", "--id", "q07", "--ros2", "--rate", "5", *router.mesh_args, name="q07").wait_for(
-        "qubot q07 ready", timeout=20
-    )
+    humble_pose = Tap(session, "0/qf/q07/pose/**")
+    # q07 speaks to Humble's rmw_zenoh, which has no type hashes: its keys say so
+    procs.start(
+        "qubot", "--id", "q07", "--ros2", "--ros2-distro", "humble", "--rate", "5", *router.mesh_args, name="q07"
+    ).wait_for("qubot q07 ready", timeout=20)
     grid_hash = STORE.hash_rihs01("nav_msgs/msg/OccupancyGrid")
     map_key = f"0/qf/map/nav_msgs::msg::dds_::OccupancyGrid_/{grid_hash}"
     late: list[bytes] = []
@@ -196,3 +198,8 @@ def test_mainframe_map_is_latched_and_fleet_markers_follow(procs, router, sessio
         return None
 
     wait_until(q07_marker, 10, "a marker for q07")
+    key, raw, _att = wait_until(humble_pose.take, 10, "q07's pose")[0]
+    assert key == "0/qf/q07/pose/geometry_msgs::msg::dds_::PoseStamped_/TypeHashNotSupported"
+    assert STORE.deserialize_cdr(raw, POSE).header.frame_id == "map"
+    q07 = [t for t in token if t.get("topic") == "/qf/q07/pose"]
+    assert q07 and q07[0]["hash"] == "TypeHashNotSupported"

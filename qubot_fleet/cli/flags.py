@@ -141,15 +141,15 @@ def cell(text: str) -> tuple[int, int]:
     return (r, c)
 
 
-def checked_ros2(args: argparse.Namespace) -> int | None:
-    """The ROS 2 domain of `--ros2` (None when off), checked before anything starts:
-    a bad domain or a missing `rosbags` is one line."""
+def checked_ros2(args: argparse.Namespace) -> Any:
+    """The ROS 2 options of `--ros2` (a `ros2.graph.Ros2Options`, None when off), checked
+    before anything starts: a bad domain or a missing `rosbags` is one line."""
     from qubot_fleet.cli import CliError
-    from qubot_fleet.ros2.flags import ros2_domain
+    from qubot_fleet.ros2.flags import ros2_options
     from qubot_fleet.ros2.messages import missing
 
     try:
-        domain = ros2_domain(args)
+        domain = ros2_options(args)
     except ValueError as exc:
         raise CliError(str(exc)) from None
     if domain is not None and (reason := missing()) is not None:

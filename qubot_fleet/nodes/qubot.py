@@ -64,7 +64,7 @@ class QubotConfig:
     noise: NoiseModel = NOISELESS  # per-QCU noise (quantum.noise); the bus's pairs keep `depolarizing`
     backend: str = "numpy"  # where decision rounds run (robot.decision.BACKENDS)
     qkd_secret: str | None = None  # the deployment's pre-shared QKD secrets (nodes.qkd_files)
-    ros2_domain: int | None = None  # also publish to ROS 2 (nodes.ros2_bridge) on this domain; None: off
+    ros2: Any = None  # a ros2.graph.Ros2Options: also publish to ROS 2 (nodes.ros2_bridge); None: off
 
 
 class QubotNode:
@@ -342,7 +342,7 @@ class QubotNode:
             ]
             sub = session.declare_subscriber(self.keys.qcomm_to(cfg.qubot_id), self.on_qcomm)
             self._outbox = FinalOutbox(session, self.keys)
-            self.ros2 = open_ros2(session, cfg.fleet, cfg.qubot_id, cfg.ros2_domain, self.robot.world.name)
+            self.ros2 = open_ros2(session, cfg.fleet, cfg.qubot_id, cfg.ros2, self.robot.world.name)
             log.info(
                 "qubot %s at cell %s on %s, %g Hz, seed %d (%s)",
                 cfg.qubot_id,

@@ -27,7 +27,7 @@ from qubot_fleet.contract.codec import DecodeError, decode
 from qubot_fleet.contract.keys import Keys
 from qubot_fleet.mesh.attachment import encode as encode_attachment
 from qubot_fleet.ros2 import messages as rm
-from qubot_fleet.ros2.graph import Entity, Topic, data_key, gid, namespace
+from qubot_fleet.ros2.graph import Entity, Ros2Options, Topic, data_key, gid, namespace
 
 log = logging.getLogger("qubot_fleet.ros2")
 
@@ -112,13 +112,15 @@ class _Reading:
     noise_t: float
 
 
-def open_ros2(session: Any, fleet: str, qubot: str, domain: int | None, world: str | None = None) -> QubotRos2 | None:
+def open_ros2(
+    session: Any, fleet: str, qubot: str, options: Ros2Options | None, world: str | None = None
+) -> QubotRos2 | None:
     """The qubot's ROS 2 publishers, or None when `--ros2` is off (or they could not be declared:
     the ROS 2 view never costs the robot)."""
-    if domain is None:
+    if options is None:
         return None
     try:
-        return QubotRos2(session, fleet, qubot, domain, world)
+        return QubotRos2(session, fleet, qubot, options, world)
     except Exception as exc:
         log.error("ROS 2 view of %s not started: %s", qubot, exc)
         return None
@@ -127,10 +129,10 @@ def open_ros2(session: Any, fleet: str, qubot: str, domain: int | None, world: s
 class QubotRos2:
     """A qubot's pose every tick, its readings as they come, its diagnostics once a second."""
 
-    def __init__(self, session: Any, fleet: str, qubot: str, domain: int, world: str | None = None) -> None:
+    def __init__(self, session: Any, fleet: str, qubot: str, options: Ros2Options, world: str | None = None) -> None:
         self.fleet, self.qubot, self.world = fleet, qubot, world
-        topics = rm.qubot_topics(fleet, qubot)
-        self._node = RosNode(session, domain, namespace(fleet), qubot)
+        topics = rm.qubot_topics(fleet, qubot, options.distro)
+        self._node = RosNode(session, options.domain, namespace(fleet), qubot)
         self._pose = self._node.publisher(topics.pose)
         self._sensors = {name: self._node.publisher(t) for name, t in topics.sensors.items()}
         self._diagnostics = self._node.publisher(topics.diagnostics)
@@ -175,9 +177,9 @@ class FleetRos2:
 
     PERIOD_S = rm.MARKERS_PERIOD_NS / 1e9
 
-    def __init__(self, session: Any, fleet: str, domain: int, world: Any) -> None:
-        topics = rm.FleetTopics.of(fleet)
-        self._node = RosNode(session, domain, namespace(fleet), "mainframe")
+    def __init__(self, session: Any, fleet: str, options: Ros2Options, world: Any) -> None:
+        topics = rm.FleetTopics.of(fleet, options.distro)
+        self._node = RosNode(session, options.domain, namespace(fleet), "mainframe")
         self._map = self._node.publisher(topics.map) if world is not None else None
         self._markers = self._node.publisher(topics.markers)
         if self._map is not None:

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from qubot_fleet.ops.process import ProcessSpec
+from qubot_fleet.ros2.flags import ros2_arguments
+from qubot_fleet.ros2.graph import Ros2Options
 from qubot_fleet.world.grid import World
 
 
@@ -39,7 +41,7 @@ class FleetPlan:
     # launch/demo write a fresh one into the run folder (ops.local_fleet.plan_from_args)
     qkd_secret: Path | None = None
     layout: str | None = None  # where the launch wrote this fleet's Foxglove layout (a line for the user)
-    ros2_domain: int | None = None  # `--ros2 --ros2-domain N` for the mainframe and every qubot; None: off
+    ros2: Ros2Options | None = None  # `--ros2 ...` for the mainframe and every qubot; None: off
 
 
 def has_command(module: str) -> bool:
@@ -82,7 +84,7 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
         mainframe += ["--record", str(plan.record), "--map", plan.world]
     if plan.foxglove is not None:
         mainframe += ["--foxglove", plan.foxglove]
-    ros2 = [] if plan.ros2_domain is None else ["--ros2", "--ros2-domain", str(plan.ros2_domain)]
+    ros2 = ros2_arguments(plan.ros2)
     mainframe += ros2
     specs.append(ProcessSpec("mainframe", mainframe + plan.extra_mainframe, ready="mainframe ready", critical=True))
     if plan.qnet and has_command("qnet"):

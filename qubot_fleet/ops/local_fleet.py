@@ -117,11 +117,11 @@ def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpe
             noise = parse_noise(args.noise).spec()
         except ValueError as exc:
             raise PlanError(str(exc)) from None
-    from qubot_fleet.ros2.flags import ros2_domain
+    from qubot_fleet.ros2.flags import ros2_options
     from qubot_fleet.ros2.messages import missing
 
     try:
-        domain = ros2_domain(args)
+        domain = ros2_options(args)
     except ValueError as exc:
         raise PlanError(str(exc)) from None
     if domain is not None and (reason := missing()) is not None:
@@ -146,7 +146,7 @@ def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpe
         site_seed=args.site_seed,
         qnet_args=qnet_args,
         noise="" if noise == "none" else noise,
-        ros2_domain=domain,
+        ros2=domain,
     )
     plan.foxglove, note = foxglove_address(args.foxglove)
     if note:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import os
 
+from qubot_fleet.ros2.graph import DISTROS, Ros2Options
+
 DOMAIN_ENV = "ROS_DOMAIN_ID"
 MAX_DOMAIN = 232  # ROS 2's highest domain id
 
@@ -22,10 +24,16 @@ def add_ros2_arguments(parser: argparse.ArgumentParser, what: str) -> None:
         metavar="N",
         help=f"the ROS 2 domain of --ros2 (default: ${DOMAIN_ENV}, else 0)",
     )
+    parser.add_argument(
+        "--ros2-distro",
+        choices=DISTROS,
+        default="jazzy",
+        help="the ROS 2 release whose rmw_zenoh reads --ros2 (its keys' type hashes; default: jazzy)",
+    )
 
 
-def ros2_domain(args: argparse.Namespace, env: dict[str, str] | None = None) -> int | None:
-    """The domain to publish on, None when --ros2 is off; ValueError for a bad one."""
+def ros2_options(args: argparse.Namespace, env: dict[str, str] | None = None) -> Ros2Options | None:
+    """The domain and distribution to publish for, None when --ros2 is off; ValueError for a bad one."""
     if not getattr(args, "ros2", False):
         return None
     value = args.ros2_domain
@@ -37,4 +45,11 @@ def ros2_domain(args: argparse.Namespace, env: dict[str, str] | None = None) -> 
             raise ValueError(f"${DOMAIN_ENV} must be a number, got {text!r}") from None
     if not 0 <= value <= MAX_DOMAIN:
         raise ValueError(f"the ROS 2 domain must be in 0..{MAX_DOMAIN}, got {value}")
-    return int(value)
+    return Ros2Options(int(value), getattr(args, "ros2_distro", "jazzy"))
+
+
+def ros2_arguments(options: Ros2Options | None) -> list[str]:
+    """The flags that ask a child process (`launch`'s qubots and mainframe) for the same."""
+    if options is None:
+        return []
+    return ["--ros2", "--ros2-domain", str(options.domain), "--ros2-distro", options.distro]

@@ -28,8 +28,11 @@ from dataclasses import dataclass
 __all__ = [
     "ADMIN_SPACE",
     "DEFAULT_QOS",
+    "DISTROS",
     "LATCHED_QOS",
+    "NO_TYPE_HASH",
     "Entity",
+    "Ros2Options",
     "TokenError",
     "Topic",
     "data_key",
@@ -43,6 +46,8 @@ __all__ = [
 ]
 
 ADMIN_SPACE = "@ros2_lv"
+DISTROS = ("jazzy", "humble")  # ROS 2 releases rmw_zenoh ships for; Humble has no type hashes
+NO_TYPE_HASH = "TypeHashNotSupported"  # what Humble's rmw_zenoh puts where Jazzy puts RIHS01_...
 ENTITY_KINDS = {"NN": "node", "MP": "publisher", "MS": "subscription", "SS": "service", "SC": "client"}
 # Durability 1 is RMW_QOS_POLICY_DURABILITY_TRANSIENT_LOCAL; every other value is the default.
 DEFAULT_QOS = "::,:,:,:,,"
@@ -87,7 +92,7 @@ def data_key(domain: int, topic: str, type_name: str, type_hash: str) -> str:
 def parse_data_key(key: str) -> Topic | None:
     """A data key read back into its topic (domain dropped), or None when it is not one."""
     parts = key.split("/")
-    if len(parts) < 4 or not parts[0].isdigit() or not parts[-1].startswith("RIHS01_"):
+    if len(parts) < 4 or not parts[0].isdigit() or not (parts[-1].startswith("RIHS01_") or parts[-1] == NO_TYPE_HASH):
         return None
     try:
         type_name = ros_type(parts[-2])
@@ -106,6 +111,19 @@ def _demangle(part: str) -> str:
 
 def gid(token: str) -> bytes:
     return hashlib.blake2b(token.encode(), digest_size=16).digest()
+
+
+@dataclass(frozen=True)
+class Ros2Options:
+    """Where and as what the fleet appears to ROS 2: its domain and the distribution whose
+    rmw_zenoh reads it (the message definitions are the same; the keys' type hash is not)."""
+
+    domain: int = 0
+    distro: str = "jazzy"
+
+    def __post_init__(self) -> None:
+        if self.distro not in DISTROS:
+            raise ValueError(f"unknown ROS 2 distribution {self.distro!r} (known: {', '.join(DISTROS)})")
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,10 @@ y are not measured and are 0 with variance 0, ROS's "unknown"), its status a
 `diagnostic_msgs/msg/DiagnosticArray` on the shared `/diagnostics` topic; the mainframe's
 map a latched `nav_msgs/msg/OccupancyGrid`, its fleet a `visualization_msgs/msg/MarkerArray`.
 
-Types and hashes are ROS 2 Jazzy's as rosbags ships them (`Stores.ROS2_JAZZY`); rosbags
-is the `ros2` extra, imported only when a ROS 2 view is asked for.
+Types and hashes are ROS 2 Jazzy's as rosbags ships them (`Stores.ROS2_JAZZY`); these
+five types have the same definitions in Humble, whose rmw_zenoh differs only in putting
+`TypeHashNotSupported` where the hash goes (`type_hash(..., "humble")`). rosbags is the
+`ros2` extra, imported only when a ROS 2 view is asked for.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from qubot_fleet.ros2.graph import DEFAULT_QOS, LATCHED_QOS, Topic, namespace
+from qubot_fleet.ros2.graph import DEFAULT_QOS, LATCHED_QOS, NO_TYPE_HASH, Topic, namespace
 
 __all__ = [
     "DIAGNOSTICS",
@@ -120,9 +122,10 @@ def _t(name: str) -> Any:
 
 
 @functools.cache
-def type_hash(type_name: str) -> str:
-    """The type's RIHS01 hash, as rmw_zenoh puts it in keys and tokens."""
-    return str(_store().hash_rihs01(type_name))
+def type_hash(type_name: str, distro: str = "jazzy") -> str:
+    """The type's hash as rmw_zenoh puts it in keys and tokens: RIHS01 (Jazzy), or
+    Humble's placeholder (Humble's messages have none)."""
+    return NO_TYPE_HASH if distro == "humble" else str(_store().hash_rihs01(type_name))
 
 
 @functools.cache
@@ -282,12 +285,12 @@ class QubotTopics:
     diagnostics: Topic
 
 
-def qubot_topics(fleet: str, qubot: str) -> QubotTopics:
+def qubot_topics(fleet: str, qubot: str, distro: str = "jazzy") -> QubotTopics:
     base = f"{namespace(fleet)}/{qubot}"
     return QubotTopics(
-        pose=Topic(f"{base}/pose", POSE_STAMPED, type_hash(POSE_STAMPED)),
-        sensors={s: Topic(f"{base}/{s}", MAGNETIC_FIELD, type_hash(MAGNETIC_FIELD)) for s in SENSORS},
-        diagnostics=Topic("/diagnostics", DIAGNOSTICS, type_hash(DIAGNOSTICS)),
+        pose=Topic(f"{base}/pose", POSE_STAMPED, type_hash(POSE_STAMPED, distro)),
+        sensors={s: Topic(f"{base}/{s}", MAGNETIC_FIELD, type_hash(MAGNETIC_FIELD, distro)) for s in SENSORS},
+        diagnostics=Topic("/diagnostics", DIAGNOSTICS, type_hash(DIAGNOSTICS, distro)),
     )
 
 
@@ -297,9 +300,9 @@ class FleetTopics:
     markers: Topic
 
     @classmethod
-    def of(cls, fleet: str) -> FleetTopics:
+    def of(cls, fleet: str, distro: str = "jazzy") -> FleetTopics:
         base = namespace(fleet)
         return cls(
-            map=Topic(f"{base}/map", OCCUPANCY_GRID, type_hash(OCCUPANCY_GRID), LATCHED_QOS),
-            markers=Topic(f"{base}/fleet", MARKER_ARRAY, type_hash(MARKER_ARRAY), DEFAULT_QOS),
+            map=Topic(f"{base}/map", OCCUPANCY_GRID, type_hash(OCCUPANCY_GRID, distro), LATCHED_QOS),
+            markers=Topic(f"{base}/fleet", MARKER_ARRAY, type_hash(MARKER_ARRAY, distro), DEFAULT_QOS),
         )

@@ -76,7 +76,7 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
             batch_max=AUCTIONS[args.auction],
         ),
         assign_timeout_s=args.assign_timeout,
-        ros2_domain=checked_ros2(args),
+        ros2=checked_ros2(args),
     )
 
 

@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         noise=noise,
         backend=args.backend,
         qkd_secret=args.qkd_secret or os.environ.get(SECRET_ENV) or None,
-        ros2_domain=domain,
+        ros2=domain,
     )
     try:
         node = QubotNode(config)

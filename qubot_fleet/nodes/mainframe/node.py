@@ -68,7 +68,7 @@ class MainframeOptions:
     assign_timeout_s: float = 1.0
     state_period_s: float = 1.0
     reply_timeout_s: float = 5.0
-    ros2_domain: int | None = None  # also publish the map and the fleet to ROS 2 (nodes.ros2_bridge)
+    ros2: Any = None  # a ros2.graph.Ros2Options: also publish the map and the fleet to ROS 2 (nodes.ros2_bridge)
 
 
 LIST_LIMIT = 500

@@ -76,11 +76,11 @@ def _serve(session: Any, opts: MainframeOptions, recorder: Any, stop: Any, ready
     subscriber = live = ros2 = None
     node = Mainframe(session, opts, recorder)
     try:
-        if opts.ros2_domain is not None:
+        if opts.ros2 is not None:
             from qubot_fleet.nodes.ros2_bridge import FleetRos2
 
             try:
-                ros2 = FleetRos2(session, opts.fleet, opts.ros2_domain, opts.world)
+                ros2 = FleetRos2(session, opts.fleet, opts.ros2, opts.world)
             except Exception as exc:  # the ROS 2 view is a view: it never costs the fleet
                 log.error("ROS 2 view not started: %s", exc)
         if recorder is not None:
