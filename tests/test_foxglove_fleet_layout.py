@@ -33,6 +33,7 @@ def layout_topics(layout: dict) -> set[str]:
     topics.add(panels["Table!tasks"]["topicPath"].split(".", 1)[0])
     topics.add(panels["RosOut!log"]["topicToRender"])
     topics |= {p["value"].rsplit(".", 1)[0] for p in panels["Plot!sensor"]["paths"]}
+    topics |= {p["value"].split(".", 1)[0] for p in panels["Plot!tasks"]["paths"]}
     return topics
 
 
@@ -68,6 +69,8 @@ def test_every_topic_of_a_generated_layout_is_in_that_fleets_recording(tmp_path:
     task = m.TaskRecord(task_id="t1", request_id="r", kind="navigate", params={"goal": [1, 2]}, state="queued",
                         created_ns=T, updated_ns=T)  # fmt: skip
     rec.record_sample("qf/lab/task/t1", encode(task), T + 50)
+    state = m.MainframeState(seq=0, stamp_ns=T, fleet="lab", tasks={"queued": 1}, qubots=ids)
+    rec.record_sample("qf/lab/mainframe/state", encode(state), T + 60)
     rec.close()
     with open(tmp_path / "lab.mcap", "rb") as f:
         topics = {c.topic for c in make_reader(f).get_summary().channels.values()}

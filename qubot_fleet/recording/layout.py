@@ -3,7 +3,8 @@
 Why generated: a layout names topics, and topics carry the fleet's name and its qubots'
 ids; a fixed file showed `default`'s q01 only, whatever was served. Here the scene, the
 task table, the log, a plot series per qubot and sensor (the field each reading implies,
-in tesla, so SQUID and Hall share an axis) and a Service Call panel whose request has no
+in tesla, so SQUID and Hall share an axis), the mainframe's task counts by state (data
+from the first second, before any survey) and a Service Call panel whose request has no
 `request_id` (the server makes a fresh one per call, so each click is a new task). The
 3-D panel offers click-to-navigate only where the server takes clicks (`goals`): a
 clicked point on `CLICK_TOPIC` becomes a navigate task through the submit path.
@@ -20,6 +21,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from qubot_fleet.contract.keys import Keys
+from qubot_fleet.contract.messages import TASK_STATES
 from qubot_fleet.recording.channels import LOG_TOPIC, SCENE_TOPIC, TASKS_TOPIC
 
 __all__ = ["CLICK_TOPIC", "SENSOR_LABELS", "dumps", "fleet_layout", "recording_layout"]
@@ -88,6 +90,25 @@ def fleet_layout(fleet: str, qubots: Sequence[str], world: Any = None, *, goals:
                 "xAxisVal": "timestamp",
                 "sidebarDimension": 240,
             },
+            "Plot!tasks": {
+                "title": f"{fleet}: tasks by state",
+                "paths": [
+                    {
+                        "value": f"{keys.mainframe_state}.tasks.{state}",
+                        "enabled": True,
+                        "timestampMethod": "receiveTime",
+                        "label": state,
+                    }
+                    for state in TASK_STATES
+                ],
+                "showXAxisLabels": True,
+                "showYAxisLabels": True,
+                "showLegend": True,
+                "legendDisplay": "floating",
+                "isSynced": True,
+                "xAxisVal": "timestamp",
+                "sidebarDimension": 240,
+            },
             "CallService!submit": {
                 "serviceName": "submit",
                 "requestPayload": json.dumps(request, indent=2),
@@ -98,7 +119,12 @@ def fleet_layout(fleet: str, qubots: Sequence[str], world: Any = None, *, goals:
         "userNodes": {},
         "playbackConfig": {"speed": 1},
         "layout": {
-            "first": {"first": "3D!scene", "second": "Plot!sensor", "direction": "column", "splitPercentage": 65},
+            "first": {
+                "first": "3D!scene",
+                "second": {"first": "Plot!sensor", "second": "Plot!tasks", "direction": "row", "splitPercentage": 60},
+                "direction": "column",
+                "splitPercentage": 65,
+            },
             "second": {
                 "first": "Table!tasks",
                 "second": {
