@@ -66,6 +66,13 @@ def _model_schema(model: type[BaseModel]) -> MessageSchema:
     return _schema(f"qubot_fleet.{model.__name__}", schema_text(model).encode())
 
 
+def _submit_schema() -> MessageSchema:
+    """TaskRequest's schema as this service takes it: `request_id` optional (made here when absent)."""
+    schema = json.loads(schema_text(m.TaskRequest))
+    schema["required"] = [name for name in schema.get("required", []) if name != "request_id"]
+    return _schema("qubot_fleet.TaskRequest", json.dumps(schema).encode())
+
+
 def fresh_request_id(origin: str) -> str:
     return f"{origin}-{uuid.uuid4().hex[:12]}"
 
@@ -108,7 +115,7 @@ class LiveView:
         services = [
             Service(
                 "submit",
-                schema=ServiceSchema("qubot_fleet.Submit", request=_model_schema(m.TaskRequest), response=record),
+                schema=ServiceSchema("qubot_fleet.Submit", request=_submit_schema(), response=record),
                 handler=self._submit,
             ),
             Service(

@@ -22,15 +22,15 @@ def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError, ui
     from qubot_fleet.cli.client import print_json
     from qubot_fleet.cli.commands.mesh.common import client
-    from qubot_fleet.mesh.inspect import decoded, watch
+    from qubot_fleet.mesh.inspect import Seen, decoded, watch
     from qubot_fleet.nodes.lifecycle import StopFlag
 
     if args.count is not None and args.count < 1:
         raise CliError(f"--count must be >= 1, got {args.count}")
     stop = StopFlag()
 
-    def show(sample: object) -> None:
-        item = decoded(sample)  # type: ignore[arg-type]
+    def show(sample: Seen) -> None:
+        item = decoded(sample)
         if args.json:
             print_json(item)
             return
