@@ -176,6 +176,7 @@ class FleetRos2:
     """
 
     PERIOD_S = rm.MARKERS_PERIOD_NS / 1e9
+    STALE_S = 5.0  # a qubot unheard this long (killed, cut off) is left out: its marker expires
 
     def __init__(self, session: Any, fleet: str, options: Ros2Options, world: Any) -> None:
         topics = rm.FleetTopics.of(fleet, options.distro)
@@ -184,7 +185,7 @@ class FleetRos2:
         self._markers = self._node.publisher(topics.markers)
         if self._map is not None:
             self._map.put(rm.encode(rm.occupancy_grid(world, time.time_ns())))
-        self._latest: dict[str, bytes] = {}
+        self._latest: dict[str, tuple[float, bytes]] = {}  # key -> (arrival, payload)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._sub = session.declare_subscriber(Keys(fleet).all_states, self._on_state)
@@ -194,12 +195,15 @@ class FleetRos2:
     def _on_state(self, sample: Any) -> None:
         with self._lock:
             if len(self._latest) < 10_000 or str(sample.key_expr) in self._latest:
-                self._latest[str(sample.key_expr)] = sample.payload.to_bytes()
+                self._latest[str(sample.key_expr)] = (time.monotonic(), sample.payload.to_bytes())
 
     def _run(self) -> None:
         while not self._stop.wait(self.PERIOD_S):
+            now = time.monotonic()
             with self._lock:
-                raw = list(self._latest.values())
+                for key in [k for k, (t, _p) in self._latest.items() if now - t > self.STALE_S]:
+                    del self._latest[key]
+                raw = [payload for _t, payload in self._latest.values()]
             states = []
             for payload in raw:
                 try:
