@@ -104,7 +104,11 @@ def test_qubots_pose_and_field_decode_with_rosbags_and_tokens_parse(procs, route
         r = decode(raw, m.SensorReading)
         truth_fields.setdefault((r.qubot, r.sensor), []).append((r.field_t, r.noise_t))
 
-    tokens = [str(reply.ok.key_expr) for reply in session.liveliness().get("@ros2_lv/0/**", timeout=2) if reply.ok]
+    def all_tokens() -> list[str]:  # both qubots' node and four publishers, once the router has them all
+        got = [str(reply.ok.key_expr) for reply in session.liveliness().get("@ros2_lv/0/**", timeout=2) if reply.ok]
+        return got if all(sum(f"/%qf/{q}/" in t + "/" for t in got) == 5 for q in sensors) else []
+
+    tokens = wait_until(all_tokens, 10, "both qubots' liveliness tokens")
     parsed = [split_token(t) for t in tokens]
     by_node = {p["node"]: [x for x in parsed if x["node"] == p["node"]] for p in parsed}
     for qid, sensor in sensors.items():
@@ -181,9 +185,17 @@ def test_mainframe_map_is_latched_and_fleet_markers_follow(procs, router, sessio
     for r in range(WORLD.rows):
         for c in range(WORLD.cols):
             assert grid.data[(WORLD.rows - 1 - r) * WORLD.cols + c] == (100 if WORLD.blocked[r, c] else 0)
-    token = [split_token(str(x.ok.key_expr)) for x in session.liveliness().get("@ros2_lv/0/**", timeout=2) if x.ok]
+
+    def tokens() -> list[dict[str, str]]:
+        return [split_token(str(x.ok.key_expr)) for x in session.liveliness().get("@ros2_lv/0/**", timeout=2) if x.ok]
+
+    def both() -> list[dict[str, str]]:  # the map's and q07's pose tokens, once the router has both
+        got = tokens()
+        return got if {"/qf/map", "/qf/q07/pose"} <= {t.get("topic") for t in got} else []
+
+    token = wait_until(both, 10, "the map's and q07's publisher tokens")
     latched = [t for t in token if t.get("topic") == "/qf/map"]
-    assert latched and latched[0]["qos"].split(":")[1] == "1", "durability TRANSIENT_LOCAL in the token"
+    assert latched[0]["qos"].split(":")[1] == "1", "durability TRANSIENT_LOCAL in the token"
     markers = Tap(
         session,
         f"0/qf/fleet/visualization_msgs::msg::dds_::MarkerArray_/{STORE.hash_rihs01('visualization_msgs/msg/MarkerArray')}",
@@ -202,4 +214,4 @@ def test_mainframe_map_is_latched_and_fleet_markers_follow(procs, router, sessio
     assert key == "0/qf/q07/pose/geometry_msgs::msg::dds_::PoseStamped_/TypeHashNotSupported"
     assert STORE.deserialize_cdr(raw, POSE).header.frame_id == "map"
     q07 = [t for t in token if t.get("topic") == "/qf/q07/pose"]
-    assert q07 and q07[0]["hash"] == "TypeHashNotSupported"
+    assert q07[0]["hash"] == "TypeHashNotSupported"
