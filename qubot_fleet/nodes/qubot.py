@@ -35,6 +35,7 @@ from qubot_fleet.nodes.qkd_files import KeyDump, load_preshared
 from qubot_fleet.nodes.qubot_outbox import FinalOutbox
 from qubot_fleet.nodes.qubot_position import PositionFile
 from qubot_fleet.nodes.qubot_state import StateEncoder
+from qubot_fleet.nodes.ros2_bridge import open_ros2
 from qubot_fleet.nodes.traffic_wire import answer_from_wire, ask_to_wire
 from qubot_fleet.quantum.noise import NOISELESS, NoiseModel
 from qubot_fleet.robot.decision import make_backend
@@ -71,6 +72,7 @@ class QubotConfig:
     qkd_secret: str | None = None  # the deployment's pre-shared QKD secrets (nodes.qkd_files)
     traffic: bool = True  # every step granted by the mainframe's traffic schedule (docs/traffic.md)
     position_file: str | None = None  # where the qubot keeps its cell, to resume there after a restart
+    ros2: Any = None  # a ros2.graph.Ros2Options: also publish to ROS 2 (nodes.ros2_bridge); None: off
 
 
 class QubotNode:
@@ -125,6 +127,7 @@ class QubotNode:
         self._outbox: FinalOutbox | None = None  # final events until acknowledged (run() opens it)
         self._states = StateEncoder(config.qubot_id, self.robot.world.name, self.runtime.kinds)
         self._state_pub: Any = None  # the state key's publisher while run() has a session
+        self.ros2: Any = None  # nodes.ros2_bridge.QubotRos2 while run() has a session and --ros2 is on
 
     # -- traffic (the tick thread) ---------------------------------------------------------------
     def _ask_traffic(self, ask: Ask) -> Answer | None:
@@ -296,6 +299,8 @@ class QubotNode:
                 task_id=task_id,
             ),
         )
+        if self.ros2 is not None:
+            self.ros2.on_sample(s)
         self.reading_seq += 1
 
     def _publish_outgoing(self, session: Any, o: Outgoing) -> None:
@@ -340,6 +345,8 @@ class QubotNode:
             self._state_pub.put(payload, encoding=ENCODING)
         else:
             session.put(self.keys.qubot_state(self.config.qubot_id), payload, encoding=ENCODING)
+        if self.ros2 is not None:
+            self.ros2.on_tick(self.state_seq, snap, status or snap.status, self.rejections.snapshot())
         self.state_seq += 1
 
     def tick(self, session: Any) -> None:
@@ -407,6 +414,7 @@ class QubotNode:
             directives = session.declare_subscriber(self.keys.qubot_traffic(cfg.qubot_id), self.on_directive)
             self._session = session
             self._outbox = FinalOutbox(session, self.keys)
+            self.ros2 = open_ros2(session, cfg.fleet, cfg.qubot_id, cfg.ros2, self.robot.world.name)
             log.info(
                 "qubot %s at cell %s on %s, %g Hz, seed %d (%s)",
                 cfg.qubot_id,
@@ -438,6 +446,8 @@ class QubotNode:
                 self._session = None
                 directives.undeclare()
                 sub.undeclare()
+                if self.ros2 is not None:
+                    self.ros2.close()
                 token.undeclare()
         log.info(
             "qubot %s stopped on %s after %d ticks; rejected %s; tasks %s",

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from qubot_fleet.ops.process import ProcessSpec
+from qubot_fleet.ros2.flags import ros2_arguments
+from qubot_fleet.ros2.graph import Ros2Options
 from qubot_fleet.world.grid import World
 
 
@@ -38,6 +40,8 @@ class FleetPlan:
     # the fleet's pre-shared QKD secrets (contract.qkd_secrets), given to every qubot; the
     # launch/demo write a fresh one into the run folder (ops.local_fleet.plan_from_args)
     qkd_secret: Path | None = None
+    layout: str | None = None  # where the launch wrote this fleet's Foxglove layout (a line for the user)
+    ros2: Ros2Options | None = None  # `--ros2 ...` for the mainframe and every qubot; None: off
 
 
 def has_command(module: str) -> bool:
@@ -81,6 +85,8 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
         mainframe += ["--record", str(plan.record)]
     if plan.foxglove is not None:
         mainframe += ["--foxglove", plan.foxglove]
+    ros2 = ros2_arguments(plan.ros2)
+    mainframe += ros2
     specs.append(ProcessSpec("mainframe", mainframe + plan.extra_mainframe, ready="mainframe ready", critical=True))
     if plan.qnet and has_command("qnet"):
         specs.append(qnet_spec(plan.fleet, plan.qnet_args, plan.endpoint))
@@ -116,5 +122,6 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
             args += ["--qkd-secret", str(plan.qkd_secret)]
         if plan.db is not None:  # beside the ledger: a restarted qubot resumes where it stood
             args += ["--position-file", str(Path(plan.db).parent / f"{qid}.position.json")]
+        args += ros2
         specs.append(ProcessSpec(qid, args, ready=f"qubot {qid} ready"))
     return specs

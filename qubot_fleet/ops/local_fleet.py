@@ -40,6 +40,15 @@ def foxglove_address(text: str) -> tuple[str | None, str | None]:
     return None, f"ports {wanted}-{wanted + 19} are taken: no Foxglove live view"
 
 
+def default_foxglove_address() -> tuple[tuple[str, int], str | None]:
+    """127.0.0.1:8765, or the next free port after it (with a note saying so); PlanError when none is."""
+    chosen, note = foxglove_address(f"127.0.0.1:{FOXGLOVE_PORT}")
+    if chosen is None:
+        raise PlanError(note or "no free port for a Foxglove server")
+    host, _, port = chosen.rpartition(":")
+    return (host, int(port)), note
+
+
 def add_fleet_arguments(parser: argparse.ArgumentParser, qubots: int = 4) -> None:
     """Flags shared by `launch` and `demo`."""
     parser.add_argument("--qubots", type=int, default=qubots, help=f"number of qubot processes (default {qubots})")
@@ -69,6 +78,9 @@ def add_fleet_arguments(parser: argparse.ArgumentParser, qubots: int = 4) -> Non
     parser.add_argument(
         "--noise", default=None, metavar="SPEC", help="per-QCU noise of every qubot, e.g. depolarizing=0.01,t1=50e-6"
     )
+    from qubot_fleet.ros2.flags import add_ros2_arguments
+
+    add_ros2_arguments(parser, "every qubot (pose, readings, diagnostics) and the mainframe's map and fleet")
 
 
 def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpec], Path]:
@@ -105,6 +117,15 @@ def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpe
             noise = parse_noise(args.noise).spec()
         except ValueError as exc:
             raise PlanError(str(exc)) from None
+    from qubot_fleet.ros2.flags import ros2_options
+    from qubot_fleet.ros2.messages import missing
+
+    try:
+        domain = ros2_options(args)
+    except ValueError as exc:
+        raise PlanError(str(exc)) from None
+    if domain is not None and (reason := missing()) is not None:
+        raise PlanError(f"--ros2: {reason}")
     if args.rate <= 0 or args.rate > 1000:
         raise PlanError(f"--rate must be in (0, 1000] Hz, not {args.rate:g}")
     run_dir = Path(args.run_dir or Path("runs") / time.strftime("%Y%m%d-%H%M%S"))
@@ -125,6 +146,7 @@ def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpe
         site_seed=args.site_seed,
         qnet_args=qnet_args,
         noise="" if noise == "none" else noise,
+        ros2=domain,
     )
     plan.foxglove, note = foxglove_address(args.foxglove)
     if note:
@@ -168,7 +190,7 @@ def remove_failed_run(run_dir: Path, ours: Path | None) -> bool:
 
     if ours is None or not run_dir.is_dir():
         return False
-    written = {".log", ".db", ".mcap", ".db-wal", ".db-shm", ".tmp"}
+    written = {".log", ".db", ".mcap", ".db-wal", ".db-shm", ".tmp", ".json"}  # .json: the Foxglove layout
     if any(p.suffix not in written for p in run_dir.rglob("*") if p.is_file()):
         return False  # something we did not write: leave the folder alone
     shutil.rmtree(run_dir, ignore_errors=True)
