@@ -83,7 +83,8 @@ def record(task_id: str, kind: str, params: dict[str, Any]) -> m.TaskRecord:
 
 
 def start_qubot(procs: Any, router: Any, qid: str, *extra: str) -> Any:
-    child = procs.start("qubot", "--id", qid, *extra, *router.mesh_args, name=qid)
+    """A qubot alone on its map (no mainframe here, so no traffic schedule to ask)."""
+    child = procs.start("qubot", "--id", qid, "--traffic", "off", *extra, *router.mesh_args, name=qid)
     child.wait_for(f"qubot {qid} ready", timeout=20)
     return child
 

@@ -77,7 +77,20 @@ def test_qubots_pose_and_field_decode_with_rosbags_and_tokens_parse(procs, route
     readings = Tap(session, f"{KEYS.base}/qubot/*/sensor/*")
     sensors = {"q01": "squid", "q02": "hall"}
     children = {
-        qid: procs.start("qubot", "--id", qid, "--ros2", "--rate", "20", "--seed", "3", *router.mesh_args, name=qid)
+        qid: procs.start(  # alone on the map: no mainframe, so no traffic schedule
+            "qubot",
+            "--id",
+            qid,
+            "--traffic",
+            "off",
+            "--ros2",
+            "--rate",
+            "20",
+            "--seed",
+            "3",
+            *router.mesh_args,
+            name=qid,
+        )
         for qid in sensors
     }
     for qid, child in children.items():

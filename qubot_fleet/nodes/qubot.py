@@ -25,18 +25,17 @@ from typing import Any
 import numpy as np
 
 from qubot_fleet.contract import messages as m
-from qubot_fleet.contract import traffic as t
 from qubot_fleet.contract.codec import ENCODING, DecodeError, decode
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
-from qubot_fleet.mesh.rpc import NoReply, QueryServer, Rejections, Request, RequestError, call, publish
+from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
 from qubot_fleet.mesh.session import MeshOptions, describe, open_session
 from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
 from qubot_fleet.nodes.qkd_files import KeyDump, load_preshared
 from qubot_fleet.nodes.qubot_outbox import FinalOutbox
 from qubot_fleet.nodes.qubot_position import PositionFile
 from qubot_fleet.nodes.qubot_state import StateEncoder
+from qubot_fleet.nodes.qubot_traffic import TrafficLink
 from qubot_fleet.nodes.ros2_bridge import open_ros2
-from qubot_fleet.nodes.traffic_wire import answer_from_wire, ask_to_wire
 from qubot_fleet.quantum.noise import NOISELESS, NoiseModel
 from qubot_fleet.robot.decision import make_backend
 from qubot_fleet.robot.mqcu import Qubot, planted_field
@@ -45,7 +44,6 @@ from qubot_fleet.robot.sensors import SensorSample
 from qubot_fleet.robot.tasks.base import Incoming, Outgoing
 from qubot_fleet.robot.tasks.qkd.keys import keystore
 from qubot_fleet.robot.traffic import TrafficClient, joint_solver
-from qubot_fleet.traffic.protocol import Answer, Ask
 from qubot_fleet.world.grid import Cell, load_world
 
 log = logging.getLogger("qubot_fleet.qubot")
@@ -53,7 +51,6 @@ log = logging.getLogger("qubot_fleet.qubot")
 __all__ = ["QubotConfig", "QubotNode", "run_qubot"]
 
 HEARTBEAT_S = 2.0
-TRAFFIC_TIMEOUT_S = 0.3  # a grant not answered in this long is no grant: the qubot waits a tick
 
 
 @dataclass
@@ -104,10 +101,12 @@ class QubotNode:
             config.qubot_id, self.robot, heartbeat_ticks=round(HEARTBEAT_S * config.rate_hz), tick_hz=config.rate_hz
         )
         self.moved_ns = self.boot_ns  # it entered its first cell when it started
-        self._session: Any = None  # run()'s session, for the traffic queries of the tick thread
+        self._session: Any = None  # run()'s session, for the state published on a move
+        self.rejections = Rejections(log)
+        self.link = TrafficLink(config.qubot_id, world.name, self.keys, self.rejections)
         self.traffic: TrafficClient | None = None
         if config.traffic:
-            self.traffic = TrafficClient(config.qubot_id, self.boot_ns, self._ask_traffic, time.monotonic_ns)
+            self.traffic = TrafficClient(config.qubot_id, self.boot_ns, self.link.ask, time.monotonic_ns)
             self.traffic.solver = joint_solver(self.robot)
             self.robot.traffic = self.traffic
         self.robot.on_move = self._on_move
@@ -116,13 +115,11 @@ class QubotNode:
         if config.qkd_secret:
             for peer, secret in load_preshared(config.qkd_secret, config.qubot_id).items():
                 keystore(self.robot).preshare(peer, secret)
-        self.rejections = Rejections(log)
         self.state_seq = 0
         self.event_seq = 0
         self.reading_seq = 0
         self.qcomm_seq = 0
         self._inbox: queue.Queue[Any] = queue.Queue(maxsize=10_000)
-        self._directives: queue.Queue[bytes] = queue.Queue(maxsize=100)
         self.key_dump = KeyDump.from_env(config.qubot_id)  # tests only (nodes.qkd_files)
         self._outbox: FinalOutbox | None = None  # final events until acknowledged (run() opens it)
         self._states = StateEncoder(config.qubot_id, self.robot.world.name, self.runtime.kinds)
@@ -130,18 +127,6 @@ class QubotNode:
         self.ros2: Any = None  # nodes.ros2_bridge.QubotRos2 while run() has a session and --ros2 is on
 
     # -- traffic (the tick thread) ---------------------------------------------------------------
-    def _ask_traffic(self, ask: Ask) -> Answer | None:
-        """One traffic query; None when the schedule does not answer (no grant, then)."""
-        if self._session is None:
-            return None
-        req = ask_to_wire(ask).model_copy(update={"world": self.robot.world.name})
-        try:
-            reply = call(self._session, self.keys.mainframe_traffic, t.TrafficReply, req, timeout=TRAFFIC_TIMEOUT_S)
-        except (NoReply, RequestError) as exc:
-            self.rejections.add("traffic-no-reply", self.keys.mainframe_traffic, str(exc))
-            return None
-        return answer_from_wire(reply)
-
     def _on_move(self, cell: Cell) -> None:
         """The moment the cell changes: stamp it, keep it on disk, tell the mesh."""
         self.moved_ns = m.now_ns()
@@ -150,26 +135,10 @@ class QubotNode:
         if self._session is not None:
             self._publish_state(self._session)
 
-    def on_directive(self, sample: Any) -> None:
-        """Zenoh callback: only hand the directive over (decoded on the tick thread)."""
-        try:
-            self._directives.put_nowait(sample.payload.to_bytes())
-        except queue.Full:
-            self.rejections.add("inbox-full", str(sample.key_expr), "traffic directive dropped")
-
-    def _take_directives(self) -> None:
-        while True:
-            try:
-                raw = self._directives.get_nowait()
-            except queue.Empty:
-                return
-            try:
-                d = decode(raw, t.TrafficDirective)
-            except DecodeError as exc:
-                self.rejections.add(exc.reason, self.keys.qubot_traffic(self.config.qubot_id), str(exc))
-                continue
-            if self.traffic is not None and d.qubot == self.config.qubot_id and self.runtime.snapshot().task_id is None:
-                self.traffic.offer((int(d.cell[0]), int(d.cell[1])))
+    def _offer(self, cell: Cell) -> None:
+        """A directive is obeyed only while idle: a running task has its own reply to follow."""
+        if self.traffic is not None and self.runtime.snapshot().task_id is None:
+            self.traffic.offer(cell)
 
     # -- query handlers (QueryServer worker threads) -----------------------------------------
     def handle_bid(self, req: Request[m.TaskRecord]) -> m.Bid:
@@ -353,7 +322,7 @@ class QubotNode:
         """One tick; whatever goes wrong in it, the state message still goes out."""
         try:
             self._deliver_inbox()
-            self._take_directives()
+            self.link.take(self._offer)
             task_id = self.runtime.snapshot().task_id
             out = self.runtime.tick()
             for ev in self.runtime.drain_events():
@@ -411,8 +380,8 @@ class QubotNode:
                 ),
             ]
             sub = session.declare_subscriber(self.keys.qcomm_to(cfg.qubot_id), self.on_qcomm)
-            directives = session.declare_subscriber(self.keys.qubot_traffic(cfg.qubot_id), self.on_directive)
-            self._session = session
+            directives = session.declare_subscriber(self.keys.qubot_traffic(cfg.qubot_id), self.link.on_directive)
+            self._session = self.link.session = session
             self._outbox = FinalOutbox(session, self.keys)
             self.ros2 = open_ros2(session, cfg.fleet, cfg.qubot_id, cfg.ros2, self.robot.world.name)
             log.info(
@@ -443,7 +412,7 @@ class QubotNode:
                 self._outbox.close()
                 for server in servers:
                     server.close()
-                self._session = None
+                self._session = self.link.session = None
                 directives.undeclare()
                 sub.undeclare()
                 if self.ros2 is not None:
