@@ -13,7 +13,6 @@ schedule can tell a newer report from an older one whatever order they arrive in
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -190,21 +189,7 @@ def distances_avoiding(world: World, goal: Cell, walls: Collection[Cell]) -> np.
 
     The qubot routes around cells held by stopped qubots this way; the goal itself is
     never a wall (a goal held by another is waited for, not avoided)."""
-    if not walls:
-        return world.distances_to(goal)
-    blocked = set(walls) - {goal}
-    dist = np.full((world.rows, world.cols), np.inf)
-    if not world.is_free(goal):
-        return dist
-    dist[goal] = 0.0
-    queue = deque([goal])
-    while queue:
-        cur = queue.popleft()
-        for nxt in world.neighbours(cur):
-            if nxt not in blocked and dist[nxt] == np.inf:
-                dist[nxt] = dist[cur] + 1.0
-                queue.append(nxt)
-    return dist
+    return world.distances_to(goal, avoid=frozenset(walls) - {goal})
 
 
 def joint_solver(robot: Qubot) -> Solver:

@@ -20,6 +20,7 @@ grid is not executed (the robot stays where it is) and the step still counts.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -154,11 +155,12 @@ class World:
         return out
 
     # -- search -----------------------------------------------------------------------
-    def distances_to(self, goal: Cell | None = None) -> np.ndarray:
+    def distances_to(self, goal: Cell | None = None, avoid: Collection[Cell] = ()) -> np.ndarray:
         """BFS cost-to-go in moves to ``goal`` (default the world's goal); inf if unreachable.
 
         Moves are reversible on a 4-connected grid, so the distance from the goal is
-        also the distance to it.
+        also the distance to it. ``avoid``: cells taken as walls besides the map's own
+        (a qubot routes around stopped qubots so).
         """
         goal = self.goal if goal is None else as_cell(goal, "goal")
         dist = np.full((self.rows, self.cols), np.inf)
@@ -169,7 +171,7 @@ class World:
         while queue:
             cur = queue.popleft()
             for nxt in self.neighbours(cur):
-                if dist[nxt] == np.inf:
+                if dist[nxt] == np.inf and nxt not in avoid:
                     dist[nxt] = dist[cur] + 1.0
                     queue.append(nxt)
         return dist

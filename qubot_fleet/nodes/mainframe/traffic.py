@@ -172,38 +172,9 @@ class TrafficDesk:
 
     # -- views ----------------------------------------------------------------------------
     def _rows(self) -> list[t.TrafficHolder]:
-        rows = []
-        for world, floor in sorted(self._floors.items()):
-            for v in floor.table():
-                rows.append(
-                    t.TrafficHolder(
-                        qubot=v.qubot,
-                        world=world,
-                        boot_ns=v.boot_ns,
-                        report=v.report,
-                        cell=v.cell,
-                        granted=list(v.granted),
-                        status=v.status,
-                        waiting_for=v.waiting_for,
-                        wait_cell=v.wait_cell,
-                        directive=v.directive,
-                        confirmed=v.confirmed,
-                    )
-                )
-        for world, views in self._restored.items():  # floors nobody has reported on yet
-            rows.extend(
-                t.TrafficHolder(
-                    qubot=v.qubot,
-                    world=world,
-                    boot_ns=v.boot_ns,
-                    report=v.report,
-                    cell=v.cell,
-                    granted=list(v.granted),
-                    status="gone",
-                    confirmed=False,
-                )
-                for v in views
-            )
+        rows = [_holder(world, v) for world, floor in sorted(self._floors.items()) for v in floor.table()]
+        # floors nobody has reported on yet: their rows as the ledger had them
+        rows += [_holder(world, v) for world, views in self._restored.items() for v in views]
         return rows
 
     def _counts(self) -> dict[str, int]:
@@ -225,6 +196,22 @@ class TrafficDesk:
     def summary(self) -> dict[str, int]:
         with self._lock:
             return self._counts_and_times()
+
+
+def _holder(world: str, v: HolderView) -> t.TrafficHolder:
+    return t.TrafficHolder(
+        qubot=v.qubot,
+        world=world,
+        boot_ns=v.boot_ns,
+        report=v.report,
+        cell=v.cell,
+        granted=list(v.granted),
+        status=v.status,
+        waiting_for=v.waiting_for,
+        wait_cell=v.wait_cell,
+        directive=v.directive,
+        confirmed=v.confirmed,
+    )
 
 
 def _view(row: t.TrafficHolder) -> HolderView:
