@@ -10,7 +10,12 @@ acknowledges every Assignment, and then, by `--mode`:
 - `mute`: never answers a bid request (a bidder that lets every auction run its full
   window);
 - `instant`: reports `started` and `completed` (a small result) at once: a qubot with
-  no work to do, so a test can push thousands of tasks through the mainframe.
+  no work to do, so a test can push thousands of tasks through the mainframe;
+- `slow`: answers every bid request after `--delay` seconds (a bidder on a loaded host
+  that keeps a round open; each request is printed, `bids <auction> <tasks>`), and
+  runs nothing it is assigned (it stays the holder until it is withdrawn);
+- `huge`: bids `--cost` (raw JSON bytes, e.g. 1.7e308 or Infinity, which the contract's
+  models would refuse to build) on everything, then behaves as `blackhole`.
 
 Every Assignment it gets is printed (`assigned <task> <attempt> <op>`), so a test can
 see what it was handed and what it was asked to withdraw.
@@ -23,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from typing import Any
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import ENCODING
@@ -36,8 +42,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--id", required=True)
     ap.add_argument("--fleet", default="default")
-    ap.add_argument("--mode", choices=("deep", "blackhole", "instant", "mute"), required=True)
+    ap.add_argument("--mode", choices=("deep", "blackhole", "instant", "mute", "slow", "huge"), required=True)
     ap.add_argument("--depth", type=int, default=300)
+    ap.add_argument("--delay", type=float, default=0.5, help="slow: seconds before each bid answer")
+    ap.add_argument("--cost", default="1.7e308", help="huge: the cost bid, as written in the JSON")
     ap.add_argument("-e", "--connect", action="append", default=[])
     args = ap.parse_args()
     keys = Keys(args.fleet)
@@ -72,6 +80,9 @@ def main() -> None:
             assert req.body is not None
             if args.mode == "mute":
                 stop.wait()
+            if args.mode == "slow":
+                print(f"bids {req.body.auction} {' '.join(t.task_id for t in req.body.tasks)}", flush=True)
+                stop.wait(args.delay)
             tasks = req.body.tasks
             return m.Bids(
                 auction=req.body.auction, qubot=qid, bids=[m.Bid(task_id=t.task_id, qubot=qid, cost=0.0) for t in tasks]
@@ -93,18 +104,33 @@ def main() -> None:
                 put_event(session, a.task.task_id, a.attempt, "completed", deep)
             return m.Ack(task_id=a.task.task_id, qubot=qid, attempt=a.attempt)
 
+        def huge_bids(query: Any) -> None:
+            """Zenoh's callback: a Bids reply written by hand, every cost `--cost`."""
+            body = json.loads(query.payload.to_bytes())
+            bids = [
+                f'{{"task_id": "{t["task_id"]}", "qubot": "{qid}", "cost": {args.cost}, "stamp_ns": {time.time_ns()}}}'
+                for t in body["tasks"]
+            ]
+            raw = f'{{"auction": {body["auction"]}, "qubot": "{qid}", "bids": [{", ".join(bids)}], "stamp_ns": 1}}'
+            query.reply(keys.qubot_bids(qid), raw.encode(), encoding=ENCODING)
+
         rejections = Rejections()
-        servers = [
+        servers: list[Any] = [
             QueryServer(session, keys.qubot_bid(qid), bid, m.TaskRecord, rejections),
-            QueryServer(session, keys.qubot_bids(qid), bids, m.BidRequest, rejections),
             QueryServer(session, keys.qubot_assign(qid), assign, m.Assignment, rejections),
         ]
+        if args.mode == "huge":
+            raw_server = session.declare_queryable(keys.qubot_bids(qid), huge_bids)
+        else:
+            servers.append(QueryServer(session, keys.qubot_bids(qid), bids, m.BidRequest, rejections))
         token = session.liveliness().declare_token(keys.qubot_token(qid))
         print(f"raw qubot {qid} ready", flush=True)
         stop.wait()
         token.undeclare()
-        for s in servers:
-            s.close()
+        for server in servers:
+            server.close()
+        if args.mode == "huge":
+            raw_server.undeclare()
 
 
 if __name__ == "__main__":

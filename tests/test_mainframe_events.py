@@ -54,8 +54,8 @@ def test_each_event_is_its_dispatcher_call(mainframe: Mainframe) -> None:
     assert mainframe.dispatcher.qubots["q01"].alive
     rec = submit(mainframe, qubot="q01")
     assert rec.state == "queued" and rec.pinned == "q01"
-    auction = mainframe.dispatcher._auction
-    assert auction is not None and auction.tasks == (rec.task_id,)
+    (auction,) = mainframe.dispatcher.open_rounds()
+    assert auction.tasks == (rec.task_id,)
     bid = m.Bid(task_id=rec.task_id, qubot="q01", cost=2.0)
     mainframe._handle(BidsCollected(auction.number, (bid,)))
     assert mainframe.dispatcher.get(rec.task_id).state == "assigned"

@@ -409,9 +409,11 @@ def test_a_vanished_qubot_s_task_is_requeued_and_retried(fleet: Fleet) -> None:
 
 def test_a_burst_to_the_idle_fleet_is_priced_in_one_round_and_matched(fleet: Fleet) -> None:
     """Issue 20's batch auctions: three tasks submitted at once, each to the cell where one
-    qubot stands, are priced together (one query per qubot; one round, or two if a submit
-    arrives after the first round started) and matched at least total cost: each to the
-    qubot already there, cost 0."""
+    qubot stands, are matched at least total cost: each to the qubot already there, cost 0.
+    Those that reach the mainframe together are priced in one round; one that arrives
+    while a round is open is priced as soon as that round ends (a burst never waits to
+    fill), so how many rounds it takes is the arrivals' timing, printed, not asserted
+    (the pure tests in test_dispatcher_batch.py pin the rounds down)."""
     from concurrent.futures import ThreadPoolExecutor
 
     where = {q: fleet.qubot_cell(q) for q in QUBOTS}
@@ -425,5 +427,4 @@ def test_a_burst_to_the_idle_fleet_is_priced_in_one_round_and_matched(fleet: Fle
         award = next(s for s in rec.history if s.state == "assigned")
         assert award.qubot == q and "at cost 0 " in (award.note or ""), award
         notes.append(award.note or "")
-    rounds = [n for n in notes if "in a round of" in n]
-    assert len(rounds) >= len(where) - 1, notes  # at most one task priced alone
+    print(f"\nawards: {notes}")

@@ -11,13 +11,17 @@ Rules (the issue's, in the order a task meets them):
 - A repeated `request_id` with the same body returns the existing task; nothing new is
   queued. With another body it is a `RequestConflict` naming both.
 - Queued tasks are served by priority (higher first), then first come first served.
-  One auction round runs at a time; a task no qubot takes right now waits `rebid_s` and
-  the next eligible tasks are tried, so a pinned or unplaceable task never blocks the queue.
+  A round starts the moment a task is queued and a qubot is free: rounds run side by
+  side, each on qubots and tasks no other open round has, so a task arriving while a
+  round waits for its bids is priced at once by the qubots that round did not ask. A
+  task no qubot takes right now waits `rebid_s` and the next eligible tasks are tried,
+  so a pinned or unplaceable task never blocks the queue.
 - Batch auction (`auction.py`, `matching.py`): a round takes the first eligible queued
   tasks in that order, at most one per free qubot and at most `batch_max` (64, the
   contract's `BATCH_MAX`; 1 is the old one-task-at-a-time auction), and asks every free
   alive qubot at once, one query each (its `bids` key), for its costs of all the round's
-  tasks it may have; bids arriving within the window count. The award is a minimum-cost
+  tasks it may have; bids arriving within the window count, and the window closes as
+  soon as every asked qubot has answered. The award is a minimum-cost
   matching of tasks to qubots: the most tasks placed, then the least total cost, one
   priority level at a time from the highest (a higher-priority task is never left
   unplaced for a lower one a qubot could have taken instead); ties are deterministic
@@ -25,9 +29,10 @@ Rules (the issue's, in the order a task meets them):
   hold a task are not asked, nor benched ones, nor a task's peer for that task (the
   other end of a qkd/teleport/superdense task cannot run it: asked, it would bid, win
   and refuse, for ever). A task outbid in its round (its bidders won other tasks) keeps
-  its place for the next round. While the node takes in a burst of arrivals (submits,
-  tokens, states that came together) it holds rounds (`hold_rounds`) and then ticks
-  once, so a burst is priced in one round, not one round per arrival.
+  its place for the next round. While the node takes in what was already waiting
+  together (submits, tokens, events) it holds rounds (`hold_rounds`) and then ticks
+  once, so a burst is priced in one round, not one round per arrival; nothing waits
+  for more to arrive.
 - The award makes the record `assigned` with `attempts` + 1 (so `attempts` is the number
   of the current attempt, and the Assignment's `attempt`) and sends the Assignment,
   retried every `assign_retry_s` until an Ack comes (the qubot makes repeats idempotent).
@@ -129,7 +134,7 @@ class Dispatcher(Reports, Sends, Health):
         self._by_request: dict[str, str] = {}
         self._order: dict[str, int] = {}
         self._next = 1
-        self._auction: auction.Round | None = None
+        self._rounds: dict[int, auction.Round] = {}  # the rounds waiting for their bids, by number
         self._auctions = 0
         self._rebid_at = {}
         self._hard_declines: dict[str, tuple[int, int]] = {}  # rounds in a row, since when
@@ -261,12 +266,23 @@ class Dispatcher(Reports, Sends, Health):
         alive = {q for q, v in self.qubots.items() if v.alive and (now is None or v.benched_until_ns <= now)}
         return alive - self._busy()
 
+    def open_rounds(self) -> tuple[auction.Round, ...]:
+        """The rounds waiting for their bids, oldest first."""
+        return tuple(self._rounds[n] for n in sorted(self._rounds))
+
     def _start_round(self, now: int) -> QueryBids | None:
-        """The next round, if some queued task may go to some free qubot now."""
-        free = self._free(now)
+        """The next round, if some queued task no open round prices may go to some free
+        qubot no open round asked."""
+        asked = {q for rnd in self._rounds.values() for q in rnd.asked}
+        free = self._free(now) - asked
         if not free:
             return None
-        queued = [r for r in self._live() if r.state == "queued" and self._rebid_at.get(r.task_id, 0) <= now]
+        pricing = {t for rnd in self._rounds.values() for t in rnd.tasks}
+        queued = [
+            r
+            for r in self._live()
+            if r.state == "queued" and r.task_id not in pricing and self._rebid_at.get(r.task_id, 0) <= now
+        ]
         if not queued:
             return None
         queued.sort(key=lambda r: (-r.priority, self._order[r.task_id]))
@@ -279,20 +295,19 @@ class Dispatcher(Reports, Sends, Health):
         picked = auction.pick(queued, free, self.config.batch_max, size)
         if not picked:
             return None
-        asked = auction.asks(picked, free)
+        shares = auction.asks(picked, free)
         self._auctions += 1
-        self._auction = auction.Round(self._auctions, tuple(r.task_id for r in picked), asked)
+        self._rounds[self._auctions] = auction.Round(self._auctions, tuple(r.task_id for r in picked), shares)
         self.stats["rounds"] += 1
         self.stats["round-tasks"] += len(picked)
         tasks = tuple(snaps[r.task_id] for r in picked)
-        return QueryBids(self._auctions, tasks, tuple(asked.items()), self.config.bid_window_s)
+        return QueryBids(self._auctions, tasks, tuple(shares.items()), self.config.bid_window_s)
 
     def bids_collected(self, number: int, bids: builtins.list[Bid], now: int) -> builtins.list[Action]:
         """The bids of round `number` (every Bid that arrived in its window, flat)."""
-        rnd = self._auction
-        if rnd is None or rnd.number != number:
+        rnd = self._rounds.pop(number, None)
+        if rnd is None:
             return [Note("debug", f"auction {number}: late bids ignored")]
-        self._auction = None
         actions = self._count_bid_silence(rnd.asked, bids, now)
         recs = [self.tasks[t] for t in rnd.tasks if t in self.tasks and self.tasks[t].state == "queued"]
         busy = self._busy()
@@ -344,13 +359,14 @@ class Dispatcher(Reports, Sends, Health):
     # ---- time -----------------------------------------------------------------------
 
     def tick(self, now: int) -> builtins.list[Action]:
-        """Send what is due, withdraw silent attempts, and start the next round when none
-        is running (and rounds are not held: what arrives together is priced together)."""
+        """Send what is due, withdraw silent attempts, and start every round that can
+        start now (unless rounds are held: what arrived together is priced together)."""
         actions = self._due_sends(now) + self._overdue(now)
-        if self._auction is None and not self.hold_rounds:
+        while not self.hold_rounds:
             query = self._start_round(now)
-            if query is not None:
-                actions.append(query)
+            if query is None:
+                break
+            actions.append(query)
         return actions
 
     # ---- transitions ----------------------------------------------------------------

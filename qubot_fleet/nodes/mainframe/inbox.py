@@ -57,6 +57,15 @@ class Inbox(Generic[E]):
             return self._later.popleft()
         raise queue.Empty
 
+    def behind(self, event: E, most: int = 1024, most_slow: int = 64) -> list[E]:
+        """What is waiting now in `event`'s lane, oldest first (at most `most`, or `most_slow`
+        in the later lane): the rest of the burst `event` came in, taken out at once so that
+        whatever arrives while it is handled is not part of it (a burst never waits to fill)."""
+        slow = isinstance(event, self._slow_types)
+        lane = self._later if slow else self._first
+        with self._ready:
+            return [lane.popleft() for _ in range(min(len(lane), most_slow if slow else most))]
+
     def __len__(self) -> int:
         with self._ready:
             return len(self._first) + len(self._later)

@@ -258,19 +258,15 @@ class Mainframe:
 
     # ---- the loop's handlers --------------------------------------------------------------
 
-    def _take_in(self, event: Event, most: int = 1024) -> None:
-        """`event` and whatever else has arrived by now (at most `most`), with the
-        dispatcher's rounds held until all are in: a burst of submits (or of tokens) is
-        then priced in one batch round by the loop's next tick."""
+    def _take_in(self, event: Event) -> None:
+        """`event` and what was already waiting behind it in its lane (`Inbox.behind`),
+        with the dispatcher's rounds held until all are in: a burst of submits (or of
+        tokens) is priced in one batch round by the loop's tick right after, and nothing
+        that arrives meanwhile delays that round."""
         self.dispatcher.hold_rounds = True
         try:
-            self._handle_isolated(event)
-            for _ in range(most):
-                try:
-                    more = self._events.get_nowait()
-                except queue.Empty:
-                    break
-                self._handle_isolated(more)
+            for one in (event, *self._events.behind(event)):
+                self._handle_isolated(one)
         finally:
             self.dispatcher.hold_rounds = False
 
