@@ -15,7 +15,8 @@ acknowledges every Assignment, and then, by `--mode`:
   that keeps a round open; each request is printed, `bids <auction> <tasks>`), and
   runs nothing it is assigned (it stays the holder until it is withdrawn);
 - `huge`: bids `--cost` (raw JSON bytes, e.g. 1.7e308 or Infinity, which the contract's
-  models would refuse to build) on everything, then behaves as `blackhole`.
+  models would refuse to build) on everything (each request printed, as `slow`), then
+  behaves as `blackhole`.
 
 Every Assignment it gets is printed (`assigned <task> <attempt> <op>`), so a test can
 see what it was handed and what it was asked to withdraw.
@@ -107,6 +108,7 @@ def main() -> None:
         def huge_bids(query: Any) -> None:
             """Zenoh's callback: a Bids reply written by hand, every cost `--cost`."""
             body = json.loads(query.payload.to_bytes())
+            print(f"bids {body['auction']} {' '.join(t['task_id'] for t in body['tasks'])}", flush=True)
             bids = [
                 f'{{"task_id": "{t["task_id"]}", "qubot": "{qid}", "cost": {args.cost}, "stamp_ns": {time.time_ns()}}}'
                 for t in body["tasks"]

@@ -250,7 +250,13 @@ class SensorReading(Message):
 class Bid(Message):
     task_id: Id
     qubot: Id
-    cost: float | None = Field(None, ge=0.0, description="null when declined")
+    cost: float | None = Field(
+        None,
+        ge=0.0,
+        le=1e12,
+        allow_inf_nan=False,
+        description="null when declined; finite, 0 to 1e12 (a round's costs summed stay finite and exact)",
+    )
     declined: bool = False
     reason: Text | None = None
     stamp_ns: Nanos = Field(default_factory=now_ns)

@@ -21,18 +21,21 @@ Rules (the issue's, in the order a task meets them):
   contract's `BATCH_MAX`; 1 is the old one-task-at-a-time auction), and asks every free
   alive qubot at once, one query each (its `bids` key), for its costs of all the round's
   tasks it may have; bids arriving within the window count, and the window closes as
-  soon as every asked qubot has answered. The award is a minimum-cost
-  matching of tasks to qubots: the most tasks placed, then the least total cost, one
-  priority level at a time from the highest (a higher-priority task is never left
-  unplaced for a lower one a qubot could have taken instead); ties are deterministic
-  (qubots in id order: for one task the lowest id wins). Qubots this dispatcher knows to
+  soon as every asked qubot has answered. The award is a minimum-cost matching of tasks
+  to qubots: the most tasks placed, then the least total cost, one priority level at a
+  time from the highest (a higher-priority task is never left unplaced for a lower one a
+  qubot could have taken instead); ties are deterministic (qubots in id order: for one
+  task the lowest id wins; of tasks wanting one qubot at equal cost, the older gets it,
+  so tasks pinned to one qubot run in submission order). Qubots this dispatcher knows to
   hold a task are not asked, nor benched ones, nor a task's peer for that task (the
   other end of a qkd/teleport/superdense task cannot run it: asked, it would bid, win
   and refuse, for ever). A task outbid in its round (its bidders won other tasks) keeps
-  its place for the next round. While the node takes in what was already waiting
-  together (submits, tokens, events) it holds rounds (`hold_rounds`) and then ticks
-  once, so a burst is priced in one round, not one round per arrival; nothing waits
-  for more to arrive.
+  its place for the next round; one that had bids and still was not placed (its bidders
+  won nothing) waits `rebid_s` like a task nobody bid for. A round whose award cannot be
+  computed is counted (`round-failed`) and its tasks wait `rebid_s`: never a hot loop.
+  While the node takes in what was already waiting together (submits, tokens, events) it
+  holds rounds (`hold_rounds`) and then ticks once, so a burst is priced in one round,
+  not one round per arrival; nothing waits for more to arrive.
 - The award makes the record `assigned` with `attempts` + 1 (so `attempts` is the number
   of the current attempt, and the Assignment's `attempt`) and sends the Assignment,
   retried every `assign_retry_s` until an Ack comes (the qubot makes repeats idempotent).
@@ -317,17 +320,32 @@ class Dispatcher(Reports, Sends, Health):
             return view is not None and view.alive and qubot not in busy
 
         costs = auction.valid_bids(rnd, bids, can_win)
-        awards = {a.task_id: a for a in auction.award(recs, costs)}
+        try:
+            awards = {a.task_id: a for a in auction.award(recs, costs)}
+        except Exception as exc:  # whatever the bids did to the award, the round is retried later, never at once
+            return actions + self._round_failed(number, recs, exc, now) + self._due_sends(now) + self.tick(now)
+        winners = {a.qubot for a in awards.values()}
         for rec in recs:
             won = awards.get(rec.task_id)
             if won is not None:
                 actions += self._award(rec, won, len(recs), now)
-            elif costs[rec.task_id]:
-                self._hard_declines.pop(rec.task_id, None)  # it had bids: placeable, only outbid
+            elif winners & set(costs[rec.task_id]):
+                self._hard_declines.pop(rec.task_id, None)  # its bidders won other tasks: only outbid
                 actions.append(Note("debug", f"{rec.task_id}: outbid in round {number}; next round"))
             else:
                 actions += self._no_winner(rec, [b for b in bids if b.task_id == rec.task_id], now)
         return actions + self._due_sends(now) + self.tick(now)
+
+    def _round_failed(
+        self, number: int, recs: builtins.list[TaskRecord], exc: Exception, now: int
+    ) -> builtins.list[Action]:
+        """A round whose award could not be computed: counted, and its tasks priced again
+        only after `rebid_s`, so bids that break the arithmetic cannot spin the auction."""
+        self.stats["round-failed"] += 1
+        for rec in recs:
+            self._rebid_at[rec.task_id] = now + int(self.config.rebid_s * NS)
+        text = f"auction {number}: no award ({type(exc).__name__}: {exc}); {len(recs)} task(s) priced again in "
+        return [Note("warning", text + f"{self.config.rebid_s:g} s")]
 
     def _award(self, rec: TaskRecord, won: auction.Award, round_size: int, now: int) -> builtins.list[Action]:
         self._hard_declines.pop(rec.task_id, None)

@@ -16,9 +16,13 @@ scipy's `linear_sum_assignment`: scipy is not a runtime dependency, and the matr
 small (N <= 64 tasks a round).
 
 Rectangular and partial: every task gets a column of its own ("left unplaced") at a cost
-`big` larger than any sum of real costs, so the square-or-wide problem always has a
-solution, a matching with one more placed task is always cheaper than any with fewer,
-and a task nobody can take simply keeps its own column.
+`big` larger than the spread of any two matchings' real totals (N times the spread of
+the costs, plus one), so the square-or-wide problem always has a solution, a matching
+with one more placed task is always cheaper than any with fewer, and a task nobody can
+take simply keeps its own column. Every number stays finite whatever finite costs come
+in: costs so large that N of them could overflow are first scaled by a power of two
+(exact, and a matching's order is unchanged by scaling), so `big`, the potentials and
+every sum are finite, and a round never fails on its arithmetic.
 
 Priorities are matched level by level, highest first, each level on the qubots the
 levels above left (`match_by_level`): a higher-priority task is never left unplaced in
@@ -26,7 +30,11 @@ favour of a lower one that a qubot could have taken instead.
 
 Ties are deterministic: the search takes the first cheapest column, columns are the
 qubots in id order, so for a single task the lowest qubot id wins among equal bids, and
-the same bids always give the same award.
+the same bids always give the same award. Between tasks, rows are in queue order and
+the "unplaced" columns in reverse (the newest row's first): rows are added oldest
+first, and when placing a newer task at equal cost would push an older one out, the
+search ends on the newer task's own column, so of two tasks wanting one qubot at equal
+cost the older gets it (pinned tasks run in the order they were submitted).
 """
 
 from __future__ import annotations
@@ -105,13 +113,27 @@ def min_cost_matching(cost: np.ndarray) -> list[int | None]:
     finite = np.isfinite(c)
     if m == 0 or not finite.any():
         return [None] * n
-    big = float(np.abs(c[finite]).sum()) + 1.0  # one more placed row beats any cost difference
-    shift = min(0.0, float(c[finite].min()))  # potentials start at 0: keep costs >= 0
+    c = _within_range(c, finite)
+    lo = float(c[finite].min())
+    big = n * (float(c[finite].max()) - lo) + 1.0  # one more placed row beats any cost difference
     a = np.full((n, m + n), np.inf)
-    a[:, :m] = c - shift
-    a[np.arange(n), m + np.arange(n)] = big - shift  # row i's own "unplaced" column
+    a[:, :m] = c - lo  # potentials start at 0: costs from 0 (the same shift for every placed row)
+    a[np.arange(n), m + n - 1 - np.arange(n)] = big  # row i's own "unplaced" column, the newest row's first
     col = _assign(a)
     return [int(j) if j < m else None for j in col]
+
+
+_TOP_EXPONENT = 900  # finite costs are brought under 2**900: N of them, and their potentials, stay finite
+
+
+def _within_range(c: np.ndarray, finite: np.ndarray) -> np.ndarray:
+    """`c` scaled by a power of two (exact: only exponents change) so that its largest
+    magnitude is below 2**_TOP_EXPONENT; as it is when already so (every real bid)."""
+    top = float(np.abs(c[finite]).max())
+    exponent = int(np.frexp(top)[1])
+    if exponent <= _TOP_EXPONENT:
+        return c
+    return np.ldexp(c, _TOP_EXPONENT - exponent)
 
 
 def match_by_level(levels: Sequence[int], cost: np.ndarray) -> list[int | None]:

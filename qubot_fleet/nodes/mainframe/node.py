@@ -449,8 +449,9 @@ class Mainframe:
     def state(self) -> m.MainframeState:
         d = self.dispatcher
         rejected = self.rejections.snapshot()
-        if d.stats.get("stale-event"):
-            rejected["stale-event"] = d.stats["stale-event"]
+        for counted in ("stale-event", "round-failed"):  # the dispatcher's own counts of bad input
+            if d.stats.get(counted):
+                rejected[counted] = d.stats[counted]
         recorder: dict[str, Any] = {}
         if self.recorder is not None:
             try:
