@@ -1,8 +1,11 @@
 """The mainframe's own queries: the auction rounds (one batch bid query per qubot) and the assignments it sends.
 
-They run on a small thread pool so the loop never waits on the network; each reports back
-as a typed event on the loop's queue (`events.BidsCollected`, `events.AssignOutcome`), and
-every exchange is handed to the recorder's observer, when there is one.
+They run on thread pools so the loop never waits on the network: rounds on one and
+Assignments on another, since rounds run side by side and each holds its thread until its
+last bidder has answered or its window has ended, and an Assignment must never queue
+behind slow rounds. Each reports back as a typed event on the loop's queue
+(`events.BidsCollected`, `events.AssignOutcome`), and every exchange is handed to the
+recorder's observer, when there is one.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from qubot_fleet.nodes.mainframe.events import AssignOutcome, BidsCollected, Eve
 log = logging.getLogger("qubot_fleet.mainframe")
 
 Observer = Callable[[str, bytes, bytes, bool], None]
+ROUND_THREADS = 16  # auction rounds waiting for their bids at once (more wait for a thread)
 
 
 class Outbound:
@@ -42,20 +46,24 @@ class Outbound:
         self._report = report
         self._assign_timeout_s = assign_timeout_s
         self._observe = observe
-        self._pool = cf.ThreadPoolExecutor(max_workers=8, thread_name_prefix="mainframe-query")
+        self._pool = cf.ThreadPoolExecutor(max_workers=8, thread_name_prefix="mainframe-assign")
+        self._rounds = cf.ThreadPoolExecutor(max_workers=ROUND_THREADS, thread_name_prefix="mainframe-round")
         self._closed = False
 
     def send(self, action: QueryBids | SendAssignment) -> None:
         if self._closed:
             return
-        job: Callable[[Any], None] = self._auction if isinstance(action, QueryBids) else self._assign
         try:
-            self._pool.submit(job, action)
+            if isinstance(action, QueryBids):
+                self._rounds.submit(self._auction, action)
+            else:
+                self._pool.submit(self._assign, action)
         except RuntimeError:  # the pool is shutting down
             pass
 
     def close(self) -> None:
         self._closed = True
+        self._rounds.shutdown(wait=True, cancel_futures=True)
         self._pool.shutdown(wait=True, cancel_futures=True)
 
     def _auction(self, a: QueryBids) -> None:
