@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from qubot_fleet.nodes.mainframe.matching import match_by_level, min_cost_matching
+from qubot_fleet.dispatch.hungarian import match_by_level, min_cost_matching
 
 
 def brute(cost: np.ndarray) -> tuple[int, float]:

@@ -24,10 +24,10 @@ from test_dispatcher_rules import Harness, req
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import DecodeError, decode
 from qubot_fleet.contract.keys import Keys
+from qubot_fleet.dispatch import auction
+from qubot_fleet.dispatch.hungarian import match_by_level, min_cost_matching
 from qubot_fleet.mesh import rpc
 from qubot_fleet.mesh.session import MeshOptions, open_session
-from qubot_fleet.nodes.mainframe import auction
-from qubot_fleet.nodes.mainframe.matching import match_by_level, min_cost_matching
 
 KEYS = Keys("default")
 CAP = m.Bid.model_json_schema()["properties"]["cost"]["anyOf"][0]["maximum"]  # the contract's cap

@@ -7,7 +7,7 @@ from __future__ import annotations
 from test_dispatcher_rules import MS, Harness, of, peer_req, req
 
 from qubot_fleet.contract.messages import Bid
-from qubot_fleet.nodes.mainframe.actions import QueryBids
+from qubot_fleet.dispatch.actions import QueryBids
 
 
 def answer(h: Harness, costs: dict[tuple[str, str], float | None], reason: str = "busy"):

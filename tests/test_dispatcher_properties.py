@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from qubot_fleet.contract.messages import FINAL_STATES, Ack, Bid, TaskEvent, TaskRequest
-from qubot_fleet.nodes.mainframe.actions import PublishRecord, QueryBids, SendAssignment
-from qubot_fleet.nodes.mainframe.dispatcher import Dispatcher, DispatcherConfig, RequestConflict
+from qubot_fleet.dispatch.actions import PublishRecord, QueryBids, SendAssignment
+from qubot_fleet.dispatch.dispatcher import Dispatcher, DispatcherConfig, RequestConflict
 
 MS = 1_000_000
 QUBOTS = ["q01", "q02", "q03"]

@@ -7,7 +7,7 @@ from __future__ import annotations
 from test_dispatcher_rules import MS, Harness, req
 
 from qubot_fleet.contract.messages import TaskRecord
-from qubot_fleet.nodes.mainframe.actions import SendAssignment
+from qubot_fleet.dispatch.actions import SendAssignment
 
 
 def award(h: Harness, rid: str, qubot: str = "q01", cost: float = 1.0) -> str:

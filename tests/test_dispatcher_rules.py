@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from qubot_fleet.contract.messages import Ack, Bid, QubotState, TaskEvent, TaskRequest
-from qubot_fleet.nodes.mainframe.actions import Note, PublishRecord, QueryBids, SendAssignment
-from qubot_fleet.nodes.mainframe.dispatcher import Dispatcher, DispatcherConfig, RequestConflict, UnknownTask
+from qubot_fleet.dispatch.actions import Note, PublishRecord, QueryBids, SendAssignment
+from qubot_fleet.dispatch.dispatcher import Dispatcher, DispatcherConfig, RequestConflict, UnknownTask
 from qubot_fleet.tasks.params import NavigateParams
 
 MS = 1_000_000

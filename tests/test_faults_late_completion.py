@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from test_dispatcher_rules import Harness, of, req
 
-from qubot_fleet.nodes.mainframe.actions import PublishRecord, SendAssignment
+from qubot_fleet.dispatch.actions import PublishRecord, SendAssignment
 
 
 def _requeued_and_reassigned(h: Harness) -> str:

@@ -24,7 +24,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "qubot_fleet"
 
 _ALL = frozenset(
     {"world", "quantum", "learning", "tasks", "traffic", "robot", "contract", "mesh", "recording", "nodes", "ops"}
-    | {"experiments", "bench", "cli"}
+    | {"dispatch", "experiments", "bench", "cli"}
 )
 
 # Which other top-level packages each one may import (itself always; the root package
@@ -54,9 +54,15 @@ LAYERS: dict[str, frozenset[str]] = {
     "mesh": frozenset({"contract"}),
     # MCAP of the contract's messages, written and read offline; draws the world's map.
     "recording": frozenset({"contract", "world", "traffic"}),
+    # The mainframe's rules (task lifecycle, auctions, deadlines, the link-down rule): a
+    # pure state machine fed events with `now`, answering actions. The contract's records
+    # and task models, and the world for what cannot run at submit; never the wire.
+    "dispatch": frozenset({"contract", "tasks", "world"}),
     # The processes compose every layer below them. Not ops (ops starts nodes as
     # subprocesses by module name, never the other way) and nothing above.
-    "nodes": frozenset({"world", "quantum", "learning", "tasks", "traffic", "robot", "contract", "mesh", "recording"}),
+    "nodes": frozenset(
+        {"world", "quantum", "learning", "tasks", "traffic", "robot", "contract", "mesh", "recording", "dispatch"}
+    ),
     # The supervisor, fleet plans, manifests, security configs and certs: it starts nodes
     # by module name (no import), reads world maps, checks ids with the contract, and the
     # lab asks the mesh.
@@ -70,7 +76,7 @@ LAYERS: dict[str, frozenset[str]] = {
 }
 
 # Packages whose code is pure computation or data: none of it may open a zenoh session.
-NO_ZENOH = frozenset({"quantum", "world", "learning", "traffic", "robot", "contract", "recording"})
+NO_ZENOH = frozenset({"quantum", "world", "learning", "traffic", "robot", "contract", "recording", "dispatch"})
 
 _ROOT_MODULES = {"qubot_fleet": frozenset(), "qubot_fleet.__main__": frozenset({"cli"})}
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from qubot_fleet.contract.messages import Bid, TaskRecord, TaskRequest
-from qubot_fleet.nodes.mainframe.actions import PublishRecord, QueryBids, SendAssignment
-from qubot_fleet.nodes.mainframe.dispatcher import Dispatcher
+from qubot_fleet.dispatch.actions import PublishRecord, QueryBids, SendAssignment
+from qubot_fleet.dispatch.dispatcher import Dispatcher
 from qubot_fleet.nodes.mainframe.ledger import Ledger, LedgerError
 from qubot_fleet.tasks.params import LearnParams
 

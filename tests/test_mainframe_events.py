@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
-import time
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +23,7 @@ from qubot_fleet.nodes.mainframe.events import (
     TaskEventSample,
     TokenChange,
 )
-from qubot_fleet.nodes.mainframe.node import VANISH_SETTLE_S, Mainframe, MainframeOptions
+from qubot_fleet.nodes.mainframe.node import Mainframe, MainframeOptions
 
 KEYS = Keys("default")
 
@@ -67,7 +66,8 @@ def test_each_event_is_its_dispatcher_call(mainframe: Mainframe) -> None:
     assert mainframe.ledger.get(rec.task_id).state == "underway"  # saved before it was answered
     mainframe._handle(TokenChange(KEYS.qubot_token("q01"), alive=False))
     assert mainframe.dispatcher.get(rec.task_id).state == "underway"  # judged once the token stays gone
-    mainframe._settle_vanished(time.monotonic() + VANISH_SETTLE_S)
+    settle_ns = int(mainframe.dispatcher.config.vanish_settle_s * 1e9)
+    mainframe._execute(mainframe.dispatcher.tick(m.now_ns() + settle_ns))  # the loop's tick, once it is time
     assert mainframe.dispatcher.get(rec.task_id).state == "queued"  # lost with its qubot
 
 

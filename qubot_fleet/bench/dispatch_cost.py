@@ -24,10 +24,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from qubot_fleet.contract.messages import Ack, Bid, TaskEvent, TaskRequest
-from qubot_fleet.nodes.mainframe.actions import Action, PublishRecord, QueryBids, SendAssignment
-from qubot_fleet.nodes.mainframe.auction import award
-from qubot_fleet.nodes.mainframe.books import AUCTIONS
-from qubot_fleet.nodes.mainframe.dispatcher import Dispatcher, DispatcherConfig
+from qubot_fleet.dispatch.actions import Action, PublishRecord, QueryBids, SendAssignment
+from qubot_fleet.dispatch.auction import award
+from qubot_fleet.dispatch.config import AUCTIONS
+from qubot_fleet.dispatch.dispatcher import Dispatcher, DispatcherConfig
 from qubot_fleet.ops.fleet_plan import qubot_ids, spread_starts
 from qubot_fleet.world.grid import Cell, World
 

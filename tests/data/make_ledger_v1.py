@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 
 from qubot_fleet.contract.messages import CONTRACT_VERSION, Bid, TaskRequest
-from qubot_fleet.nodes.mainframe.actions import PublishRecord, QueryBids
-from qubot_fleet.nodes.mainframe.dispatcher import Dispatcher
+from qubot_fleet.dispatch.actions import PublishRecord, QueryBids
+from qubot_fleet.dispatch.dispatcher import Dispatcher
 from qubot_fleet.nodes.mainframe.ledger import SCHEMA_VERSION, Ledger
 
 T0 = 1_700_000_000_000_000_000

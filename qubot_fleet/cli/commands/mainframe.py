@@ -10,8 +10,8 @@ HELP = "run the mainframe: hand out tasks by auction, keep the ledger, record th
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.flags import address, duration, size
+    from qubot_fleet.dispatch.config import AUCTIONS
     from qubot_fleet.mesh.session import add_mesh_arguments
-    from qubot_fleet.nodes.mainframe.books import AUCTIONS
 
     add = parser.add_argument
     add("--fleet", default="default", help="fleet name (default: default)")
@@ -44,8 +44,8 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
     from pathlib import Path
 
     from qubot_fleet.cli.flags import checked_id, output_folders, require, world
-    from qubot_fleet.nodes.mainframe.books import AUCTIONS
-    from qubot_fleet.nodes.mainframe.dispatcher import DispatcherConfig
+    from qubot_fleet.dispatch.config import AUCTIONS
+    from qubot_fleet.dispatch.dispatcher import DispatcherConfig
     from qubot_fleet.nodes.mainframe.node import MainframeOptions
 
     checked_id(args.fleet, "fleet")

@@ -1,1 +1,1 @@
-"""The paper's distant mainframe: dispatcher (pure), ledger (SQLite), node (zenoh)."""
+"""The paper's distant mainframe as a process: ledger (SQLite), node (zenoh) around the pure dispatcher (`qubot_fleet.dispatch`)."""

@@ -23,11 +23,11 @@ from typing import Any
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import MAX_PAYLOAD, DecodeError, decode, encode, to_bytes
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
+from qubot_fleet.dispatch.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
+from qubot_fleet.dispatch.admission import Refusal, refusal
+from qubot_fleet.dispatch.dispatcher import Dispatcher, DispatcherConfig, RequestConflict, UnknownTask
 from qubot_fleet.mesh import rpc
-from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
-from qubot_fleet.nodes.mainframe.admission import Refusal, refusal
 from qubot_fleet.nodes.mainframe.commits import Commits
-from qubot_fleet.nodes.mainframe.dispatcher import Dispatcher, DispatcherConfig, RequestConflict, UnknownTask
 from qubot_fleet.nodes.mainframe.events import (
     AnyQuery,
     AssignOutcome,
@@ -71,7 +71,6 @@ class MainframeOptions:
 
 
 LIST_LIMIT = 500
-VANISH_SETTLE_S = 0.25  # tokens that go within this of each other are judged together
 
 
 def fit_listing(listing: m.TaskList) -> m.TaskList:
@@ -116,8 +115,6 @@ class Mainframe:
             self._observe if recorder is not None else None,
         )
         self._seq = 0
-        self._had_router = False
-        self._vanishing: dict[str, float] = {}  # qubot -> when its token went, not judged yet
         self._closed = False
         self._servers: list[rpc.QueryServer] = []
         self._subs: list[Any] = []
@@ -156,7 +153,7 @@ class Mainframe:
         self.start()
         if ready is not None:
             ready()
-        self._link_down()  # notes whether this session has a router to lose
+        self._look_at_link()  # whether this session has a router to lose
         next_state = time.monotonic()
         while not stop.is_set():
             try:
@@ -166,11 +163,12 @@ class Mainframe:
             if event is not None:
                 self._take_in(event)
             self._publish(self.commits.retry(time.monotonic()))
-            self._settle_vanished()
+            if self.dispatcher.links.waiting:  # tokens gone: the link is part of the judgement
+                self._look_at_link()
             self._execute(self.dispatcher.tick(m.now_ns()))
             if time.monotonic() >= next_state:
                 next_state = time.monotonic() + self.opts.state_period_s
-                self._link_down()
+                self._look_at_link()
                 self._publish_state()
 
     def close(self) -> None:
@@ -302,10 +300,7 @@ class Mainframe:
                 if qubot is None:
                     self.rejections.add("bad-token", key, "the token names no qubot")
                     return
-                if not alive:
-                    self._vanishing.setdefault(qubot, time.monotonic())  # decided in _settle_vanished
-                elif self._vanishing.pop(qubot, None) is None:
-                    self._execute(d.qubot_appeared(qubot, now))
+                self._execute(d.qubot_appeared(qubot, now) if alive else d.token_gone(qubot, now))
             case BidsCollected(auction, bids):
                 self._execute(d.bids_collected(auction, list(bids), now))
             case AssignOutcome(qubot, assignment, ack, error):
@@ -373,30 +368,14 @@ class Mainframe:
                 self._maps[name] = load_world(name) if name in shipped_worlds() else None
         return self._maps[name]
 
-    def _settle_vanished(self, now_s: float | None = None) -> None:
-        """Tokens gone for `VANISH_SETTLE_S`: a qubot lost, or a link? A token back within
-        that time was a blip (nothing happens); several tokens going together (all alive
-        ones), or this session's router gone, is a link: their attempts are held."""
-        now_s = time.monotonic() if now_s is None else now_s
-        if not self._vanishing or now_s - min(self._vanishing.values()) < VANISH_SETTLE_S:
-            return
-        gone, self._vanishing = sorted(self._vanishing), {}
-        alive = sum(1 for v in self.dispatcher.qubots.values() if v.alive)
-        link_down = self._link_down() or (len(gone) >= 2 and len(gone) >= alive)
-        now = m.now_ns()
-        for qubot in gone:
-            self._execute(self.dispatcher.qubot_vanished(qubot, now, link_down=link_down))
-
-    def _link_down(self) -> bool:
-        """True when this session had a router and has none now: tokens vanishing then
-        say nothing about the qubots (issue 14: a router blip must not cost attempts)."""
+    def _look_at_link(self) -> None:
+        """Tell the dispatcher whether this session has a router now: tokens that go while
+        it has none say nothing about the qubots (the rule is the dispatcher's, links.py)."""
         try:
             routers = list(self.session.info.routers_zid())
-        except Exception:  # a session without info (tests' fakes): assume the link is up
-            return False
-        if routers:
-            self._had_router = True
-        return self._had_router and not routers
+        except Exception:  # a session without info (tests' fakes): the link counts as up
+            return
+        self.dispatcher.router_link(bool(routers))
 
     def _refuse_if_blocked(self) -> None:
         """No new submit while the ledger cannot commit: it could not be kept (a retry of

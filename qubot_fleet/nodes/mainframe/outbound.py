@@ -18,8 +18,8 @@ from typing import Any
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import ENCODING, DecodeError, decode, decode_object, encode, to_bytes
 from qubot_fleet.contract.keys import Keys
+from qubot_fleet.dispatch.actions import QueryBids, SendAssignment
 from qubot_fleet.mesh import rpc
-from qubot_fleet.nodes.mainframe.actions import QueryBids, SendAssignment
 from qubot_fleet.nodes.mainframe.events import AssignOutcome, BidsCollected, Event
 
 log = logging.getLogger("qubot_fleet.mainframe")

@@ -1,11 +1,15 @@
 """The mainframe's dispatcher: the task lifecycle as a pure state machine.
 
 It is fed events (a submit, a cancel, the bids of an auction, an Ack, a qubot's
-TaskEvent, a qubot appearing or vanishing, the clock ticking) and answers each with
-actions (`actions.py`) for the node to carry out. It never reads the clock itself, so
-a test drives time by passing `now` (integer ns), and it never blocks. It is one class
-in parts of one job each (`base.py` names them); this module holds the requests, the
-auction rounds, the clock and the transitions.
+TaskEvent, a qubot's token going or coming, whether the mainframe has a router, the
+clock ticking) and answers each with actions (`actions.py`) for the node to carry out.
+It never reads the clock itself, so a test drives time by passing `now` (integer ns),
+and it never blocks. Its parts are objects that own their state, each of one job:
+`TaskBook` the records, `Mailbox` the Assignments until acknowledged, `Watch` the
+qubots, deadlines and strikes, `Rounds` the open rounds and rebid times, `Links` the
+tokens gone and not judged yet; `Lifecycle` takes the steps that concern several of
+them and `Reports` turns what qubots say into those steps. This module holds the
+requests, the auction rounds and the clock.
 
 Rules (the issue's, in the order a task meets them):
 - A repeated `request_id` with the same body returns the existing task; nothing new is
@@ -16,7 +20,7 @@ Rules (the issue's, in the order a task meets them):
   round waits for its bids is priced at once by the qubots that round did not ask. A
   task no qubot takes right now waits `rebid_s` and the next eligible tasks are tried,
   so a pinned or unplaceable task never blocks the queue.
-- Batch auction (`auction.py`, `matching.py`): a round takes the first eligible queued
+- Batch auction (`auction.py`, `hungarian.py`): a round takes the first eligible queued
   tasks in that order, at most one per free qubot and at most `batch_max` (64, the
   contract's `BATCH_MAX`; 1 is the old one-task-at-a-time auction), and asks every free
   alive qubot at once, one query each (its `bids` key), for its costs of all the round's
@@ -54,8 +58,10 @@ Rules (the issue's, in the order a task meets them):
   with Assignment op=cancel (retried until acknowledged or the qubot is gone).
 - TaskEvents whose (qubot, attempt) is not the record's current holder are stale: they
   are counted and noted, never applied. Every transition appends to `history`.
-- A broken link is not a dead qubot: when a token goes while the mainframe's own link
-  to the router is down (`link_down`), its holder's attempt is held, not requeued: the
+- A broken link is not a dead qubot (`links.py`): a token that goes is judged
+  `vanish_settle_s` later (back by then, it was a blip and nothing happens); when it
+  went with others (all the alive ones, two at least) or while the mainframe's own link
+  to the router is down, its holder's attempt is held, not requeued: the
   Assignment is re-sent when the token comes back (the qubot acknowledges it as a
   duplicate, and re-sends its final event if it finished meanwhile), and only if it
   does not come back within `hold_s` is the attempt lost. A blip shorter than that
@@ -85,69 +91,72 @@ Rules (the issue's, in the order a task meets them):
 from __future__ import annotations
 
 import builtins
-import re
-from collections import Counter, OrderedDict
+from collections import Counter
 from collections.abc import Iterable
-from dataclasses import dataclass, field
 
 from qubot_fleet.contract.messages import (
     FINAL_STATES,
+    Ack,
+    Assignment,
     Bid,
+    QubotState,
+    TaskEvent,
     TaskRecord,
     TaskRequest,
     TaskTransition,
 )
-from qubot_fleet.nodes.mainframe import auction
-from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids
-from qubot_fleet.nodes.mainframe.admission import same_body
-from qubot_fleet.nodes.mainframe.base import NS
-from qubot_fleet.nodes.mainframe.books import (
-    Archive,
-    DispatcherConfig,
-    QubotView,
-    RequestConflict,
-    UnknownTask,
-    holder,
-)
-from qubot_fleet.nodes.mainframe.health import Health
-from qubot_fleet.nodes.mainframe.reports import Reports
-from qubot_fleet.nodes.mainframe.sends import Sends
+from qubot_fleet.dispatch import auction
+from qubot_fleet.dispatch.actions import Action, Note, PublishRecord, QueryBids
+from qubot_fleet.dispatch.admission import same_body
+from qubot_fleet.dispatch.config import NS, DispatcherConfig, RequestConflict, UnknownTask
+from qubot_fleet.dispatch.lifecycle import Lifecycle
+from qubot_fleet.dispatch.links import Links
+from qubot_fleet.dispatch.mailbox import Mailbox
+from qubot_fleet.dispatch.reports import Reports
+from qubot_fleet.dispatch.rounds import Rounds
+from qubot_fleet.dispatch.taskbook import HELD, Archive, TaskBook, holder
+from qubot_fleet.dispatch.watch import QubotView, Watch
 
 __all__ = ["Dispatcher", "DispatcherConfig", "QubotView", "RequestConflict", "UnknownTask"]
 
-_TASK_ID_RE = re.compile(r"^t(\d+)$")
-
 
 def _snapshot(rec: TaskRecord) -> TaskRecord:
-    """What a qubot is sent of a task: all of it (pin included) but its past."""
+    """What a qubot is asked to price of a task: all of it (pin included) but its past."""
     snap = rec.model_copy(deep=True)
     snap.history = []
     return snap
 
 
-@dataclass
-class Dispatcher(Reports, Sends, Health):
-    config: DispatcherConfig = field(default_factory=DispatcherConfig)
-    tasks: dict[str, TaskRecord] = field(default_factory=dict)
-    qubots: dict[str, QubotView] = field(default_factory=dict)
-    stats: Counter[str] = field(default_factory=Counter)
-    archive: Archive | None = None
-
-    def __post_init__(self) -> None:
-        self._by_request: dict[str, str] = {}
-        self._order: dict[str, int] = {}
-        self._next = 1
-        self._rounds: dict[int, auction.Round] = {}  # the rounds waiting for their bids, by number
-        self._auctions = 0
-        self._rebid_at = {}
-        self._hard_declines: dict[str, tuple[int, int]] = {}  # rounds in a row, since when
-        self._refusals = {}
-        self._sends = {}
-        self._active = set()
-        self._heard = {}
-        self._finals: OrderedDict[str, None] = OrderedDict()  # final tasks still in memory, oldest first
-        self._archived: Counter[str] = Counter()  # final tasks that left memory, by state
+class Dispatcher:
+    def __init__(self, config: DispatcherConfig | None = None) -> None:
+        self.config = config or DispatcherConfig()
+        self.stats: Counter[str] = Counter()
+        self.book = TaskBook(self.config.keep_final)
+        self.mail = Mailbox(self.config)
+        self.watch = Watch(self.config, self.stats)
+        self.rounds = Rounds()
+        self.links = Links(self.config.vanish_settle_s)
+        self.steps = Lifecycle(self.config, self.book, self.mail, self.watch, self.rounds, self.stats)
+        self.reports = Reports(self.config, self.steps, self.stats, self.tick)
         self.hold_rounds = False  # set by the node while it takes in a burst of arrivals
+
+    @property
+    def tasks(self) -> dict[str, TaskRecord]:
+        return self.book.tasks
+
+    @property
+    def qubots(self) -> dict[str, QubotView]:
+        return self.watch.qubots
+
+    @property
+    def archive(self) -> Archive | None:
+        return self.book.archive
+
+    @archive.setter
+    def archive(self, archive: Archive | None) -> None:
+        self.book.archive = archive
+
+    holder = staticmethod(holder)
 
     # ---- start-up -------------------------------------------------------------------
 
@@ -156,34 +165,21 @@ class Dispatcher(Reports, Sends, Health):
         assigned/underway ones are re-checked by re-sending their Assignment."""
         actions: list[Action] = []
         for rec in records:
-            self._add(rec)
-            if rec.state in ("assigned", "underway") and rec.qubot:
-                self._queue_send(rec, "run", now, deadline=now + int(self.config.recheck_grace_s * NS))
+            self.book.add(rec)
+            if rec.state in HELD and rec.qubot:
+                self.mail.queue(rec, "run", now, deadline=now + int(self.config.recheck_grace_s * NS))
                 actions.append(
                     Note("info", f"{rec.task_id}: re-checking {rec.state} attempt {rec.attempts} with {rec.qubot}")
                 )
         return actions
-
-    def _add(self, rec: TaskRecord) -> None:
-        self.tasks[rec.task_id] = rec
-        if rec.state not in FINAL_STATES:
-            self._active.add(rec.task_id)
-        self._by_request[rec.request_id] = rec.task_id
-        m = _TASK_ID_RE.match(rec.task_id)
-        number = int(m.group(1)) if m else self._next
-        self._order[rec.task_id] = number
-        self._next = max(self._next, number + 1)
-        if rec.state in FINAL_STATES:
-            self._retire(rec.task_id)
 
     # ---- client requests ------------------------------------------------------------
 
     def submit(self, req: TaskRequest, now: int) -> tuple[TaskRecord, bool, list[Action]]:
         """A TaskRequest; returns (record, created, actions). A known request_id is not new;
         with another body it raises RequestConflict."""
-        existing = self._by_request.get(req.request_id)
-        if existing is not None:
-            rec = self.tasks[existing]
+        rec = self.book.in_memory(req.request_id)
+        if rec is not None:
             if not same_body(req, rec):
                 self.stats["request-conflict"] += 1
                 raise RequestConflict(
@@ -193,13 +189,13 @@ class Dispatcher(Reports, Sends, Health):
                 )
             self.stats["duplicate-request"] += 1
             return rec, False, []
-        old = self.archive.by_request(req.request_id) if self.archive is not None else None
+        old = self.book.archived(req.request_id)
         if old is not None:
             self.stats["duplicate-request"] += 1
             return old, False, []
-        task_id = f"t{self._next:04d}"
+        note = f"submitted (pinned to {req.qubot})" if req.qubot else "submitted"
         rec = TaskRecord(
-            task_id=task_id,
+            task_id=self.book.next_id(),
             request_id=req.request_id,
             kind=req.kind,
             params=req.params,
@@ -210,85 +206,98 @@ class Dispatcher(Reports, Sends, Health):
             attempts=0,
             created_ns=now,
             updated_ns=now,
-            history=[
-                TaskTransition(
-                    state="queued",
-                    stamp_ns=now,
-                    attempt=0,
-                    note=f"submitted (pinned to {req.qubot})" if req.qubot else "submitted",
-                )
-            ],
+            history=[TaskTransition(state="queued", stamp_ns=now, attempt=0, note=note)],
         )
-        self._add(rec)
+        self.book.add(rec)
         return rec, True, [PublishRecord(rec.model_copy(deep=True))] + self.tick(now)
 
-    holder = staticmethod(holder)
-
     def knows_request(self, request_id: str) -> bool:
-        return request_id in self._by_request
+        return self.book.knows_request(request_id)
 
     def cancel(self, task_id: str, now: int) -> tuple[TaskRecord, list[Action]]:
         rec = self.get(task_id)
         if rec.state in FINAL_STATES:
             return rec, []
-        actions: list[Action] = []
-        holder = rec.qubot if rec.state in ("assigned", "underway") else None
-        self._drop_sends(task_id, "run")
-        note = "canceled by request" + (f"; withdrawn from {holder}" if holder else "")
-        actions.append(self._transition(rec, "canceled", now, note, qubot=rec.qubot))
-        if holder is not None:
-            self._queue_send(rec, "cancel", now, qubot=holder)
-            actions += self._due_sends(now)
+        current = rec.qubot if rec.state in HELD else None
+        self.mail.drop(task_id, "run")
+        note = "canceled by request" + (f"; withdrawn from {current}" if current else "")
+        actions: list[Action] = [self.steps.move(rec, "canceled", now, note, qubot=rec.qubot)]
+        if current is not None:
+            self.mail.queue(rec, "cancel", now, qubot=current)
+            actions += self.steps.due_sends(now)
         return rec, actions
 
     def get(self, task_id: str) -> TaskRecord:
-        rec = self.tasks.get(task_id)
-        if rec is None and self.archive is not None:
-            rec = self.archive.task(task_id)
-        if rec is None:
-            raise UnknownTask(task_id)
-        return rec
+        return self.book.get(task_id)
 
-    def list(self, state: str | None = None) -> list[TaskRecord]:
+    def list(self, state: str | None = None) -> builtins.list[TaskRecord]:
         """The tasks in memory (live ones, recent final ones), in creation order."""
-        recs = sorted(self.tasks.values(), key=lambda r: self._order[r.task_id])
-        return [r for r in recs if state is None or r.state == state]
+        return self.book.list(state)
 
     def counts(self) -> dict[str, int]:
-        return dict(Counter(r.state for r in self.tasks.values()) + self._archived)
+        return self.book.counts()
+
+    def benched(self, now: int) -> dict[str, int]:
+        return self.watch.benched(now)
+
+    # ---- what the qubots say (reports.py) and the link (links.py) -------------------
+
+    def qubot_appeared(self, qubot: str, now: int) -> builtins.list[Action]:
+        if self.links.back(qubot):
+            return []  # its token went and came back before it was judged: a blip
+        return self.reports.appeared(qubot, now)
+
+    def token_gone(self, qubot: str, now: int) -> builtins.list[Action]:
+        """A qubot's token went: judged `vanish_settle_s` from now by `tick`."""
+        self.links.gone(qubot, now)
+        return []
+
+    def router_link(self, present: bool) -> None:
+        """Whether the mainframe's session has a router now (the node looks)."""
+        self.links.router(present)
+
+    def qubot_vanished(self, qubot: str, now: int, link_down: bool = False) -> builtins.list[Action]:
+        return self.reports.vanished(qubot, now, link_down)
+
+    def qubot_state(self, state: QubotState, now: int) -> builtins.list[Action]:
+        return self.reports.state(state, now)
+
+    def task_event(self, ev: TaskEvent, now: int) -> builtins.list[Action]:
+        return self.reports.task_event(ev, now)
+
+    def _judge_tokens(self, now: int) -> builtins.list[Action]:
+        alive = sum(1 for v in self.watch.qubots.values() if v.alive)
+        gone, link_down = self.links.judge(now, alive)
+        actions: builtins.list[Action] = []
+        for qubot in gone:
+            actions += self.reports.vanished(qubot, now, link_down=link_down)
+        return actions
 
     # ---- the auction ----------------------------------------------------------------
 
-    def _busy(self) -> set[str]:
-        held = {r.qubot for r in self._live() if r.state in ("assigned", "underway") and r.qubot}
-        held |= {s.qubot for s in self._sends.values()}
-        return held
-
-    def _free(self, now: int | None = None) -> set[str]:
-        """Alive qubots holding nothing (and, given `now`, not benched)."""
-        alive = {q for q, v in self.qubots.items() if v.alive and (now is None or v.benched_until_ns <= now)}
-        return alive - self._busy()
-
     def open_rounds(self) -> tuple[auction.Round, ...]:
         """The rounds waiting for their bids, oldest first."""
-        return tuple(self._rounds[n] for n in sorted(self._rounds))
+        return self.rounds.in_flight()
+
+    def _free(self, now: int) -> set[str]:
+        """Alive qubots holding nothing, not benched, and not asked by an open round."""
+        return self.watch.ready(now) - self.steps.busy() - self.rounds.asked()
 
     def _start_round(self, now: int) -> QueryBids | None:
         """The next round, if some queued task no open round prices may go to some free
         qubot no open round asked."""
-        asked = {q for rnd in self._rounds.values() for q in rnd.asked}
-        free = self._free(now) - asked
+        free = self._free(now)
         if not free:
             return None
-        pricing = {t for rnd in self._rounds.values() for t in rnd.tasks}
+        pricing = self.rounds.pricing()
         queued = [
             r
-            for r in self._live()
-            if r.state == "queued" and r.task_id not in pricing and self._rebid_at.get(r.task_id, 0) <= now
+            for r in self.book.live()
+            if r.state == "queued" and r.task_id not in pricing and self.rounds.may_price(r.task_id, now)
         ]
         if not queued:
             return None
-        queued.sort(key=lambda r: (-r.priority, self._order[r.task_id]))
+        queued.sort(key=lambda r: (-r.priority, self.book.order(r.task_id)))
         snaps: dict[str, TaskRecord] = {}
 
         def size(rec: TaskRecord) -> int:
@@ -298,43 +307,36 @@ class Dispatcher(Reports, Sends, Health):
         picked = auction.pick(queued, free, self.config.batch_max, size)
         if not picked:
             return None
-        shares = auction.asks(picked, free)
-        self._auctions += 1
-        self._rounds[self._auctions] = auction.Round(self._auctions, tuple(r.task_id for r in picked), shares)
+        rnd = self.rounds.open(tuple(r.task_id for r in picked), auction.asks(picked, free))
         self.stats["rounds"] += 1
         self.stats["round-tasks"] += len(picked)
         tasks = tuple(snaps[r.task_id] for r in picked)
-        return QueryBids(self._auctions, tasks, tuple(shares.items()), self.config.bid_window_s)
+        return QueryBids(rnd.number, tasks, tuple(rnd.asked.items()), self.config.bid_window_s)
 
     def bids_collected(self, number: int, bids: builtins.list[Bid], now: int) -> builtins.list[Action]:
         """The bids of round `number` (every Bid that arrived in its window, flat)."""
-        rnd = self._rounds.pop(number, None)
+        rnd = self.rounds.close(number)
         if rnd is None:
             return [Note("debug", f"auction {number}: late bids ignored")]
-        actions = self._count_bid_silence(rnd.asked, bids, now)
+        actions = self.watch.count_bid_silence(rnd.asked, bids, now)
         recs = [self.tasks[t] for t in rnd.tasks if t in self.tasks and self.tasks[t].state == "queued"]
-        busy = self._busy()
-
-        def can_win(qubot: str) -> bool:
-            view = self.qubots.get(qubot)
-            return view is not None and view.alive and qubot not in busy
-
-        costs = auction.valid_bids(rnd, bids, can_win)
+        busy = self.steps.busy()
+        costs = auction.valid_bids(rnd, bids, lambda q: self.watch.alive(q) and q not in busy)
         try:
             awards = {a.task_id: a for a in auction.award(recs, costs)}
         except Exception as exc:  # whatever the bids did to the award, the round is retried later, never at once
-            return actions + self._round_failed(number, recs, exc, now) + self._due_sends(now) + self.tick(now)
+            return actions + self._round_failed(number, recs, exc, now) + self.steps.due_sends(now) + self.tick(now)
         winners = {a.qubot for a in awards.values()}
         for rec in recs:
             won = awards.get(rec.task_id)
             if won is not None:
                 actions += self._award(rec, won, len(recs), now)
             elif winners & set(costs[rec.task_id]):
-                self._hard_declines.pop(rec.task_id, None)  # its bidders won other tasks: only outbid
+                self.rounds.placeable(rec.task_id)  # its bidders won other tasks: only outbid
                 actions.append(Note("debug", f"{rec.task_id}: outbid in round {number}; next round"))
             else:
                 actions += self._no_winner(rec, [b for b in bids if b.task_id == rec.task_id], now)
-        return actions + self._due_sends(now) + self.tick(now)
+        return actions + self.steps.due_sends(now) + self.tick(now)
 
     def _round_failed(
         self, number: int, recs: builtins.list[TaskRecord], exc: Exception, now: int
@@ -343,79 +345,70 @@ class Dispatcher(Reports, Sends, Health):
         only after `rebid_s`, so bids that break the arithmetic cannot spin the auction."""
         self.stats["round-failed"] += 1
         for rec in recs:
-            self._rebid_at[rec.task_id] = now + int(self.config.rebid_s * NS)
+            self.rounds.later(rec.task_id, now + int(self.config.rebid_s * NS))
         text = f"auction {number}: no award ({type(exc).__name__}: {exc}); {len(recs)} task(s) priced again in "
         return [Note("warning", text + f"{self.config.rebid_s:g} s")]
 
     def _award(self, rec: TaskRecord, won: auction.Award, round_size: int, now: int) -> builtins.list[Action]:
-        self._hard_declines.pop(rec.task_id, None)
-        self._rebid_at.pop(rec.task_id, None)
+        self.rounds.placed(rec.task_id)
         rec.attempts += 1
         note = f"won by {won.qubot} at cost {won.cost:g} ({won.bids} bid{'s' if won.bids != 1 else ''})"
         if round_size > 1:
             note += f" in a round of {round_size} tasks"
-        actions: builtins.list[Action] = [self._transition(rec, "assigned", now, note, qubot=won.qubot)]
-        self._queue_send(rec, "run", now)
-        self._heard[rec.task_id] = now
+        actions: builtins.list[Action] = [self.steps.move(rec, "assigned", now, note, qubot=won.qubot)]
+        self.mail.queue(rec, "run", now)
+        self.watch.heard(rec.task_id, now)
         return actions
 
     def _no_winner(self, rec: TaskRecord, bids: builtins.list[Bid], now: int) -> builtins.list[Action]:
-        self._rebid_at[rec.task_id] = now + int(self.config.rebid_s * NS)
+        self.rounds.later(rec.task_id, now + int(self.config.rebid_s * NS))
         hard = [b for b in bids if b.task_id == rec.task_id and b.declined and (b.reason or "") != "busy"]
         if bids and len(hard) == len(bids):
-            n, since = self._hard_declines.get(rec.task_id, (0, now))
-            n += 1
-            self._hard_declines[rec.task_id] = (n, since)
+            n, since = self.rounds.declined_for_good(rec.task_id, now)
             if n >= self.config.hard_decline_limit and now - since >= int(self.config.unplaceable_s * NS):
                 reasons = "; ".join(f"{b.qubot}: {b.reason or 'declined'}" for b in sorted(hard, key=lambda b: b.qubot))
                 rec.error = f"no qubot can do this task ({reasons})"
-                return [self._transition(rec, "failed", now, rec.error)]
+                return [self.steps.move(rec, "failed", now, rec.error)]
         else:
-            self._hard_declines.pop(rec.task_id, None)
+            self.rounds.placeable(rec.task_id)
         return [Note("debug", f"{rec.task_id}: no winner among {len(bids)} bid(s); rebid later")]
+
+    # ---- Assignments ----------------------------------------------------------------
+
+    def assign_result(
+        self, qubot: str, assignment: Assignment, ack: Ack | None, error: str | None, now: int
+    ) -> builtins.list[Action]:
+        """The outcome of one SendAssignment: an Ack, or `error` (no reply, error reply)."""
+        out = self.mail.result(qubot, assignment, ack, now)
+        task_id, attempt, op = out.key
+        if out.what == "acknowledged" and op == "run":
+            self.watch.heard_again(task_id, now)  # the deadline for `started` runs from the Ack
+        if out.what == "refused":
+            self.stats["assignment-refused"] += 1
+            rec = self.tasks.get(task_id)
+            if op == "run" and rec is not None and rec.state == "assigned" and rec.attempts == attempt:
+                reason = (ack.reason if ack is not None else None) or "no reason"
+                return self.steps.refused(rec, qubot, reason, now) + self.tick(now)
+        if out.what == "given-up":
+            if op == "run":
+                why = f"{qubot} never acknowledged ({out.tries} tries: {error})"
+                return self.steps.lose(task_id, attempt, qubot, why, now) + self.tick(now)
+            return [Note("warning", f"{task_id}: {qubot} never acknowledged the cancel ({error})")]
+        if out.what == "retrying":
+            return [Note("info", f"{task_id}: {assignment.op} to {qubot} try {out.tries} failed ({error}); retrying")]
+        return self.tick(now)
 
     # ---- time -----------------------------------------------------------------------
 
     def tick(self, now: int) -> builtins.list[Action]:
-        """Send what is due, withdraw silent attempts, and start every round that can
-        start now (unless rounds are held: what arrived together is priced together)."""
-        actions = self._due_sends(now) + self._overdue(now)
+        """Judge the tokens that went, send what is due, withdraw silent attempts, and start
+        every round that can start now (unless rounds are held: what arrived together is
+        priced together)."""
+        actions = self._judge_tokens(now) if self.links.waiting else []
+        actions += self.steps.due_sends(now) + self.steps.overdue(now)
         while not self.hold_rounds:
             query = self._start_round(now)
             if query is None:
                 break
             actions.append(query)
         return actions
-
-    # ---- transitions ----------------------------------------------------------------
-
-    def _transition(self, rec: TaskRecord, state: str, now: int, note: str, qubot: str | None = None) -> PublishRecord:
-        rec.state = state  # type: ignore[assignment]
-        rec.qubot = qubot if state != "queued" else None
-        rec.updated_ns = now
-        rec.history.append(TaskTransition(state=state, stamp_ns=now, qubot=qubot, attempt=rec.attempts, note=note))
-        if state not in ("assigned", "underway"):
-            self._heard.pop(rec.task_id, None)
-        if state in FINAL_STATES:
-            self._active.discard(rec.task_id)
-            self._rebid_at.pop(rec.task_id, None)
-            self._hard_declines.pop(rec.task_id, None)
-            self._refusals.pop(rec.task_id, None)
-            published = PublishRecord(rec.model_copy(deep=True))
-            self._retire(rec.task_id)
-            return published
-        return PublishRecord(rec.model_copy(deep=True))
-
-    def _retire(self, task_id: str) -> None:
-        """A final task joins the recent ones; the oldest beyond `keep_final` leave memory
-        (only when there is an archive to read them back from)."""
-        self._finals[task_id] = None
-        if self.archive is None:
-            return
-        while len(self._finals) > self.config.keep_final:
-            old, _ = self._finals.popitem(last=False)
-            rec = self.tasks.pop(old, None)
-            self._order.pop(old, None)
-            if rec is not None:
-                self._archived[rec.state] += 1
-                self._by_request.pop(rec.request_id, None)

@@ -1,11 +1,13 @@
-"""The dispatcher's settings and the small records it keeps besides TaskRecords."""
+"""The dispatcher's settings, its errors, and where final records go when they leave memory."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Protocol
 
-from qubot_fleet.contract.messages import BATCH_MAX, Assignment, QubotState, TaskRecord
+from qubot_fleet.contract.messages import BATCH_MAX, TaskRecord
+
+NS = 1_000_000_000
 
 AUCTIONS: dict[str, int] = {"batch": BATCH_MAX, "single": 1}  # auction name -> tasks per round at most
 
@@ -48,6 +50,7 @@ class DispatcherConfig:
     hold_s: float = (
         10.0  # the lease: while the mainframe's own link is down, a vanished holder keeps its task this long
     )
+    vanish_settle_s: float = 0.25  # tokens that go within this of each other are judged together
     keep_final: int = 256  # final records kept in memory (the most recent); the archive has all
     batch_max: int = BATCH_MAX  # tasks in one auction round at most (1: one auction per task)
 
@@ -60,37 +63,3 @@ class DispatcherConfig:
             raise ValueError(f"batch_max must be in 1..{BATCH_MAX}, got {self.batch_max}")
         if self.underway_within_s <= 0 or self.progress_every_s <= 0:
             raise ValueError("progress deadlines must be > 0 s")
-
-
-@dataclass
-class PendingSend:
-    """An Assignment (run or cancel) that has not been acknowledged yet."""
-
-    qubot: str
-    assignment: Assignment
-    tries: int = 0
-    next_ns: int = 0
-    in_flight: bool = False
-    deadline_ns: int | None = None  # set when the qubot is not (yet) known to be alive
-
-
-@dataclass
-class QubotView:
-    """What the mainframe knows of one qubot, for `status`."""
-
-    id: str
-    alive: bool = False
-    last_seen_ns: int = 0
-    state: QubotState | None = None
-    last_state_ns: int = 0  # when its last state arrived (a token alone says less)
-    strikes: int = 0  # missed progress deadlines and runs of unanswered bids since the last bench
-    silent_bids: int = 0  # bid requests unanswered in a row
-    benched_until_ns: int = 0  # left out of auctions until then
-
-
-def holder(rec: TaskRecord) -> tuple[str | None, int]:
-    """Who holds the record's current attempt: the qubot of its last award, and that attempt."""
-    for step in reversed(rec.history):
-        if step.state == "assigned":
-            return step.qubot, step.attempt
-    return None, 0

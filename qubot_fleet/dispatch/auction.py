@@ -5,7 +5,7 @@ free qubot and at most `BATCH_MAX` (and what fits one query's payload), and asks
 free qubot at once, in one query, for its costs of all the round's tasks it may have (a
 task's peer is not asked for it; a pinned task goes to its qubot only). The replies are
 turned into an N tasks x M qubots cost matrix and the award is a minimum-cost matching
-(`matching.py`), priority levels first. The dispatcher applies the result; nothing here
+(`hungarian.py`), priority levels first. The dispatcher applies the result; nothing here
 holds state between rounds.
 
 Why at most one task per free qubot: a round can place no more than that, and a task
@@ -22,7 +22,7 @@ import numpy as np
 
 from qubot_fleet.contract.codec import MAX_PAYLOAD
 from qubot_fleet.contract.messages import BATCH_MAX, Bid, TaskRecord
-from qubot_fleet.nodes.mainframe.matching import match_by_level
+from qubot_fleet.dispatch.hungarian import match_by_level
 from qubot_fleet.tasks.params import PeerParams
 
 PAYLOAD_BUDGET = MAX_PAYLOAD // 2  # a round's tasks, encoded, in one BidRequest: room to spare
