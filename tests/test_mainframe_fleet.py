@@ -417,6 +417,12 @@ def test_a_burst_to_the_idle_fleet_is_priced_in_one_round_and_matched(fleet: Fle
     from concurrent.futures import ThreadPoolExecutor
 
     where = {q: fleet.qubot_cell(q) for q in QUBOTS}
+    if len(set(where.values())) < len(where):  # earlier tests left two on one cell: send them home
+        for q, home in QUBOTS.items():
+            goal = tuple(int(x) for x in home.split(","))
+            done = fleet.wait(fleet.submit(goal, qubot=q).task_id, m.FINAL_STATES, timeout=40)
+            assert done.state == "completed", done.history
+        where = {q: fleet.qubot_cell(q) for q in QUBOTS}
     assert len(set(where.values())) == len(where)  # the fleet's qubots stand on distinct cells
     with ThreadPoolExecutor(len(where)) as pool:
         recs = list(pool.map(lambda goal: fleet.submit(goal), where.values()))
