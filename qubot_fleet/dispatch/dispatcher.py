@@ -77,9 +77,8 @@ Rules (the issue's, in the order a task meets them):
   its strikes, a bid its run of silences.
 - A task that fails withdraws every attempt that may still be running (op=cancel to each
   alive qubot an earlier attempt was awarded to: a partition can leave several running).
-- Memory: only live tasks and the `keep_final` most recent final ones are kept; older
-  final records are dropped from memory (counted by state) and read from the `archive`
-  (the ledger) when asked for, so memory stays flat however many tasks have run.
+- Memory stays flat however many tasks have run (`taskbook.py`: final records beyond
+  `keep_final` are read back from the `archive`, the ledger).
 - One exception, a late completion: a `completed` event from an earlier attempt that
   really was awarded to that qubot (e.g. it was cut off by a partition, its task was
   requeued, and it finished anyway) is accepted while the task is not final. The work
@@ -111,20 +110,13 @@ from qubot_fleet.dispatch.admission import same_body
 from qubot_fleet.dispatch.config import NS, DispatcherConfig, RequestConflict, UnknownTask
 from qubot_fleet.dispatch.lifecycle import Lifecycle
 from qubot_fleet.dispatch.links import Links
-from qubot_fleet.dispatch.mailbox import Mailbox
+from qubot_fleet.dispatch.mailbox import Mailbox, snapshot
 from qubot_fleet.dispatch.reports import Reports
 from qubot_fleet.dispatch.rounds import Rounds
 from qubot_fleet.dispatch.taskbook import HELD, Archive, TaskBook, holder
 from qubot_fleet.dispatch.watch import QubotView, Watch
 
 __all__ = ["Dispatcher", "DispatcherConfig", "QubotView", "RequestConflict", "UnknownTask"]
-
-
-def _snapshot(rec: TaskRecord) -> TaskRecord:
-    """What a qubot is asked to price of a task: all of it (pin included) but its past."""
-    snap = rec.model_copy(deep=True)
-    snap.history = []
-    return snap
 
 
 class Dispatcher:
@@ -301,7 +293,7 @@ class Dispatcher:
         snaps: dict[str, TaskRecord] = {}
 
         def size(rec: TaskRecord) -> int:
-            snaps[rec.task_id] = _snapshot(rec)
+            snaps[rec.task_id] = snapshot(rec)
             return len(snaps[rec.task_id].model_dump_json())
 
         picked = auction.pick(queued, free, self.config.batch_max, size)

@@ -40,8 +40,8 @@ class Outcome:
     tries: int = 0
 
 
-def _snapshot(rec: TaskRecord) -> TaskRecord:
-    """What a qubot is sent of a task: all of it (pin included) but its past."""
+def snapshot(rec: TaskRecord) -> TaskRecord:
+    """What a qubot is sent of a task (to price or to run): all of it, pin included, but its past."""
     snap = rec.model_copy(deep=True)
     snap.history = []
     return snap
@@ -56,7 +56,7 @@ class Mailbox:
         target = qubot or rec.qubot
         if target is None:
             raise ValueError(f"{rec.task_id}: no qubot to send {op} to")  # a dispatcher bug, never input
-        assignment = Assignment(task=_snapshot(rec), attempt=max(rec.attempts, 1), op=op, stamp_ns=now)
+        assignment = Assignment(task=snapshot(rec), attempt=max(rec.attempts, 1), op=op, stamp_ns=now)
         self._sends[(rec.task_id, assignment.attempt, op)] = PendingSend(
             target, assignment, next_ns=now, deadline_ns=deadline
         )
@@ -120,12 +120,12 @@ class Mailbox:
     ) -> None:
         """Queue a cancel of every awarded attempt of `rec` but `skip` on the alive qubots
         it went to (one not running it refuses the cancel, which ends that send)."""
-        snapshot = _snapshot(rec)
+        snap = snapshot(rec)
         for step in rec.history:
             run = (step.qubot, step.attempt)
             if step.state != "assigned" or step.qubot is None or run == skip or not alive(step.qubot):
                 continue
             key = (rec.task_id, step.attempt, "cancel")
             if key not in self._sends:
-                cancel = Assignment(task=snapshot, attempt=max(step.attempt, 1), op="cancel", stamp_ns=now)
+                cancel = Assignment(task=snap, attempt=max(step.attempt, 1), op="cancel", stamp_ns=now)
                 self._sends[key] = PendingSend(step.qubot, cancel, next_ns=now)
