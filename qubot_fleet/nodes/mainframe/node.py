@@ -24,11 +24,11 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import MAX_PAYLOAD, DecodeError, decode, encode, to_bytes
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
 from qubot_fleet.contract.traffic import TrafficRequest
+from qubot_fleet.dispatch.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
+from qubot_fleet.dispatch.admission import Refusal, refusal
+from qubot_fleet.dispatch.dispatcher import Dispatcher, DispatcherConfig, RequestConflict, UnknownTask
 from qubot_fleet.mesh import rpc
-from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
-from qubot_fleet.nodes.mainframe.admission import Refusal, refusal
 from qubot_fleet.nodes.mainframe.commits import Commits
-from qubot_fleet.nodes.mainframe.dispatcher import Dispatcher, DispatcherConfig, RequestConflict, UnknownTask
 from qubot_fleet.nodes.mainframe.events import (
     AnyQuery,
     AssignOutcome,
@@ -74,7 +74,6 @@ class MainframeOptions:
 
 
 LIST_LIMIT = 500
-VANISH_SETTLE_S = 0.25  # tokens that go within this of each other are judged together
 
 
 def fit_listing(listing: m.TaskList) -> m.TaskList:
@@ -119,8 +118,6 @@ class Mainframe:
             self._observe if recorder is not None else None,
         )
         self._seq = 0
-        self._had_router = False
-        self._vanishing: dict[str, float] = {}  # qubot -> when its token went, not judged yet
         self._closed = False
         self._servers: list[rpc.QueryServer] = []
         self._subs: list[Any] = []
@@ -162,7 +159,7 @@ class Mainframe:
         self.start()
         if ready is not None:
             ready()
-        self._link_down()  # notes whether this session has a router to lose
+        self._look_at_link()  # whether this session has a router to lose
         next_state = time.monotonic()
         while not stop.is_set():
             try:
@@ -172,12 +169,13 @@ class Mainframe:
             if event is not None:
                 self._take_in(event)
             self._publish(self.commits.retry(time.monotonic()))
-            self._settle_vanished()
+            if self.dispatcher.links.waiting:  # tokens gone: the link is part of the judgement
+                self._look_at_link()
             self._execute(self.dispatcher.tick(m.now_ns()))
             self.traffic.tick(self.session)
             if time.monotonic() >= next_state:
                 next_state = time.monotonic() + self.opts.state_period_s
-                self._link_down()
+                self._look_at_link()
                 self._publish_state()
 
     def close(self) -> None:
@@ -265,19 +263,15 @@ class Mainframe:
 
     # ---- the loop's handlers --------------------------------------------------------------
 
-    def _take_in(self, event: Event, most: int = 1024) -> None:
-        """`event` and whatever else has arrived by now (at most `most`), with the
-        dispatcher's rounds held until all are in: a burst of submits (or of tokens) is
-        then priced in one batch round by the loop's next tick."""
+    def _take_in(self, event: Event) -> None:
+        """`event` and what was already waiting behind it in its lane (`Inbox.behind`),
+        with the dispatcher's rounds held until all are in: a burst of submits (or of
+        tokens) is priced in one batch round by the loop's tick right after, and nothing
+        that arrives meanwhile delays that round."""
         self.dispatcher.hold_rounds = True
         try:
-            self._handle_isolated(event)
-            for _ in range(most):
-                try:
-                    more = self._events.get_nowait()
-                except queue.Empty:
-                    break
-                self._handle_isolated(more)
+            for one in (event, *self._events.behind(event)):
+                self._handle_isolated(one)
         finally:
             self.dispatcher.hold_rounds = False
 
@@ -315,10 +309,7 @@ class Mainframe:
                     self.rejections.add("bad-token", key, "the token names no qubot")
                     return
                 self.traffic.on_token(qubot, alive)
-                if not alive:
-                    self._vanishing.setdefault(qubot, time.monotonic())  # decided in _settle_vanished
-                elif self._vanishing.pop(qubot, None) is None:
-                    self._execute(d.qubot_appeared(qubot, now))
+                self._execute(d.qubot_appeared(qubot, now) if alive else d.token_gone(qubot, now))
             case BidsCollected(auction, bids):
                 self._execute(d.bids_collected(auction, list(bids), now))
             case AssignOutcome(qubot, assignment, ack, error):
@@ -386,30 +377,14 @@ class Mainframe:
                 self._maps[name] = load_world(name) if name in shipped_worlds() else None
         return self._maps[name]
 
-    def _settle_vanished(self, now_s: float | None = None) -> None:
-        """Tokens gone for `VANISH_SETTLE_S`: a qubot lost, or a link? A token back within
-        that time was a blip (nothing happens); several tokens going together (all alive
-        ones), or this session's router gone, is a link: their attempts are held."""
-        now_s = time.monotonic() if now_s is None else now_s
-        if not self._vanishing or now_s - min(self._vanishing.values()) < VANISH_SETTLE_S:
-            return
-        gone, self._vanishing = sorted(self._vanishing), {}
-        alive = sum(1 for v in self.dispatcher.qubots.values() if v.alive)
-        link_down = self._link_down() or (len(gone) >= 2 and len(gone) >= alive)
-        now = m.now_ns()
-        for qubot in gone:
-            self._execute(self.dispatcher.qubot_vanished(qubot, now, link_down=link_down))
-
-    def _link_down(self) -> bool:
-        """True when this session had a router and has none now: tokens vanishing then
-        say nothing about the qubots (issue 14: a router blip must not cost attempts)."""
+    def _look_at_link(self) -> None:
+        """Tell the dispatcher whether this session has a router now: tokens that go while
+        it has none say nothing about the qubots (the rule is the dispatcher's, links.py)."""
         try:
             routers = list(self.session.info.routers_zid())
-        except Exception:  # a session without info (tests' fakes): assume the link is up
-            return False
-        if routers:
-            self._had_router = True
-        return self._had_router and not routers
+        except Exception:  # a session without info (tests' fakes): the link counts as up
+            return
+        self.dispatcher.router_link(bool(routers))
 
     def _refuse_if_blocked(self) -> None:
         """No new submit while the ledger cannot commit: it could not be kept (a retry of
@@ -462,8 +437,9 @@ class Mainframe:
     def state(self) -> m.MainframeState:
         d = self.dispatcher
         rejected = self.rejections.snapshot()
-        if d.stats.get("stale-event"):
-            rejected["stale-event"] = d.stats["stale-event"]
+        for counted in ("stale-event", "round-failed"):  # the dispatcher's own counts of bad input
+            if d.stats.get(counted):
+                rejected[counted] = d.stats[counted]
         recorder: dict[str, Any] = {}
         if self.recorder is not None:
             try:
