@@ -124,7 +124,7 @@ def test_cli_prints_both_tables_and_refuses_to_overwrite_a_plot(tmp_path: Path) 
     existing = tmp_path / "mine.png"
     existing.write_bytes(b"not a plot")
     refused = run_cli(*args, "--plot", str(existing))
-    assert refused.returncode == 2 and "not overwritten" in refused.stderr
+    assert refused.returncode == 2 and "not overwriting" in refused.stderr
     assert existing.read_bytes() == b"not a plot"
 
 

@@ -41,6 +41,12 @@ def without(tmp_path: Path, *args: str) -> tuple[subprocess.CompletedProcess[str
         (["bench", "soak", "--plot", "s.png"], "'qubot-fleet[plot]'"),
         (["bench", "recorder", "--plot", "r.png"], "'qubot-fleet[plot]'"),
         (["bench", "fleet", "--plot", "f.png"], "'qubot-fleet[plot]'"),
+        (["experiment", "noise", "--plot", "n.png"], "'qubot-fleet[plot]'"),
+        (["experiment", "qkd", "--plot", "k.png"], "'qubot-fleet[plot]'"),
+        (["experiment", "grover-table", "--plot", "t.png"], "'qubot-fleet[plot]'"),
+        (["experiment", "grover-navigate", "--plot", "g.png"], "'qubot-fleet[plot]'"),
+        (["experiment", "patrol", "--plot", "p.png"], "'qubot-fleet[plot]'"),
+        (["replay", "plot", "fleet.mcap", "-o", "r.png"], "'qubot-fleet[plot]'"),
         (["deploy", "certs", "--out", "certs", "--qubots", "q01"], "'qubot-fleet[deploy]'"),
     ],
 )

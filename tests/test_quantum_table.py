@@ -65,7 +65,7 @@ def test_grover_table_cli_writes_csv(tmp_path: Path) -> None:
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    assert "Table 1 measured" in proc.stdout and "subspace" in proc.stdout
+    assert "Table 1 measured" in proc.stdout
     rows = list(csv.DictReader(out.open()))
     assert [int(r["actions"]) for r in rows] == [100, 10**9]
     assert rows[1]["path"] == "subspace" and int(rows[1]["qubits"]) == 30
@@ -76,6 +76,19 @@ def test_grover_table_cli_writes_csv(tmp_path: Path) -> None:
         timeout=60,
     )
     assert bad.returncode == 2 and "--actions" in bad.stderr
+
+
+def test_the_default_table_fits_80_columns_and_wide_has_every_column() -> None:
+    from conftest import run_cli
+
+    from qubot_fleet.experiments.grover_table import HEADERS
+
+    argv = ("experiment", "grover-table", "--actions", "100", "1e8", "--trials", "5")
+    compact, wide = run_cli(*argv), run_cli(*argv, "--wide")
+    assert compact.returncode == wide.returncode == 0, compact.stderr + wide.stderr
+    assert max(len(line) for line in compact.stdout.splitlines()) <= 80, compact.stdout
+    assert "subspace" not in compact.stdout and "--wide" in compact.stdout
+    assert all(h in wide.stdout for h in HEADERS) and "subspace" in wide.stdout
 
 
 def test_bench_grover_runs_small() -> None:

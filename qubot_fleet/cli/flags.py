@@ -130,6 +130,39 @@ def output_folders(*flags: tuple[str, str | None]) -> None:
     )
 
 
+FORCE_HELP = "replace output files that exist (without it a command refuses before any work)"
+
+
+def add_force(parser: argparse.ArgumentParser) -> None:
+    """`--force`: the one switch that lets a command replace a file a user made."""
+    parser.add_argument("--force", action="store_true", help=FORCE_HELP)
+
+
+def new_files(force: bool, *flags: tuple[str, str | None]) -> None:
+    """The one output-file rule: each (flag, path) given names a file in a folder that
+    exists, and a file that exists is refused unless `force`, in one line, before any
+    work (a user's file is never overwritten unasked, and never found out after a run)."""
+    output_folders(*flags)
+    not_existing(force, *flags)
+
+
+def not_existing(force: bool, *flags: tuple[str, str | None]) -> None:
+    """The refusal half of `new_files`, for a command that makes the output's folder itself
+    (a folder given as the file is left to the command, which says what it wants instead)."""
+    from pathlib import Path
+
+    def taken(value: str) -> bool:
+        return Path(value).exists() and not Path(value).is_dir()
+
+    require(
+        *(
+            (force or not taken(value), f"{flag} {value} exists: not overwriting it (--force replaces it)")
+            for flag, value in flags
+            if value is not None
+        )
+    )
+
+
 def cell(text: str) -> tuple[int, int]:
     """`ROW,COL` -> (row, col), both non-negative."""
     try:

@@ -30,12 +30,15 @@ from qubot_fleet.quantum.exact import DenseGrover, SubspaceGrover, register_size
 from qubot_fleet.quantum.grover import optimal_iterations
 
 __all__ = [
+    "COMPACT_HEADERS",
+    "COMPACT_LEGEND",
     "CSV_FIELDS",
     "DEFAULT_ACTIONS",
     "HEADERS",
     "TableRow",
     "below_bound",
     "bound_line",
+    "compact_rows",
     "fmt_count",
     "grover_table_row",
     "plot",
@@ -210,6 +213,31 @@ def table_rows(rows: Sequence[TableRow]) -> list[list[str]]:
             f"{r.success_analytic:.6f}",
             f"{r.bound:.6f}",
             "-" if math.isnan(r.max_amplitude_diff) else f"{r.max_amplitude_diff:.1e}",
+        ]
+        for r in rows
+    ]
+
+
+COMPACT_HEADERS = ("N_a", "qubits", "classical", "paper", "Grover", "measured", "q/state", "success", "1-M/N")
+COMPACT_LEGEND = (
+    "classical N_s*N_a and paper N_s*sqrt(N_a): the paper's counts; Grover N_s*j;\n"
+    "measured: oracle queries (mean over trials); --wide: every column"
+)
+
+
+def compact_rows(rows: Sequence[TableRow]) -> list[list[str]]:
+    """Table 1 in 80 columns under COMPACT_HEADERS: the paper's columns and what was measured."""
+    return [
+        [
+            fmt_count(r.actions),
+            str(r.qubits),
+            fmt_count(r.classical_paper),
+            fmt_count(r.quantum_paper),
+            fmt_count(r.grover_analytic),
+            fmt_count(r.measured_queries),
+            f"{r.measured_per_state:.1f}",
+            f"{r.first_try_success:.3f}",
+            f"{r.bound:.6f}",
         ]
         for r in rows
     ]

@@ -10,7 +10,7 @@ HELP = "record everything on a fleet's mesh to an MCAP file (Ctrl-C finishes the
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from qubot_fleet.cli.flags import address, duration, size
+    from qubot_fleet.cli.flags import FORCE_HELP, address, duration, size
     from qubot_fleet.mesh.session import add_mesh_arguments
 
     parser.add_argument("--fleet", default="default", help="fleet to record (default: default)")
@@ -43,14 +43,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--topics", nargs="+", default=None, metavar="REGEX", help="record only keys matching one of these"
     )
     parser.add_argument("--exclude", nargs="+", default=None, metavar="REGEX", help="never record keys matching these")
-    parser.add_argument("--overwrite", action="store_true", help="replace FILE if it exists (default: FILE.1.mcap)")
+    parser.add_argument(
+        "--force", "--overwrite", dest="force", action="store_true", help=FORCE_HELP + "; --overwrite is the old name"
+    )
     parser.add_argument("--foxglove", type=address, default=None, metavar="[HOST:]PORT", help="also serve it live")
     add_mesh_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError, ui
-    from qubot_fleet.cli.flags import checked_id, world
+    from qubot_fleet.cli.flags import checked_id, new_files, world
     from qubot_fleet.mesh.session import options_from_args
     from qubot_fleet.nodes.lifecycle import StopFlag
     from qubot_fleet.nodes.recorder.node import RecordOptions, run_recorder, stats_line
@@ -58,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
 
     checked_id(args.fleet, "fleet")
     out = args.out or time.strftime("qubot-fleet-%Y%m%d-%H%M%S.mcap", time.gmtime())
+    new_files(args.force, ("--out", out))
     opts = RecordOptions(
         out=out,
         fleet=args.fleet,
@@ -66,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         world=world(args.world, "--map") if args.world else None,
         topics=args.topics,
         exclude=args.exclude,
-        overwrite=args.overwrite,
+        overwrite=args.force,
         foxglove=args.foxglove,
     )
     stop = StopFlag()

@@ -13,6 +13,8 @@ HELP = "CHSH test over N distributed Bell pairs from qnet: S near 2 sqrt 2 (1 - 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from qubot_fleet.cli.flags import add_force
+
     parser.add_argument("--pairs", type=int, default=4000, help="Bell pairs to measure (default 4000)")
     parser.add_argument(
         "--depolarize",
@@ -29,13 +31,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--plot", default=None, metavar="PNG", help="plot S against P with 2 sqrt 2 (1 - p) and the classical bound"
     )
+    add_force(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import ui
-    from qubot_fleet.cli.flags import needs
+    from qubot_fleet.cli.flags import needs, new_files
     from qubot_fleet.experiments.chsh import measure, plot, summary_line
 
+    new_files(args.force, ("--plot", args.plot))
     needs("matplotlib", "plot", "--plot", args.plot)
     from qubot_fleet.mesh.rpc import NoReply, RequestError
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from qubot_fleet.cli import CliError
 
@@ -12,6 +11,8 @@ HELP = "macro-action navigation: Durr-Hoyer queries vs classical comparisons per
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from qubot_fleet.cli.flags import add_force
+
     parser.add_argument("--size", type=int, default=512, help="side of the decision sweep's map (default 512)")
     parser.add_argument("--obstacles", type=float, default=0.2, help="blocked share of every map (default 0.2)")
     parser.add_argument("--radii", type=int, nargs="+", default=None, help="decision sweep radii (default 2 .. 226)")
@@ -22,12 +23,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the decision sweep (default 0)")
     parser.add_argument("--method", choices=("auto", "dense", "subspace"), default="auto", help="simulator path")
     parser.add_argument("--plot", metavar="PNG", help="draw both sweeps (needs matplotlib)")
+    add_force(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from qubot_fleet.cli import ui
+    from qubot_fleet.cli.flags import needs, new_files
     from qubot_fleet.experiments import grover_navigate as gn
     from qubot_fleet.world.largemaps import generate_map
 
@@ -37,8 +40,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("radii and --decisions must be >= 1, --seeds >= 0, map sides >= 8")
     if not 0 <= args.obstacles < 0.6:
         raise CliError(f"--obstacles must be in [0, 0.6), got {args.obstacles}")
-    if args.plot and Path(args.plot).exists():
-        raise CliError(f"{args.plot} exists: not overwritten (choose another name)")
+    new_files(args.force, ("--plot", args.plot))
+    needs("matplotlib", "plot", "--plot", args.plot)
     with ui.progress(None, "grover-navigate") as bar:
 
         def say(text: str) -> None:
@@ -73,9 +76,6 @@ def run(args: argparse.Namespace) -> int:
     if routes:
         ui.table(*gn.route_table(routes), title=gn.route_title(routes), rule=True)
     if args.plot:
-        try:
-            gn.plot_grover_navigate(rows, cross, routes, args.plot)
-        except ImportError as exc:
-            raise CliError(f"--plot needs matplotlib (pip install 'qubot-fleet[plot]'): {exc}") from None
+        gn.plot_grover_navigate(rows, cross, routes, args.plot)
         ui.line(f"wrote {args.plot}")
     return 0

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from qubot_fleet.cli import CliError
 
@@ -13,6 +12,8 @@ HELP = "route length, success and wrong decisions against noise (planning, learn
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from qubot_fleet.cli.flags import add_force
+
     parser.add_argument("--map", default="rooms_with_corridor", help="shipped world name or map file")
     parser.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 per arm and level (default 20)")
     parser.add_argument("--levels", type=float, nargs="+", default=None, metavar="EPS", help="noise strengths")
@@ -23,23 +24,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=int, default=200, help="trajectories per sampled Table 1 cell (default 200)")
     parser.add_argument("--csv", metavar="PREFIX", help="write PREFIX_routes.csv and PREFIX_table.csv")
     parser.add_argument("--plot", metavar="PNG", help="draw the figure (needs the plot extra)")
+    add_force(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import ui
+    from qubot_fleet.cli.flags import needs, new_files
     from qubot_fleet.experiments import noise as ex
     from qubot_fleet.world.grid import load_world
 
     if args.seeds < 1 or args.trials < 0:
         raise CliError("--seeds must be >= 1 and --trials >= 0")
     csvs = [f"{args.csv}_routes.csv", f"{args.csv}_table.csv"] if args.csv else []
-    if taken := [p for p in [*csvs, args.plot] if p and Path(p).exists()]:
-        raise CliError(f"{taken[0]} exists; not overwriting it")
-    if args.plot:
-        try:
-            from qubot_fleet.experiments.noise_plot import plot_noise
-        except ImportError as exc:
-            raise CliError(f"--plot needs matplotlib (pip install 'qubot-fleet[plot]'): {exc}") from None
+    new_files(args.force, *(("--csv", p) for p in csvs), ("--plot", args.plot))
+    needs("matplotlib", "plot", "--plot", args.plot)
     try:
         world = load_world(args.map)
     except (OSError, ValueError) as exc:
@@ -66,6 +64,8 @@ def run(args: argparse.Namespace) -> int:
         ex.write_csv(path, rows)
         ui.line(f"wrote {path}")
     if args.plot:
+        from qubot_fleet.experiments.noise_plot import plot_noise
+
         plot_noise(report.routes, report.table, args.plot)
         ui.line(f"wrote {args.plot}")
     ui.line(f"{time.monotonic() - t0:.0f} s")

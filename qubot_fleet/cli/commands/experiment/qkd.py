@@ -14,13 +14,15 @@ HELP = "BB84 key rate against QBER and block size (finite-key bound), or real qk
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from qubot_fleet.cli.flags import add_force
     from qubot_fleet.tasks.params import QkdParams
 
     task = QkdParams.model_fields  # the qkd task owns the epsilons' defaults
     add = parser.add_argument
-    add("--qbers", type=float, nargs="+", default=[0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.08], metavar="Q")
+    qbers, sizes = [0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.08], [1000, 2000, 5000, 10_000, 30_000, 100_000, 300_000]
+    add("--qbers", type=float, nargs="+", default=qbers, metavar="Q", help="QBERs of the QBER sweep (0 ... 0.08)")
     add("--at-sizes", type=int, nargs="+", default=[10_000, 100_000], metavar="N", help="sifted blocks, QBER sweep")
-    add("--sizes", type=int, nargs="+", default=[1000, 2000, 5000, 10_000, 30_000, 100_000, 300_000], metavar="N")
+    add("--sizes", type=int, nargs="+", default=sizes, metavar="N", help="sifted blocks, size sweep (1000 ... 300000)")
     add("--at-qbers", type=float, nargs="+", default=[0.01, 0.025, 0.05], metavar="Q", help="QBERs of the size sweep")
     add("--seeds", type=int, default=5, help="blocks per point (default 5)")
     add("--epsilon-sec", type=float, default=task["epsilon_sec"].default, help="secrecy (default %(default)g)")
@@ -35,16 +37,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--loss", type=float, default=0.0, metavar="P", help="--fleet: qnet's loss probability")
     add("--seed", type=int, default=1, help="--fleet: qnet's seed (default 1)")
     add("--json", action="store_true", help="print the results as one JSON object")
+    add_force(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import ui
+    from qubot_fleet.cli.flags import needs, new_files
     from qubot_fleet.experiments import qkd
 
     if not (0 < args.epsilon_sec < 1 and 0 < args.epsilon_cor < 1) or not 1 <= args.seeds <= 1000:
         raise CliError("--epsilon-sec/--epsilon-cor must be in (0, 1) and --seeds in [1, 1000]")
     if any(not 0 <= q < 0.5 for q in [*args.qbers, *args.at_qbers]) or min(args.sizes + args.at_sizes) < 100:
         raise CliError("QBERs must be in [0, 0.5) and block sizes at least 100")
+    new_files(args.force, ("--plot", args.plot))
+    needs("matplotlib", "plot", "--plot", args.plot)
     if args.fleet:
         probabilities = (args.depolarize, args.loss)
         if not (
@@ -79,13 +85,14 @@ def run(args: argparse.Namespace) -> int:
     with ui.progress(None, "qkd: key rate points") as bar:
         by_qber = qkd.key_rate_sweep(args.qbers, args.at_sizes, args.seeds, *eps, on_progress=bar)
         by_size = qkd.key_rate_sweep(args.at_qbers, args.sizes, args.seeds, *eps, on_progress=bar)
-    if args.plot:
-        qkd.plot_rates(args.plot, by_qber, by_size, *eps)
     if args.json:
         ui.line(json.dumps({"by_qber": [p.as_dict() for p in by_qber], "by_size": [p.as_dict() for p in by_size]}))
-        return 0
-    columns = [ui.right(h) for h in qkd.RATE_HEADERS]
-    ui.table(columns, qkd.rate_rows(by_qber), title="BB84 secret key rate against QBER")
-    ui.table(columns, qkd.rate_rows(by_size), title="BB84 secret key rate against the sifted block")
-    ui.line(qkd.RATE_NOTE)
+    else:
+        columns = [ui.right(h) for h in qkd.RATE_HEADERS]
+        ui.table(columns, qkd.rate_rows(by_qber), title="BB84 secret key rate against QBER")
+        ui.table(columns, qkd.rate_rows(by_size), title="BB84 secret key rate against the sifted block")
+        ui.line(qkd.RATE_NOTE)
+    if args.plot:  # after the tables: a failed drawing never loses them
+        qkd.plot_rates(args.plot, by_qber, by_size, *eps)
+        ui.line(f"wrote {args.plot}", err=args.json)
     return 0

@@ -12,7 +12,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.commands.replay.common import add_file_argument
 
     add_file_argument(parser)
+    from qubot_fleet.cli.flags import add_force
+
     parser.add_argument("-o", "--out", required=True, metavar="PNG", help="output image")
+    add_force(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -20,13 +23,12 @@ def run(args: argparse.Namespace) -> int:
 
     from qubot_fleet.cli import CliError, ui
     from qubot_fleet.cli.commands.replay.common import cli_errors
+    from qubot_fleet.cli.flags import needs, new_files
     from qubot_fleet.recording.plot import collect, draw
     from qubot_fleet.recording.reader import Recording
 
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        raise CliError("replay plot needs matplotlib: pip install 'qubot-fleet[plot]'") from None
+    new_files(args.force, ("--out", args.out))
+    needs("matplotlib", "plot", "replay plot")
     with cli_errors(args.file), Recording(args.file) as rec:
         data = collect(rec)
     try:
