@@ -72,8 +72,8 @@ def parsed(command: str) -> TaskRequest:
             {},
         ),
         (
-            "qubot-fleet task submit qkd --qubot q01 --peer q02 --bits 1024",
-            QkdParams(peer="q02", bits=1024),
+            "qubot-fleet task submit qkd --qubot q01 --peer q02 --wait",
+            QkdParams(peer="q02"),
             {"qubot": "q01"},
         ),
         (

@@ -59,3 +59,23 @@ def test_parities_that_fit_no_key_are_refused_not_looped_on() -> None:
             corrector.receive(answers)
     with pytest.raises(ValueError, match="outside"):
         alice_parities(alice, 1, [(0, 5, 2001)], 4)
+
+
+def test_bobs_requests_show_the_error_parity_of_every_block_so_they_count_as_leaked() -> None:
+    """After Alice's block parities, Bob searches exactly the blocks where the errors'
+    parity is odd: his next request is one bit per parity about the errors, which
+    cascade.leak_ec counts beside Alice's."""
+    import numpy as np
+
+    from qubot_fleet.robot.tasks.qkd.cascade import CascadeBob, alice_parities, leak_ec
+
+    rng = np.random.default_rng(4)
+    alice = rng.integers(2, size=2000)
+    errors = (rng.random(2000) < 0.03).astype(np.int64)
+    bob = CascadeBob((alice ^ errors).copy(), seed=9, sizes=[25, 50, 100, 200])
+    blocks = bob.asks
+    bob.receive(alice_parities(alice, 9, blocks, 4))
+    searched = {lo for _p, lo, _hi in bob.asks}  # the first half of each searched block
+    odd = {lo for _p, lo, hi in blocks if errors[lo:hi].sum() % 2 == 1}
+    assert searched == odd and 0 < len(odd) < len(blocks)
+    assert leak_ec(bob.leaked) == 2 * bob.leaked

@@ -117,7 +117,7 @@ def test_no_key_nor_digest_in_the_recording_or_the_logs(procs, router, session, 
     results = []
     seen: list[tuple[bytes, int]] = []  # every key the two qubots held, with its length in bits
     for _ in range(2):  # the second run renews the key under the first
-        req = m.TaskRequest(request_id=uuid.uuid4().hex, kind="qkd", params={"peer": "q02", "bits": 8192}, qubot="q01")
+        req = m.TaskRequest(request_id=uuid.uuid4().hex, kind="qkd", params={"peer": "q02", "bits": 16384}, qubot="q01")
         rec = rpc.call(session, KEYS.mainframe_submit, m.TaskRecord, req, timeout=5)
         done = wait_task(session, rec.task_id)
         assert done.state == "completed", (done.error, qubots["q01"].output()[-3000:])

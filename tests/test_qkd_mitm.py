@@ -16,7 +16,7 @@ from qubot_fleet.robot.tasks.qkd.keys import KeyStore, keystore
 from qubot_fleet.tasks.params import QkdParams
 
 RESPONDERS = {"qrx": Bb84Responder, "bb84.": Bb84Responder}
-BITS = 8192
+BITS = 16384  # a key at QBER 1% and the default tolerance (the finite-key bound: ~13,600)
 
 
 def harness(**kw) -> Harness:

@@ -27,9 +27,10 @@ def run_qkd(bits: int, drop: float = 0.0, fails: bool = False, **net) -> tuple[H
 
 @pytest.mark.parametrize("noise", [{}, {"depolarize": 0.02}, {"loss": 0.3}])
 def test_both_qubots_keep_the_same_final_key(noise: dict) -> None:
-    # 8192 qubits: ~4100 sifted, ~3070 key bits; at QBER 1% the finite-key bound needs a
-    # sifted block of ~2300 (finite_key.min_sifted_length), so a key is left in all three
-    h, res = run_qkd(8192, **noise)
+    # 16384 qubits: ~8200 sifted (~5700 with 30% loss); at QBER 1% and the default tolerance
+    # 0.05 the finite-key bound needs ~13,600 qubits (the task's advice at 8192), so a key
+    # is left in all three
+    h, res = run_qkd(16384, **noise)
     a, b = keystore(h.robots["q01"]).get("q02"), keystore(h.robots["q02"]).get("q01")
     assert a is not None and a == b
     assert not res["aborted"] and res["keys_equal"]
@@ -49,7 +50,7 @@ def test_eve_gives_a_quarter_qber_and_the_task_aborts() -> None:
 
 def test_a_lossy_mesh_only_costs_retransmissions(monkeypatch) -> None:
     monkeypatch.setattr(comms_qkd.Qkd, "resend_s", 0.0)  # resend on the first silent tick
-    h, res = run_qkd(8192, drop=0.2, depolarize=0.02)
+    h, res = run_qkd(16384, drop=0.2, depolarize=0.02)
     assert h.dropped > 0 and res["resent"] > 0
     assert res["keys_equal"] and keystore(h.robots["q01"]).get("q02") == keystore(h.robots["q02"]).get("q01")
 

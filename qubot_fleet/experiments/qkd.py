@@ -12,9 +12,12 @@ Why two ways of running BB84:
 
 The rate is per sifted bit, l / N with N = n + k, as in Tomamichel et al.'s Fig. 2; the
 net rate subtracts the 192 bits a session spends on authentication (keys.AUTH_BITS).
-The bounds drawn beside the measurements: Eq. (2) with leak_EC = f n h(Q) (f = 1, the
-Shannon limit, and f = cascade.EFFICIENCY), and the asymptotic rate 1 - 2 h(Q) (the
-paper's r_max: k/N -> 0, error correction at the Shannon limit).
+Q_tol is fixed before each block is drawn, as the task fixes it (`tolerance_for`: the
+channel's QBER plus 2.33 standard deviations of the sample's, so about 1% of blocks
+abort).  The bounds drawn beside the measurements: Eq. (2) with leak_EC = f n h(Q) (f = 1,
+one-way error correction at the Shannon limit, and f = cascade.LEAK_EFFICIENCY, Cascade's
+parities and Bob's comparisons), and the asymptotic rate 1 - 2 h(Q) (the paper's r_max:
+k/N -> 0, error correction at the Shannon limit).
 """
 
 from __future__ import annotations
@@ -29,7 +32,6 @@ from typing import Any
 
 import numpy as np
 
-from qubot_fleet.quantum.protocols import QBER_ABORT
 from qubot_fleet.robot.tasks.qkd import auth, cascade, finite_key
 from qubot_fleet.robot.tasks.qkd.alice import SAMPLE_FRACTION, SCHEDULE
 from qubot_fleet.robot.tasks.qkd.keys import AUTH_BITS
@@ -58,6 +60,7 @@ __all__ = [
     "run_qkd",
     "run_rows",
     "summarize",
+    "tolerance_for",
 ]
 
 # the task's own defaults (the qkd params model owns them), so the sweep models what a task does
@@ -76,18 +79,25 @@ def asymptotic_rate(qber: float) -> float:
     return max(0.0, 1.0 - 2.0 * finite_key.binary_entropy(qber))
 
 
+def tolerance_for(qber: float, k: int) -> float:
+    """Q_tol fixed before a block: the channel's QBER plus 2.33 sd of a k-bit sample's
+    (normal approximation: about 1% of blocks see more and abort), at least 1/k."""
+    return qber + max(2.33 * math.sqrt(qber * (1 - qber) / k), 1.0 / k)
+
+
 def bound_rate(qber: float, sifted: int, efficiency: float, eps_sec: float, eps_cor: float) -> float:
-    """Eq. (2) per sifted bit for this protocol's split, leak_EC = efficiency n h(Q) + tag bits."""
+    """Eq. (2) per sifted bit for this protocol's split at Q_tol = tolerance_for(qber, k),
+    leak_EC = efficiency n h(Q) + tag bits."""
     k = finite_key.sample_size(sifted, SAMPLE_FRACTION)
     n = sifted - k
     leak = int(math.ceil(efficiency * n * finite_key.binary_entropy(qber))) + auth.verification_tag_bits(n, eps_cor)
-    return finite_key.key_length(n, k, qber, leak, eps_sec, eps_cor).length / sifted
+    return finite_key.key_length(n, k, tolerance_for(qber, k), leak, eps_sec, eps_cor).length / sifted
 
 
 def one_block(
     qber: float, sifted: int, seed: int, eps_sec: float = EPSILON_SEC, eps_cor: float = EPSILON_COR
 ) -> dict[str, Any]:
-    """One sifted block through sampling, Cascade, verification and Eq. (2)."""
+    """One sifted block through sampling, the tolerance test, Cascade, verification and Eq. (2)."""
     rng = np.random.default_rng([seed, sifted, int(round(qber * 1e6))])
     alice = rng.integers(2, size=sifted)
     bob = alice ^ (rng.random(sifted) < qber)
@@ -95,19 +105,22 @@ def one_block(
     sample = np.zeros(sifted, dtype=bool)
     sample[rng.choice(sifted, size=k, replace=False)] = True
     lam = float(np.mean(alice[sample] != bob[sample]))
+    tol = tolerance_for(qber, k)  # fixed before the sample was seen
     a_key, b_key = alice[~sample], bob[~sample]
     n = a_key.size
     sizes = cascade.block_sizes(max(lam, 1.0 / k), n, SCHEDULE)
     rec = cascade.reconcile(a_key, b_key, int(rng.integers(2**62)), sizes)
     tag_bits = auth.verification_tag_bits(n, eps_cor)
-    bound = finite_key.key_length(n, k, lam, rec.leaked + tag_bits, eps_sec, eps_cor)
+    bound = finite_key.key_length(n, k, tol, cascade.leak_ec(rec.leaked) + tag_bits, eps_sec, eps_cor)
     # the tags compare the keys; a leftover error (probability ~ the frame error) aborts
-    length = bound.length if rec.errors_left == 0 else 0
+    length = bound.length if rec.errors_left == 0 and lam <= tol else 0
     return {
         "qber": qber,
         "sifted": sifted,
         "seed": seed,
         "sample_qber": lam,
+        "qber_tolerance": tol,
+        "aborted": lam > tol,
         "leaked": rec.leaked,
         "efficiency": rec.efficiency(),
         "rounds": rec.rounds,
@@ -134,7 +147,7 @@ class RatePoint:
     efficiency_mean: float
     keys: int  # seeds that left a key
     bound_shannon: float  # Eq. (2) with f = 1
-    bound_cascade: float  # Eq. (2) with f = cascade.EFFICIENCY
+    bound_cascade: float  # Eq. (2) with f = cascade.LEAK_EFFICIENCY
     asymptotic: float
 
     def as_dict(self) -> dict[str, Any]:
@@ -171,7 +184,7 @@ def key_rate_sweep(
                     efficiency_mean=float(np.mean(effs)) if effs else math.nan,
                     keys=sum(r["length"] > 0 for r in runs),
                     bound_shannon=bound_rate(q, size, 1.0, eps_sec, eps_cor),
-                    bound_cascade=bound_rate(q, size, cascade.EFFICIENCY, eps_sec, eps_cor),
+                    bound_cascade=bound_rate(q, size, cascade.LEAK_EFFICIENCY, eps_sec, eps_cor),
                     asymptotic=asymptotic_rate(q),
                 )
             )
@@ -281,6 +294,7 @@ def summarize(bits: int, link: Link, results: list[dict[str, Any]]) -> dict[str,
         "loss": link.loss,
         "qber_mean": mean,  # pooled over the samples
         "qber_sigma": math.sqrt(max(mean * (1 - mean), 1e-12) / n_sample) if n_sample else math.nan,
+        "qber_tolerance": next((r["qber_tolerance"] for r in results if "qber_tolerance" in r), math.nan),
         "sample": n_sample,
         "aborted": sum(bool(r.get("aborted")) for r in results),
         "final_length_mean": sum(r.get("final_length", 0) for r in results) / max(len(results), 1),
@@ -320,7 +334,8 @@ def head_line(summary: dict[str, Any]) -> str:
 def qber_line(summary: dict[str, Any]) -> str:
     return (
         f"QBER {summary['qber_mean']:.4f} +- {summary['qber_sigma']:.4f} (1 sigma, pooled sample of "
-        f"{summary['sample']}); abort threshold {QBER_ABORT:g}; {summary['aborted']}/{summary['runs']} aborted"
+        f"{summary['sample']}); tolerance fixed in advance {summary['qber_tolerance']:g}; "
+        f"{summary['aborted']}/{summary['runs']} aborted"
     )
 
 
@@ -345,7 +360,7 @@ def plot_rates(
         color = f"C{i}"
         fine = np.linspace(0.0, max(p.qber for p in pts) * 1.2, 80)
         ax1.plot(fine, [bound_rate(q, size, 1.0, eps_sec, eps_cor) for q in fine], "-", color=color, lw=0.8)
-        ax1.plot(fine, [bound_rate(q, size, cascade.EFFICIENCY, eps_sec, eps_cor) for q in fine], ":", color=color)
+        ax1.plot(fine, [bound_rate(q, size, cascade.LEAK_EFFICIENCY, eps_sec, eps_cor) for q in fine], ":", color=color)
         ax1.errorbar(
             [p.qber for p in pts],
             [p.rate_mean for p in pts],
@@ -357,7 +372,7 @@ def plot_rates(
         )
     ax1.set_xlabel("QBER Q")
     ax1.set_ylabel("secret key rate l / N (per sifted bit)")
-    ax1.set_title("against QBER (lines: Eq. 2 with f = 1 solid, f = 1.2 dotted)", fontsize=9)
+    ax1.set_title(f"against QBER (lines: Eq. 2 with f = 1 solid, f = {cascade.LEAK_EFFICIENCY:g} dotted)", fontsize=9)
     ax1.set_ylim(bottom=0)
     ax1.legend(fontsize=8)
     for i, q in enumerate(sorted({p.qber for p in by_size})):
@@ -365,7 +380,9 @@ def plot_rates(
         color = f"C{i}"
         fine = np.geomspace(min(p.sifted for p in pts), max(p.sifted for p in pts), 60).astype(int)
         ax2.plot(fine, [bound_rate(q, int(s), 1.0, eps_sec, eps_cor) for s in fine], "-", color=color, lw=0.8)
-        ax2.plot(fine, [bound_rate(q, int(s), cascade.EFFICIENCY, eps_sec, eps_cor) for s in fine], ":", color=color)
+        ax2.plot(
+            fine, [bound_rate(q, int(s), cascade.LEAK_EFFICIENCY, eps_sec, eps_cor) for s in fine], ":", color=color
+        )
         ax2.axhline(asymptotic_rate(q), color=color, ls="--", lw=0.8)
         ax2.errorbar(
             [p.sifted for p in pts],
@@ -379,7 +396,10 @@ def plot_rates(
     ax2.set_xscale("log")
     ax2.set_xlabel("sifted block N = n + k")
     ax2.set_ylabel("secret key rate l / N")
-    ax2.set_title("against block size (Eq. 2: f = 1 solid, f = 1.2 dotted; dashed: 1 - 2h(Q))", fontsize=9)
+    ax2.set_title(
+        f"against block size (Eq. 2: f = 1 solid, f = {cascade.LEAK_EFFICIENCY:g} dotted; dashed: 1 - 2h(Q))",
+        fontsize=9,
+    )
     ax2.set_ylim(bottom=0)
     ax2.legend(fontsize=8)
     fig.suptitle(
@@ -393,11 +413,15 @@ def plot_rates(
 
 # -- what the command prints (through cli.ui) ------------------------------------------
 
-RATE_HEADERS = ("Q", "N", "l/N", "+-95%", "min", "max", "keys", "net", "f", "Eq2 f=1", "Eq2 f=1.2", "1-2h(Q)")
+RATE_HEADERS = (
+    *("Q", "N", "l/N", "+-95%", "min", "max", "keys", "net", "f", "Eq2 f=1"),
+    *(f"Eq2 f={cascade.LEAK_EFFICIENCY:g}", "1-2h(Q)"),
+)
 CASCADE_HEADERS = ("schedule", "Q", "n", "f mean", "f min", "f max", "round trips", "errors left")
 RATE_NOTE = (
     "l/N per sifted bit, mean and 95% t interval over seeds; net: after the 192 bits a session spends on "
-    "authentication; f: Cascade's leak / (n h(e)); Eq2: the finite-key bound with leak_EC = f n h(Q)"
+    "authentication; f: Alice's Cascade parities / (n h(e)), Bob's comparisons leak as many again; Eq2: the "
+    "finite-key bound at Q_tol fixed in advance (Q + 2.33 sd) with leak_EC = f n h(Q)"
 )
 
 

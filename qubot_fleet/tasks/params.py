@@ -165,7 +165,20 @@ class QkdParams(PeerParams):
     def summarize(cls, result: dict[str, Any]) -> str:
         return summary.qkd(result)
 
-    bits: int = Field(default=1024, ge=16, le=1_000_000, description="qubits to send before sifting")
+    bits: int = Field(
+        default=8192,
+        ge=16,
+        le=1_000_000,
+        description="qubits to send before sifting (the default leaves a key at the default tolerance and epsilons)",
+    )
+    qber_tolerance: float = Field(
+        default=0.05,
+        gt=0.0,
+        le=0.11,
+        allow_inf_nan=False,
+        description="Q_tol, fixed before the run: abort when the sample's QBER is above it; the key length is "
+        "computed at it (Tomamichel et al. 2012)",
+    )
     epsilon_sec: float = Field(
         default=1e-10,
         gt=0.0,

@@ -9,7 +9,7 @@ which answers whatever task the peer is running).  Every step is a message:
     Alice -> Bob   bb84.sift                Alice's bases, the QBER sample positions, and which
                                             authentication bits the session uses
     Bob   -> Alice bb84.sample              Bob's bits at the sample
-    Alice -> Bob   bb84.abort | bb84.ec     QBER above 11% or no key possible: stop; else correct
+    Alice -> Bob   bb84.abort | bb84.ec     QBER above the tolerance or no key possible: stop; else correct
     Bob  <-> Alice bb84.ask / bb84.ans      block and sub-block parities (Bob corrects)
     Bob   -> Alice bb84.ecdone              error correction finished
     Alice -> Bob   bb84.pa                  verification: fresh GF(2^64) hash keys and the tags of
@@ -34,7 +34,6 @@ from typing import Any
 import numpy as np
 
 from qubot_fleet.quantum.channel import bb84_states
-from qubot_fleet.quantum.protocols import QBER_ABORT
 from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.tasks.base import Estimate, Incoming, Outgoing, Step, TaskContext
 from qubot_fleet.robot.tasks.conversation import Conversation
@@ -73,6 +72,7 @@ class Qkd(Conversation[QkdParams]):
         self.n = params.bits
         self.eps_sec = params.epsilon_sec  # the qkd params model owns the defaults and the range
         self.eps_cor = params.epsilon_cor
+        self.qber_tol = params.qber_tolerance  # Q_tol, fixed before any qubit is sent
         rng = ctx.robot.task_rng
         self.rng = rng
         self.bits = rng.integers(2, size=self.n)
@@ -86,6 +86,7 @@ class Qkd(Conversation[QkdParams]):
             "authenticated": False,
             "epsilon_sec": self.eps_sec,
             "epsilon_cor": self.eps_cor,
+            "qber_tolerance": self.qber_tol,
         }
         self.answers: dict[int, list[int]] = {}  # EC round -> parities sent (a repeat leaks nothing new)
         # Wegman-Carter: the classical talk is one transcript, tagged at the end by each side
@@ -164,14 +165,14 @@ class Qkd(Conversation[QkdParams]):
             keep = np.setdiff1d(np.arange(self.sifted.size), self.sample)
             self.key = self.bits[self.sifted[keep]]
             self.qber = qber
-            if qber > QBER_ABORT or self.key.size == 0:
+            if qber > self.qber_tol or self.key.size == 0:
                 reason = (
-                    f"QBER {qber:.2f} above {QBER_ABORT}: eavesdropper suspected"
-                    if qber > QBER_ABORT
+                    f"QBER {qber:.3f} above the tolerance {self.qber_tol:g} fixed in advance: eavesdropper suspected"
+                    if qber > self.qber_tol
                     else "no key bits left"
                 )
                 return self._abort(reason)
-            # even error correction at the Shannon limit (n h(Q) bits) would leave no key
+            # even error correction at the Shannon limit (n h(Q) bits, one way) would leave no key
             self.tag_bits = auth.verification_tag_bits(self.key.size, self.eps_cor)
             self.result["verification_tag_bits"] = self.tag_bits
             best = self._bound(
@@ -207,7 +208,7 @@ class Qkd(Conversation[QkdParams]):
                 error_correction=f"Cascade (Brassard, Salvail 1993), {SCHEDULE} block sizes {self.sizes}",
                 ec_rounds=int(body.get("rounds", 0)),
             )
-            bound = self._bound(self.key.size, self.leaked + self.tag_bits)
+            bound = self._bound(self.key.size, cascade.leak_ec(self.leaked) + self.tag_bits)
             if bound.length <= 0:
                 return self._too_short(bound)
             m = bound.length
@@ -260,27 +261,31 @@ class Qkd(Conversation[QkdParams]):
 
     def _bound(self, key_bits: int, leak_ec: int) -> finite_key.FiniteKey:
         """Eq. (2) for a block of `key_bits` (finite_key), recorded in the result with every term."""
-        bound = finite_key.key_length(key_bits, self.sample.size, self.qber, leak_ec, self.eps_sec, self.eps_cor)
+        bound = finite_key.key_length(key_bits, self.sample.size, self.qber_tol, leak_ec, self.eps_sec, self.eps_cor)
         self.result["finite_key"] = bound.as_dict()
         return bound
 
     def _too_short(self, bound: finite_key.FiniteKey) -> Step:
-        """Abort naming the block that would have left a key at this QBER."""
+        """Abort in one line naming the --bits that would have left a key at this QBER (the
+        bound's terms are in the result's `finite_key`)."""
         need = finite_key.min_sifted_length(
-            self.qber, self.eps_sec, self.eps_cor, SAMPLE_FRACTION, cascade.EFFICIENCY, self.tag_bits
+            self.qber,
+            self.eps_sec,
+            self.eps_cor,
+            SAMPLE_FRACTION,
+            cascade.LEAK_EFFICIENCY,
+            self.tag_bits,
+            qber_tol=self.qber_tol,
         )
-        reason = (
-            f"finite-key bound leaves no key: {bound.n} key bits and {bound.k} sample bits at QBER "
-            f"{self.qber:.3f} give mu {bound.mu:.3f}, n (1 - h(Q + mu)) = {bound.privacy:.0f} bits, "
-            f"{bound.leak_ec} leaked, {bound.log_term:.0f} for eps_sec {self.eps_sec:g} and eps_cor {self.eps_cor:g}"
-        )
+        reason = f"finite-key bound: {bound.n + bound.k} sifted bits at QBER {self.qber:.3f} leave no key"
         if need is None:
-            reason += "; no block size gives a key at this QBER"
+            reason += f" (no block does at tolerance {self.qber_tol:g}: lower --qber-tolerance)"
         else:
             sifted = max(1, int(self.result.get("sifted_length") or 1))
-            qubits = int(math.ceil(need * self.n / sifted))
+            # 20% above the estimate: the sifting's spread and Cascade's leak vary from run to run
+            qubits = int(math.ceil(1.2 * need * self.n / sifted))
             self.result.update(min_sifted_length=need, min_bits=qubits)
-            reason += f"; needs a sifted block of at least {need} bits (about {qubits} qubits sent)"
+            reason += f" (use --bits {qubits} or more)"
         return self._abort(reason)
 
     def _final(self, aborted: bool, reason: str | None = None) -> dict[str, Any]:

@@ -13,6 +13,15 @@ other half that follows from it, so a later search through a block it already bi
 asks nothing new; every parity asked is one bit leaked and counted.  Searches in disjoint
 blocks of one pass run together, one round trip per level.
 
+What Bob's requests tell Eve (`leak_ec`): every parity Alice sends, Bob compares once with
+his own, and his next request shows the outcome (he searches a block only if the parities
+differ, asks next in the half whose parities differ, backtracks into blocks a flip made
+odd).  An outcome is the parity of the errors in that range: in general attacks the error
+pattern is correlated with what Eve holds, so we count it as a leaked bit too, one per
+parity Alice sent.  The derived parities (the other half, known from its parent) and the
+flips that follow are functions of those outcomes and add nothing.  A tighter accounting
+of two-way reconciliation could lower this; the bound here does not lean on one.
+
 Block sizes, `block_sizes`: Brassard and Salvail's k_1 = 0.73 / Q and k_i = 2 k_(i-1),
 four passes ("original", what the executors use: few round trips); or k_1 = 0.8 / Q,
 k_2 = 5 / Q, then n / 2 for eight more passes ("yan": Yan et al. 2008, one of the
@@ -31,11 +40,13 @@ import numpy as np
 
 __all__ = [
     "EFFICIENCY",
+    "LEAK_EFFICIENCY",
     "SCHEDULES",
     "CascadeBob",
     "Reconciled",
     "alice_parities",
     "block_sizes",
+    "leak_ec",
     "permutation",
     "reconcile",
 ]
@@ -44,6 +55,14 @@ SCHEDULES = ("original", "yan")
 # leak / (n h(Q)) this implementation stays under at Q = 2-5% (tests/test_qkd_cascade.py,
 # docs/comms.md); the finite-key advice on block sizes assumes it
 EFFICIENCY = 1.2
+
+
+def leak_ec(parities: int) -> int:
+    """Bits error correction disclosed: Alice's parities and Bob's comparisons of them (module doc)."""
+    return 2 * int(parities)
+
+
+LEAK_EFFICIENCY = leak_ec(1) * EFFICIENCY  # leak_EC / (n h(Q)), both directions
 
 
 def permutation(seed: int, pass_no: int, n: int) -> np.ndarray:

@@ -6,7 +6,7 @@ The bound is Theorem 2, Eq. (2), of M. Tomamichel, C. C. W. Lim, N. Gisin, R. Re
 
     l  <=  n (q - h(Q_tol + mu))  -  leak_EC  -  log2( 2 / (eps_sec^2 eps_cor) )
 
-    mu  =  sqrt( (n + k) / (n k)  *  (k + 1) / k  *  ln(2 / eps_sec) )
+    mu  =  sqrt( (n + k) / (n k)  *  (k + 1) / k  *  ln(1 / eps) ),   eps = eps_sec / 4
 
 - n: raw key bits (sifted bits kept for the key), k: sifted bits disclosed for parameter
   estimation (the sample), N = n + k the sifted block;
@@ -16,18 +16,31 @@ The bound is Theorem 2, Eq. (2), of M. Tomamichel, C. C. W. Lim, N. Gisin, R. Re
 - Q_tol: the tolerated QBER; mu the statistical fluctuation of the phase error on the n
   key bits around the error rate seen on the k sample bits (Serfling's bound for sampling
   without replacement, the paper's Supplementary Note 2);
-- leak_EC: every bit error correction discloses about the raw key.  Here that is the
-  Cascade parities plus the bits of the verification tag (`auth.verification_tag_bits`).
+- leak_EC: every bit error correction discloses about the raw key.  Here that is
+  `cascade.leak_ec`: Alice's Cascade parities and, as many again, the outcomes of Bob's
+  parity comparisons, which his next request shows (which blocks he searches, which half
+  he asks next); plus the bits of the verification tag (`auth.verification_tag_bits`).
   The paper counts the verification hash, ceil(log2(1/eps_cor)) bits, inside the
   log2(2/eps_cor) of the last term; we subtract our tag's bits again in leak_EC, which is
   conservative by about log2(1/eps_cor) bits;
 - eps_sec: the secrecy, eps_cor: the correctness of the key (the protocol is
   (eps_sec + eps_cor)-secure).
 
-What this implementation does not take from the paper: the paper fixes Q_tol before the
-run and aborts when the sample's error rate exceeds it.  We set Q_tol to the sample's
-error rate lambda (so the test lambda <= Q_tol passes by construction), as implementations
-commonly do; the strict reading fixes Q_tol in advance.  The paper's protocol is
+Q_tol is fixed before the run (`QkdParams.qber_tolerance`): the protocol aborts when the
+sample's error rate lambda exceeds it, and the key length is computed at Q_tol, never at
+lambda (a tolerance chosen after seeing the sample is not what the bound is about).
+
+Which split of eps_sec the two eps_sec terms use (`EPS_SPLIT`): the secrecy is the sum of
+twice the smoothing parameter eps (the smooth min-entropy, in purified distance, costs
+2 eps in trace distance) and the privacy amplification's eps_PA (the leftover hash lemma:
+l <= H_min^eps - 2 log2(1 / (2 eps_PA))).  We take eps_PA = eps_sec / 2, which turns
+2 log2(1 / (2 eps_PA)) into the paper's 2 log2(1 / eps_sec) and with the verification's
+log2(2 / eps_cor) gives its log2(2 / (eps_sec^2 eps_cor)); then 2 eps = eps_sec / 2, so
+eps = eps_sec / 4, and Serfling's tail eps^2 gives ln(1 / eps) = ln(4 / eps_sec) inside mu.
+Eq. (2) as printed has ln(2 / eps_sec) there, i.e. eps = eps_sec / 2, whose three terms add
+up to 1.5 eps_sec; the split here adds up to eps_sec exactly, at 0.2-3.6% of l.
+
+What this implementation does not take from the paper: the paper's protocol is
 asymmetric (key bits from one basis, the sample from the other, probabilities p_x, p_z);
 ours is symmetric BB84 with a random sample of the sifted bits, the random-sampling setting
 Serfling's bound describes.  Only arithmetic lives here: no protocol state, no messages.
@@ -41,6 +54,7 @@ from typing import Any
 
 __all__ = [
     "BOUND",
+    "EPS_SPLIT",
     "PREPARATION_QUALITY",
     "FiniteKey",
     "binary_entropy",
@@ -56,6 +70,20 @@ PREPARATION_QUALITY = 1.0  # q for BB84's two diagonal qubit bases
 _MAX_SIFTED = 10**12  # the search for a minimum block gives up beyond this
 
 
+@dataclass(frozen=True)
+class EpsSplit:
+    """How eps_sec is shared: 2 smoothing + privacy amplification = eps_sec (module doc)."""
+
+    smoothing: float  # eps / eps_sec
+    privacy_amplification: float  # eps_PA / eps_sec
+
+    def total(self) -> float:
+        return 2 * self.smoothing + self.privacy_amplification
+
+
+EPS_SPLIT = EpsSplit(smoothing=0.25, privacy_amplification=0.5)
+
+
 def binary_entropy(p: float) -> float:
     """h(p) = -p log2 p - (1 - p) log2 (1 - p), 0 at the ends."""
     if p <= 0.0 or p >= 1.0:
@@ -69,10 +97,10 @@ def truncated_entropy(x: float) -> float:
 
 
 def fluctuation(n: int, k: int, eps_sec: float) -> float:
-    """mu = sqrt((n + k)/(n k) * (k + 1)/k * ln(2/eps_sec))."""
+    """mu = sqrt((n + k)/(n k) * (k + 1)/k * ln(1/eps)), eps = EPS_SPLIT.smoothing * eps_sec."""
     if n <= 0 or k <= 0:
         return math.inf
-    return math.sqrt((n + k) / (n * k) * (k + 1) / k * math.log(2.0 / eps_sec))
+    return math.sqrt((n + k) / (n * k) * (k + 1) / k * math.log(1.0 / (EPS_SPLIT.smoothing * eps_sec)))
 
 
 def sample_size(sifted: int, fraction: float) -> int:
@@ -87,12 +115,12 @@ class FiniteKey:
     bound: str
     n: int  # raw key bits
     k: int  # sample bits
-    qber_tol: float  # Q_tol (= the sample's error rate)
+    qber_tol: float  # Q_tol, fixed before the run
     mu: float
     entropy: float  # h(Q_tol + mu), truncated at 1
     privacy: float  # n (q - h(Q_tol + mu))
     leak_ec: int
-    log_term: float  # log2(2 / (eps_sec^2 eps_cor))
+    log_term: float  # log2(2 / (eps_sec^2 eps_cor)) = 2 log2(1 / (2 eps_PA)) + log2(2 / eps_cor)
     epsilon_sec: float
     epsilon_cor: float
     length: int  # floor of the bound, at least 0
@@ -110,7 +138,7 @@ def key_length(
     mu = fluctuation(n, k, eps_sec)
     h = truncated_entropy(qber_tol + mu)
     privacy = n * (q - h) if n > 0 else 0.0
-    log_term = math.log2(2.0 / (eps_sec**2 * eps_cor))
+    log_term = 2 * math.log2(1.0 / (2 * EPS_SPLIT.privacy_amplification * eps_sec)) + math.log2(2.0 / eps_cor)
     value = privacy - leak_ec - log_term
     length = max(0, int(math.floor(value))) if math.isfinite(value) else 0
     return FiniteKey(BOUND, n, k, qber_tol, mu, h, privacy, int(leak_ec), log_term, eps_sec, eps_cor, length)
@@ -123,22 +151,26 @@ def min_sifted_length(
     fraction: float,
     efficiency: float,
     extra_leak: int = 0,
+    qber_tol: float | None = None,
 ) -> int | None:
     """The smallest sifted block N that leaves at least one key bit at this QBER.
 
-    The block is split as the protocol splits it (k = sample_size(N, fraction), n = N - k)
-    and error correction is assumed to disclose efficiency * n * h(qber) bits plus
-    `extra_leak` (the verification tag).  None when no block size gives a key: the
-    asymptotic rate 1 - (1 + efficiency) h(qber) is not positive.
+    The block is split as the protocol splits it (k = sample_size(N, fraction), n = N - k),
+    the bound is taken at `qber_tol` (default: the QBER itself) and error correction is
+    assumed to disclose efficiency * n * h(qber) bits plus `extra_leak` (the verification
+    tag): pass the efficiency of the whole leak (`cascade.LEAK_EFFICIENCY`).  None when no
+    block size gives a key: the asymptotic rate 1 - h(qber_tol) - efficiency h(qber) is
+    not positive.
     """
-    if 1.0 - (1.0 + efficiency) * binary_entropy(qber) <= 0.0 or qber >= 0.5:
+    tol = qber if qber_tol is None else qber_tol
+    if 1.0 - binary_entropy(tol) - efficiency * binary_entropy(qber) <= 0.0 or tol >= 0.5:
         return None
 
     def length(sifted: int) -> int:
         k = sample_size(sifted, fraction)
         n = sifted - k
         leak = int(math.ceil(efficiency * n * binary_entropy(qber))) + extra_leak
-        return key_length(n, k, qber, leak, eps_sec, eps_cor).length
+        return key_length(n, k, tol, leak, eps_sec, eps_cor).length
 
     hi = 16
     while length(hi) < 1:
