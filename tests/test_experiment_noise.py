@@ -60,3 +60,37 @@ def test_a_planning_route_and_a_tiny_cli_run(tmp_path) -> None:
     ok = run_cli(*args, "--trials", "5", "--csv", str(tmp_path / "n"))
     assert ok.returncode == 0, ok.stderr
     assert "plan-lean" in ok.stdout and (tmp_path / "n_routes.csv").exists() and (tmp_path / "n_table.csv").exists()
+
+
+def test_the_quick_preset_is_what_runs_unless_a_flag_says_otherwise(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The quick preset's work, not its run (13 s of CPU): the arms, levels and seeds it
+    hands to the experiment, and that a flag still wins over it."""
+    from qubot_fleet.experiments import noise as ex
+
+    seen: list[tuple] = []
+
+    def fake(world, levels, seeds, arms, table_eps, trials, progress):  # type: ignore[no-untyped-def]
+        seen.append((tuple(levels), tuple(seeds), tuple(arms), tuple(table_eps), trials))
+        return ex.NoiseReport((), [], [])
+
+    monkeypatch.setattr(ex, "noise_experiment", fake)
+    monkeypatch.setattr(ex, "report_tables", lambda report, world, wide: [])
+    assert run_cli("experiment", "noise", "--preset", "quick").returncode == 0
+    assert run_cli("experiment", "noise", "--preset", "quick", "--seeds", "5").returncode == 0
+    quick = ex.PRESETS["quick"]
+    assert seen[0] == (quick.levels, tuple(range(quick.seeds)), quick.arms, quick.table_eps, quick.trials)
+    assert seen[1][1] == tuple(range(5))
+    # the full planner (51 noisy queries a decision) is the expensive arm; quick leaves it out
+    full = ex.PRESETS["full"]
+    assert "plan" not in quick.arms and full.arms == ex.ARMS and full.seeds == 20
+
+
+def test_the_compact_noisy_table_fits_80_columns() -> None:
+    from qubot_fleet.experiments.noise_table import COMPACT_COLUMNS, format_table, noisy_row
+
+    rows = [noisy_row(a, e, 0, np.random.default_rng(0)) for a in (100, 10**8) for e in (0.0, 1e-3)]
+    head, body = format_table(rows, wide=False)
+    wide_head, _ = format_table(rows)
+    assert head == list(COMPACT_COLUMNS) and len(wide_head) == 14
+    widths = [max(len(h), *(len(r[i]) for r in body)) for i, h in enumerate(head)]
+    assert sum(widths) + 2 * (len(widths) - 1) <= 80

@@ -10,7 +10,7 @@ import pytest
 from conftest import run_cli
 
 from qubot_fleet.experiments.grover_navigate import budget_crossover, decision_sweep, measured_crossover, wilson
-from qubot_fleet.quantum.search import durr_hoyer_budget
+from qubot_fleet.quantum.search import durr_hoyer_budget, durr_hoyer_expected
 from qubot_fleet.robot.waypoints import WaypointPlanner, waypoint_route
 from qubot_fleet.world.frontier import bfs_distances
 from qubot_fleet.world.grid import load_world, parse_map
@@ -93,6 +93,10 @@ def test_crossover_brackets_the_budget_formula() -> None:
     rows = decision_sweep(world, [12, 16, 20, 24], np.random.default_rng(5), decisions=8)
     cross = measured_crossover(rows)
     assert cross.measured is not None and 600 <= cross.measured <= 900
+    # the mean budget spent is the budget formula averaged: it sits within a Jensen gap of it
+    assert abs(cross.measured - cross.budget) / cross.budget < 0.1
+    # Durr-Hoyer's expected-queries bound (half the budget) crosses N_a - 1 far earlier
+    assert cross.expected == 202 and durr_hoyer_expected(202) <= 201 < durr_hoyer_expected(201) + 1
     assert cross.last_improvement is None  # below N_a - 1 at every radius swept: it crosses earlier
 
 
@@ -119,7 +123,7 @@ def test_cli_prints_both_tables_and_refuses_to_overwrite_a_plot(tmp_path: Path) 
     args += ["--route-size", "24", "--route-radii", "1", "6", "--seeds", "2"]
     out = run_cli(*args)
     assert out.returncode == 0, out.stderr
-    assert "crossover N_a: measured" in out.stdout and "budget formula 741" in out.stdout
+    assert "crossover N_a: budget (p >= 1/2) 741" in out.stdout and "expected-queries bound 202" in out.stdout
     assert "routes start -> goal" in out.stdout and " 2/2 " in out.stdout
     existing = tmp_path / "mine.png"
     existing.write_bytes(b"not a plot")
@@ -154,3 +158,15 @@ def test_a_navigate_task_with_waypoint_actions_arrives_and_spends_fewer_queries_
     # most 2 R moves, and there are only a few decisions on this route
     assert optimum <= res["moves"] <= optimum + 2 * 32
     assert 0 < res["oracle_queries"] < res["classical_queries"]
+
+
+def test_the_quick_preset_runs_in_seconds_and_brackets_the_budget_crossover() -> None:
+    import time
+
+    t0 = time.process_time()
+    out = run_cli("experiment", "grover-navigate", "--preset", "quick")
+    took = time.process_time() - t0
+    assert out.returncode == 0, out.stderr
+    assert took < 30, f"{took:.1f} s of CPU"  # 2.7 s measured; the goal is under 30 s of wall time
+    assert "budget (p >= 1/2) 741 (the sweep's mean budget spent: " in out.stdout
+    assert "not bracketed" not in out.stdout.split("until the last")[0]

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from qubot_fleet.quantum.exact import DENSE_AUTO_MAX, register_size
-from qubot_fleet.quantum.search import durr_hoyer_budget
+from qubot_fleet.quantum.search import durr_hoyer_budget, durr_hoyer_expected
 from qubot_fleet.robot.waypoints import WaypointPlanner, waypoint_route
 from qubot_fleet.world.grid import World
 from qubot_fleet.world.largemaps import generate_map
@@ -35,13 +35,16 @@ from qubot_fleet.world.largemaps import generate_map
 __all__ = [
     "DEFAULT_RADII",
     "DEFAULT_ROUTE_RADII",
+    "PRESETS",
     "Crossover",
     "DecisionRow",
+    "NavigatePreset",
     "RouteRow",
     "budget_crossover",
     "crossover_line",
     "decision_sweep",
     "decision_table",
+    "expected_crossover",
     "measured_crossover",
     "plot_grover_navigate",
     "route_sweep",
@@ -52,6 +55,25 @@ __all__ = [
 
 DEFAULT_RADII = (2, 3, 5, 7, 10, 14, 20, 28, 40, 57, 80, 113, 160, 226)
 DEFAULT_ROUTE_RADII = (1, 2, 4, 8, 16, 32, 64)
+
+
+@dataclass(frozen=True)
+class NavigatePreset:
+    """What `experiment grover-navigate` runs unless a flag says otherwise."""
+
+    size: int
+    radii: tuple[int, ...]
+    decisions: int
+    route_size: int
+    route_radii: tuple[int, ...]
+    seeds: int
+
+
+PRESETS = {
+    "full": NavigatePreset(512, DEFAULT_RADII, 100, 256, DEFAULT_ROUTE_RADII, 10),
+    # under 30 s: radii up to 57 (N_a ~ 4500, past the budget crossover at 741) on a smaller map
+    "quick": NavigatePreset(160, (2, 5, 10, 20, 28, 40, 57), 20, 96, (1, 4, 16, 32), 2),
+}
 Progress = Callable[[str], None]
 
 
@@ -83,10 +105,18 @@ class DecisionRow:
 
 @dataclass(frozen=True)
 class Crossover:
-    """N_a where oracle queries per decision fall below N_a - 1 comparisons."""
+    """N_a where oracle queries per decision fall below N_a - 1 comparisons.
 
-    measured: float | None  # interpolated between the sweep's rows (log N_a), None if not bracketed
+    `measured` is the sweep's mean queries against its mean N_a - 1, interpolated in log N_a;
+    every decision spends exactly its budget, so this is the budget formula averaged over
+    the cells of a row, and it agrees with `budget` by construction (a concave budget
+    averaged over cells sits a little under the budget of the mean: Jensen), not as
+    independent evidence.  The budget buys success >= 1/2 only; Durr and Hoyer's bound on
+    the expected queries, half the budget, crosses N_a - 1 much earlier (`expected`)."""
+
+    measured: float | None  # mean budget spent against mean N_a - 1, None if not bracketed
     budget: int  # smallest N with durr_hoyer_budget(N) <= N - 1
+    expected: int  # smallest N with durr_hoyer_expected(N) <= N - 1
     last_improvement: float | None  # the same for the queries until the last improvement
 
 
@@ -187,6 +217,14 @@ def budget_crossover(limit: int = 10**6) -> int:
     raise ValueError(f"no crossover below {limit}")
 
 
+def expected_crossover(limit: int = 10**6) -> int:
+    """The smallest N whose expected-queries bound is at most the N - 1 comparisons."""
+    for n in range(2, limit):
+        if durr_hoyer_expected(n) <= n - 1:
+            return n
+    raise ValueError(f"no crossover below {limit}")
+
+
 def _interpolate(xs: Sequence[float], quantum: Sequence[float], classical: Sequence[float]) -> float | None:
     """N_a where log(quantum) - log(classical) changes sign from + to -, linear in log N_a."""
     f = [math.log(q) - math.log(c) for q, c in zip(quantum, classical)]
@@ -205,6 +243,7 @@ def measured_crossover(rows: Sequence[DecisionRow]) -> Crossover:
     return Crossover(
         _interpolate(xs, [r.queries_mean for r in rs], cl),
         budget_crossover(),
+        expected_crossover(),
         _interpolate(xs, [max(r.last_improvement_mean, 1e-9) for r in rs], cl),
     )
 
@@ -301,10 +340,14 @@ def route_table(rows: Sequence[RouteRow]) -> tuple[list[str], list[list[str]]]:
 
 
 def crossover_line(crossover: Crossover) -> str:
-    """Where Grover's queries fall below the classical comparisons, measured and by formula."""
-    measured = "not bracketed" if crossover.measured is None else f"{crossover.measured:.0f}"
+    """Where Grover's queries fall below the classical comparisons, each named for what it is."""
+    spent = "not bracketed" if crossover.measured is None else f"{crossover.measured:.0f}"
     last = "not bracketed" if crossover.last_improvement is None else f"{crossover.last_improvement:.0f}"
-    return f"crossover N_a: measured {measured}, budget formula {crossover.budget}, until last improvement {last}"
+    return (
+        f"crossover N_a: budget (p >= 1/2) {crossover.budget} (the sweep's mean budget spent: {spent}, "
+        f"the same formula averaged); expected-queries bound {crossover.expected}; "
+        f"until the last improvement {last}"
+    )
 
 
 def route_title(routes: Sequence[RouteRow]) -> str:
@@ -328,8 +371,7 @@ def plot_grover_navigate(
     ax.loglog(x, [r.last_improvement_mean for r in rows], "^:", label="until the last improvement")
     ax.loglog(grid, grid - 1, "--", color="k", label="classical  N_a - 1")
     ax.axvline(crossover.budget, color="0.4", linestyle=":", label=f"budget crossover {crossover.budget}")
-    if crossover.measured:
-        ax.axvline(crossover.measured, color="C0", linestyle="-.", label=f"measured {crossover.measured:.0f}")
+    ax.axvline(crossover.expected, color="C2", linestyle="-.", label=f"expected-queries bound {crossover.expected}")
     ax.set_xlabel("waypoints per decision  N_a")
     ax.set_ylabel("oracle queries / comparisons per decision")
     ax.set_title("one macro-action decision")

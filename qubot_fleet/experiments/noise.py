@@ -33,6 +33,8 @@ from qubot_fleet.world.grid import World
 __all__ = [
     "ARMS",
     "LEVELS",
+    "PRESETS",
+    "NoisePreset",
     "NoiseReport",
     "RouteRun",
     "RouteSummary",
@@ -47,6 +49,27 @@ __all__ = [
 
 LEVELS: tuple[float, ...] = (0.0, 0.001, 0.01, 0.03, 0.1, 0.3)
 ARMS: tuple[str, ...] = ("plan", "plan-lean", "policy")
+
+
+@dataclass(frozen=True)
+class NoisePreset:
+    """What `experiment noise` runs unless a flag says otherwise."""
+
+    seeds: int
+    levels: tuple[float, ...]
+    arms: tuple[str, ...]
+    table_eps: tuple[float, ...]
+    trials: int
+
+
+PRESETS = {
+    # every arm at every level, 20 seeds: the docs' figures (about 6 minutes)
+    "full": NoisePreset(20, LEVELS, ARMS, TABLE_EPS, 200),
+    # a first look in under 30 s: the lean planner (8 queries a decision, where noise
+    # shows first) and the learned policy, no noise against strong noise; the full
+    # planner's 51 noisy queries a decision cost ~6 s of CPU per route
+    "quick": NoisePreset(3, (0.0, 0.03, 0.1), ("plan-lean", "policy"), (0.0, 1e-3), 50),
+}
 LEAN_BUDGET = 8  # Durr-Hoyer queries per decision in the plan-lean arm (full: 51 for 4 actions)
 BOUND_FACTOR = 2  # success: the goal within 2 x the optimal number of moves
 POLICY = ("qrl", 400, 0.1)  # learner, episodes, alpha: 20/20 seeds learn the optimum noise-free
@@ -292,8 +315,9 @@ def noise_experiment(
     return NoiseReport(runs, summarise_routes(runs), table)
 
 
-def report_tables(report: NoiseReport, world: World) -> list[tuple[str, list[str], list[list[str]]]]:
-    """The two tables `experiment noise` prints: (title, header, rows) each."""
+def report_tables(report: NoiseReport, world: World, wide: bool = True) -> list[tuple[str, list[str], list[list[str]]]]:
+    """The two tables `experiment noise` prints: (title, header, rows) each; Table 1 with
+    every column when `wide`, else the columns that fit 80."""
     seeds = len({r.seed for r in report.runs})
     return [
         (
@@ -303,15 +327,15 @@ def report_tables(report: NoiseReport, world: World) -> list[tuple[str, list[str
         ),
         (
             "B. Table 1 with depolarizing eps per Grover iteration (q*: expected queries per state at the best j)",
-            *format_table(report.table),
+            *format_table(report.table, wide),
         ),
     ]
 
 
-def write_csv(path: str, rows: Sequence[RouteSummary | NoisyRow]) -> None:
-    """One row per summary; refuses to overwrite an existing file (mode 'x')."""
+def write_csv(path: str, rows: Sequence[RouteSummary | NoisyRow], force: bool = False) -> None:
+    """One row per summary; refuses to overwrite an existing file (mode 'x') unless `force`."""
     dicts = [r.as_dict() for r in rows]
-    with open(path, "x", newline="", encoding="utf-8") as fh:
+    with open(path, "w" if force else "x", newline="", encoding="utf-8") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(dicts[0]))
         writer.writeheader()
         writer.writerows(dicts)

@@ -25,7 +25,16 @@ from qubot_fleet.experiments.stats import wilson
 from qubot_fleet.quantum.exact import register_size
 from qubot_fleet.quantum.grover import amplify, optimal_iterations
 
-__all__ = ["TABLE_ACTIONS", "TABLE_EPS", "NoisyRow", "best_iterations", "noisy_row", "noisy_success", "sample_success"]
+__all__ = [
+    "COMPACT_COLUMNS",
+    "TABLE_ACTIONS",
+    "TABLE_EPS",
+    "NoisyRow",
+    "best_iterations",
+    "noisy_row",
+    "noisy_success",
+    "sample_success",
+]
 
 TABLE_ACTIONS: tuple[int, ...] = tuple(10**k for k in range(2, 9))
 TABLE_EPS: tuple[float, ...] = (0.0, 1e-4, 1e-3, 1e-2)
@@ -130,7 +139,19 @@ def noisy_row(n_actions: int, eps: float, trials: int, rng: np.random.Generator)
     )
 
 
-def format_table(rows: Sequence[NoisyRow]) -> tuple[list[str], list[list[str]]]:
+COMPACT_COLUMNS = ("N_a", "eps", "j0", "P(j0)", "j*", "P(j*)", "q*/state", "advantage", "measured q")
+
+
+def format_table(rows: Sequence[NoisyRow], wide: bool = True) -> tuple[list[str], list[list[str]]]:
+    """Table 1 under noise; without `wide` only COMPACT_COLUMNS, to fit 80 columns."""
+    head, body = _every_column(rows)
+    if wide:
+        return head, body
+    keep = [head.index(c) for c in COMPACT_COLUMNS]
+    return [head[i] for i in keep], [[row[i].split(" +- ")[0] for i in keep] for row in body]
+
+
+def _every_column(rows: Sequence[NoisyRow]) -> tuple[list[str], list[list[str]]]:
     head = [
         "N_a",
         "qubits",

@@ -28,6 +28,7 @@ __all__ = [
     "SearchResult",
     "bbht_search",
     "durr_hoyer_budget",
+    "durr_hoyer_expected",
     "durr_hoyer_minimum",
     "grover_search",
 ]
@@ -172,6 +173,13 @@ def durr_hoyer_budget(n_items: int) -> int:
     """ceil(22.5 sqrt(N) + 1.4 lg^2 N): enough queries for the minimum with p >= 1/2."""
     n = max(1, int(n_items))
     return int(math.ceil(22.5 * math.sqrt(n) + 1.4 * math.log2(n) ** 2)) if n > 1 else 1
+
+
+def durr_hoyer_expected(n_items: int) -> float:
+    """(45/4) sqrt(N) + (7/10) lg^2 N: Durr and Hoyer's bound on the expected queries to the
+    minimum; the budget is twice it, so that Markov's inequality gives p >= 1/2."""
+    n = max(1, int(n_items))
+    return 11.25 * math.sqrt(n) + 0.7 * math.log2(n) ** 2 if n > 1 else 1.0
 
 
 class DurrHoyerRounds:

@@ -13,13 +13,15 @@ HELP = "macro-action navigation: Durr-Hoyer queries vs classical comparisons per
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.flags import add_force
 
-    parser.add_argument("--size", type=int, default=512, help="side of the decision sweep's map (default 512)")
-    parser.add_argument("--obstacles", type=float, default=0.2, help="blocked share of every map (default 0.2)")
-    parser.add_argument("--radii", type=int, nargs="+", default=None, help="decision sweep radii (default 2 .. 226)")
-    parser.add_argument("--decisions", type=int, default=100, help="decisions per radius (default 100)")
-    parser.add_argument("--route-size", type=int, default=256, help="side of the route maps (default 256)")
-    parser.add_argument("--route-radii", type=int, nargs="+", default=None, help="route radii (default 1 2 .. 64)")
-    parser.add_argument("--seeds", type=int, default=10, help="route maps, one per seed (default 10; 0 skips)")
+    add = parser.add_argument
+    add("--preset", choices=("full", "quick"), default="full", help="full (about a minute of CPU) or quick (<30 s)")
+    add("--size", type=int, default=None, help="side of the decision sweep's map (full: 512, quick: 160)")
+    add("--obstacles", type=float, default=0.2, help="blocked share of every map (default 0.2)")
+    add("--radii", type=int, nargs="+", default=None, help="decision sweep radii (full: 2 .. 226, quick: 2 .. 57)")
+    add("--decisions", type=int, default=None, help="decisions per radius (full: 100, quick: 20)")
+    add("--route-size", type=int, default=None, help="side of the route maps (full: 256, quick: 96)")
+    add("--route-radii", type=int, nargs="+", default=None, help="route radii (full: 1 2 .. 64, quick: 1 4 16 32)")
+    add("--seeds", type=int, default=None, help="route maps, one per seed (full: 10, quick: 2; 0 skips)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the decision sweep (default 0)")
     parser.add_argument("--method", choices=("auto", "dense", "subspace"), default="auto", help="simulator path")
     parser.add_argument("--plot", metavar="PNG", help="draw both sweeps (needs matplotlib)")
@@ -34,8 +36,12 @@ def run(args: argparse.Namespace) -> int:
     from qubot_fleet.experiments import grover_navigate as gn
     from qubot_fleet.world.largemaps import generate_map
 
-    radii = args.radii or list(gn.DEFAULT_RADII)
-    route_radii = args.route_radii or list(gn.DEFAULT_ROUTE_RADII)
+    preset = gn.PRESETS[args.preset]
+    for name in ("size", "decisions", "route_size", "seeds"):
+        if getattr(args, name) is None:
+            setattr(args, name, getattr(preset, name))
+    radii = args.radii or list(preset.radii)
+    route_radii = args.route_radii or list(preset.route_radii)
     if min(radii + route_radii) < 1 or args.decisions < 1 or args.seeds < 0 or min(args.size, args.route_size) < 8:
         raise CliError("radii and --decisions must be >= 1, --seeds >= 0, map sides >= 8")
     if not 0 <= args.obstacles < 0.6:
