@@ -69,3 +69,17 @@ def test_the_endpoint_comes_from_qubot_fleet_connect_when_no_e_is_given(router: 
         [sys.executable, "-m", "qubot_fleet", "status"], capture_output=True, text=True, timeout=30, env=env
     )
     one_line_exit_2(out, "no zenoh router at tcp/127.0.0.1:", "qubot-fleet router")
+
+
+def test_watching_a_task_that_outlives_the_duration_ends_with_exit_0(tmp_path, procs, router: Router) -> None:
+    """`task watch ID --duration 2` on a task not final: it prints the task as it stands and
+    exits 0 (the task goes on), not an error with the usage code 2. No qubot runs, so the
+    task stays queued past the duration."""
+    mainframe = procs.start("mainframe", "--db", str(tmp_path / "f.db"), *router.mesh_args)
+    mainframe.wait_for("mainframe ready", timeout=30)
+    submitted = cli("task", "submit", "navigate", "--goal", "8,8", *router.mesh_args)
+    assert submitted.returncode == 0, submitted.stderr
+    task_id = submitted.stdout.split()[0]
+    watched = cli("task", "watch", task_id, "--duration", "2", *router.mesh_args)
+    assert watched.returncode == 0, (watched.stdout, watched.stderr)
+    assert task_id in watched.stdout and "queued" in watched.stdout and "error" not in watched.stderr

@@ -172,12 +172,17 @@ class FleetClient:
     def subscribe(self, key: str, model: type[T]) -> Stream[T]:
         return Stream(self.session, key, model)
 
-    def watch_task(self, task_id: str, on_change: Callable[[Any], None], timeout: float | None = None) -> Any:
+    def watch_task(
+        self, task_id: str, on_change: Callable[[Any], None], timeout: float | None = None, until: float | None = None
+    ) -> Any:
         """Follow one task until it is final (its record on `task/<id>`, polled as well, so
-        a lost sample only delays the news); returns the final record."""
+        a lost sample only delays the news); returns the final record.  Past `timeout`
+        seconds a task not final is a CliError; past `until` seconds the watch just ends
+        and returns the task's record as it is then."""
         from qubot_fleet.contract.messages import FINAL_STATES, TaskRecord
 
         deadline = None if timeout is None else time.monotonic() + timeout
+        end = None if until is None else time.monotonic() + until
         with self.subscribe(self.keys.task(task_id), TaskRecord) as stream:
             last = self.get(task_id)  # after subscribing: nothing falls in between
             on_change(last)
@@ -185,6 +190,8 @@ class FleetClient:
             while last.state not in FINAL_STATES:
                 if deadline is not None and time.monotonic() > deadline:
                     raise CliError(f"{task_id} still {last.state} after {timeout:g} s")
+                if end is not None and time.monotonic() > end:
+                    return last
                 rec = stream.next(0.2)
                 if rec is None and time.monotonic() >= next_poll:
                     rec, next_poll = self.get(task_id), time.monotonic() + 1.0

@@ -40,16 +40,19 @@ def submit(client: FleetClient, request: Any, wait_for_qubot: float | None) -> A
             time.sleep(0.25)  # polling the mainframe's answer, not synchronising a test
 
 
-def follow(client: FleetClient, task_id: str, as_json: bool, timeout: float | None = None) -> int:
-    """Show every change of the task until it is final; its exit code. Ctrl-C leaves the task
-    running and says how to cancel it."""
+def follow(
+    client: FleetClient, task_id: str, as_json: bool, timeout: float | None = None, duration: float | None = None
+) -> int:
+    """Show every change of the task until it is final (or for `duration` seconds: a watch
+    that ends before the task does is no error, exit 0); its exit code. Past `timeout` a
+    task not final is an error. Ctrl-C leaves the task running and says how to cancel it."""
     flag = "" if client.keys.fleet == "default" else f" --fleet {client.keys.fleet}"
     try:
         if as_json:
-            final = client.watch_task(task_id, print_json, timeout=timeout)
+            final = client.watch_task(task_id, print_json, timeout=timeout, until=duration)
         else:
             with ui.progress(None, task_id) as bar:
-                final = client.watch_task(task_id, lambda r: bar.show(_where(r)), timeout)
+                final = client.watch_task(task_id, lambda r: bar.show(_where(r)), timeout, duration)
             ui.line(record_line(final))
     except KeyboardInterrupt:
         ui.line(

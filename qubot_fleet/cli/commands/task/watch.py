@@ -1,8 +1,8 @@
 """`qubot-fleet task watch [ID]`: task changes as they happen (JSON lines with --json).
 
 With an ID it prints the task's current record, then every change, and exits when the
-task is final (0 if it completed, 1 otherwise). Without one it follows every task of the
-fleet until Ctrl-C.
+task is final (0 if it completed, 1 otherwise) or after --duration seconds (0: the task
+goes on). Without one it follows every task of the fleet until Ctrl-C or --duration.
 """
 
 from __future__ import annotations
@@ -18,7 +18,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("task_id", nargs="?", default=None, metavar="ID", help="the task to follow (default: all)")
     parser.add_argument("--events", action="store_true", help="also print the qubots' TaskEvents")
-    parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
+    parser.add_argument(
+        "--duration", type=float, default=None, metavar="S", help="stop after S seconds (exit 0, the task goes on)"
+    )
     add_client_arguments(parser, json_help="print one JSON object per change (JSON lines)")
 
 
@@ -53,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
             if args.task_id is not None:
                 from qubot_fleet.cli.task_follow import follow
 
-                return follow(client, args.task_id, args.json, timeout=args.duration)
+                return follow(client, args.task_id, args.json, duration=args.duration)
             client.list()  # fails with one line when no mainframe answers
             with client.subscribe(client.keys.all_tasks, TaskRecord) as records:
                 while not stop.is_set() and (end is None or time.monotonic() < end):
