@@ -87,3 +87,39 @@ def test_mqcu_reports_a_flag_through_repeated_qnd_readouts() -> None:
     assert mqcu.sensing.readouts == 1200
     assert wrong <= 5  # P(majority wrong) ~ 3e-4 per report with the default model: 0.12 expected
     assert mqcu.sensing.pairs == 800
+
+
+def test_the_verdict_stays_in_the_sensing_qcus_probe_and_a_repeated_readout_agrees() -> None:
+    """report_flag sends a copy (the ancilla) over the bus and keeps the probe: read again,
+    by QND readouts, the probe gives the verdict every time, and the communication QCU
+    holds the same bit."""
+    ideal = QndModel(readout_error=0.0, flip=0.0)
+    mqcu = MQCU(4, np.random.default_rng(12))
+    mqcu.sensing.model = ideal
+    for flag in (True, False, True):
+        bit, report = mqcu.report_flag(flag)
+        assert bit == int(flag) and report.fidelity == pytest.approx(1.0)
+        assert mqcu.communication.register.probabilities([0])[int(flag)] == pytest.approx(1.0)
+        probe = mqcu.sensing.register.probabilities([0])
+        assert probe[int(flag)] == pytest.approx(1.0)  # still in the sensing QCU, unchanged
+        assert [mqcu.sensing.qnd_readout() for _ in range(20)] == [int(flag)] * 20
+        assert mqcu.sensing.register.probabilities([0])[int(flag)] == pytest.approx(1.0)
+
+
+def test_a_readout_that_is_not_qnd_disturbs_the_verdict() -> None:
+    """The same verdict read by a demolition readout (the probe measured and absorbed) is
+    gone: the next readout says 0 for a 1. Read in the X basis, which does not commute with
+    the Z it is kept in, the next Z readout is a coin (1/2 agree; 4 sd margin over 400)."""
+    s = SensingQCU(np.random.default_rng(8), model=QndModel(readout_error=0.0, flip=0.0))
+    s.encode(True)
+    assert s.demolition_readout() == 1
+    assert s.qnd_readout() == 0 and s.register.probabilities([0])[0] == pytest.approx(1.0)
+    agree = 0
+    for _ in range(400):
+        s.encode(True)
+        s.x_readout()
+        agree += s.qnd_readout() == 1
+    assert _binomial_ok(agree, 400, 0.5)
+    for _ in range(50):  # and the QND readout, for contrast, never disturbs it
+        s.encode(True)
+        assert [s.qnd_readout() for _ in range(3)] == [1, 1, 1]

@@ -98,6 +98,9 @@ def test_survey_task_learns_the_background_and_reports_through_the_sensing_qcu()
     assert result["background"]["dof"] >= len(cells) - 5 - result["background"]["clipped"]
     # the learned noise is the tilt-limited one, far above the SQUID's own tens of fT
     assert result["noise_t"] > 1e4 * result["noise_nominal_t"]
-    assert result["bus_pairs_used"] == len(result["anomalies"]) and result["qnd_readouts"] == 3 * len(
-        result["anomalies"]
+    # three QND readouts per verdict, and one reread of the probe that kept the last one
+    assert (
+        result["bus_pairs_used"] == len(result["anomalies"])
+        and result["qnd_readouts"] == 3 * len(result["anomalies"]) + 1
     )
+    assert result["qnd_verdict"] == {"read": 1, "reread": 1}

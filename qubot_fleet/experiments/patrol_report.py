@@ -74,7 +74,7 @@ Table = tuple[str, list[str], list[list[str]]]  # title, column headers, rows of
 def header(result: PatrolResult) -> str:
     cfg = result.config
     return (
-        f"patrol: {cfg.side}x{cfg.side} cells of 1 m, {cfg.seconds_per_cell:g} s per cell, P_fa {cfg.false_alarm:g} "
+        f"patrol: {cfg.side}x{cfg.side} cells of 1 m, {cfg.seconds_per_cell:g} s per cell, nominal P_fa {cfg.false_alarm:g} "
         f"per survey, {cfg.sites} planted sites per point, seed {cfg.seed}; {result.seconds:.1f} s"
     )
 
@@ -101,7 +101,7 @@ def tables(result: PatrolResult) -> list[Table]:
         m90.append([f"{r.depth_m:g}", f"{r.tilt_deg:g}", _m90_text(sq), _m90_text(ha), ratio, gain])
     return [
         (
-            "clean sites: false alarms at the survey's own threshold (Clopper-Pearson 95%)",
+            "clean sites: the measured P_fa at the survey's own threshold (Clopper-Pearson 95%)",
             ["sensor", "tilt deg", "sites", "alarms", "P_fa [95%]", "sigma nT", "k sigma"],
             clean,
         ),

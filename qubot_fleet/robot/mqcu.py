@@ -21,7 +21,7 @@ from qubot_fleet.robot.bus import QuantumBus, Transfer
 from qubot_fleet.robot.controller import Actuator, Move, QuantumController
 from qubot_fleet.robot.decision import Decision, DecisionQCU, RoundBackend
 from qubot_fleet.robot.qcu import QCU, MemoryQCU
-from qubot_fleet.robot.qnd import SensingQCU
+from qubot_fleet.robot.qnd import ANCILLA, SensingQCU
 from qubot_fleet.robot.sensors import QuantumWellHallSensor, SensorSample, SquidSensor
 from qubot_fleet.world.field import MagneticField
 from qubot_fleet.world.grid import ACTIONS, Cell, World, as_cell
@@ -69,11 +69,14 @@ class MQCU:
         return report
 
     def report_flag(self, flag: bool) -> tuple[int, Transfer]:
-        """Sensing QCU: encode a detection, QND-read it (majority of 3), send the qubit on."""
+        """Sensing QCU: encode a detection in the probe, QND-read it (majority of 3), and
+        send a copy on: the ancilla, CNOT'd from the probe, is teleported to the
+        communication QCU; the probe keeps the verdict, and reads the same again later."""
         self.sensing.encode(flag)
         bit = self.sensing.majority_readout(3)  # repeated QND readouts beat readout error
+        self.sensing.copy_to_ancilla()
         self.communication.reset()
-        new_s, new_c, report = self.bus.teleport(self.sensing.register, [0], self.communication.register, [0])
+        new_s, new_c, report = self.bus.teleport(self.sensing.register, [ANCILLA], self.communication.register, [0])
         self.sensing.register, self.communication.register = new_s, new_c
         return bit, report
 

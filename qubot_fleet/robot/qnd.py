@@ -27,9 +27,16 @@ What the probe holds: ``sense(theta)`` leaves it in RY(theta)|0>, the state a Ra
 Ramsey sensing sequence leaves (P(1) = sin^2(theta/2)); ``flux_qubit_angle`` gives the
 theta of a flux qubit's ground state at a flux bias (Mooij et al., Science 285, 1036
 (1999)), the SQUID's own quantum two-level system.  The survey, whose sensors are read
-classically (an FLL voltage, a Hall voltage), stores its verdicts (``encode``): a bit
-prepared from a classical decision, so there the QND readout only models a noisy
-quantum memory being read, not a measurement of the field.
+classically (an FLL voltage, a Hall voltage), encodes each verdict in the probe
+(``encode``) and keeps it there: the verdict leaves the sensing QCU as a copy, the
+ancilla after one more CNOT (``copy_to_ancilla``), which the bus teleports on, so the
+probe can be read again later and gives the same bit.
+
+What a readout that is not QND does (``demolition_readout``): it measures the probe
+itself and leaves it in |0> (the excitation is absorbed, as a photon counter absorbs the
+photon it counts), so a verdict 1 is gone and a repeated readout disagrees.  Only a
+readout of an observable that commutes with the probe's Z is QND for a Z verdict: one
+in the X basis (``x_readout``) leaves it in |+> or |->, and the next Z readout is a coin.
 """
 
 from __future__ import annotations
@@ -39,10 +46,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qubot_fleet.quantum.gates import CNOT, RY, X
+from qubot_fleet.quantum.gates import CNOT, RY, H, X
 from qubot_fleet.robot.qcu import QCU
 
-__all__ = ["QndModel", "SensingQCU", "flux_qubit_angle"]
+__all__ = ["ANCILLA", "PROBE", "QndModel", "SensingQCU", "flux_qubit_angle"]
 
 PROBE, ANCILLA = 0, 1
 # h, for the flux qubit's energies (exact in the 2019 SI)
@@ -109,6 +116,31 @@ class SensingQCU(QCU):
     def encode(self, flag: bool) -> None:
         """Probe := |flag> (a classical verdict stored in the probe)."""
         self.sense(math.pi if flag else 0.0)
+
+    def copy_to_ancilla(self) -> None:
+        """CNOT(probe -> ancilla) without a measurement: the ancilla carries the probe's Z
+        bit (the probe is a Z eigenstate after a readout), so the ancilla, not the probe,
+        is what leaves the sensing QCU."""
+        self.register.apply(CNOT, PROBE, ANCILLA)
+        self.ops += 1
+
+    def demolition_readout(self) -> int:
+        """A readout that is not QND: the probe itself is measured and left in |0>."""
+        bit = int(self.register.measure(PROBE, self.rng))
+        if bit:
+            self.register.apply(X, PROBE)
+        self.measurements += 1
+        self._last = None
+        return bit
+
+    def x_readout(self) -> int:
+        """A measurement of the probe's X: QND for X, not for the Z a verdict is kept in."""
+        self.register.apply(H, PROBE)
+        bit = int(self.register.measure(PROBE, self.rng))
+        self.register.apply(H, PROBE)
+        self.measurements += 1
+        self._last = None
+        return bit
 
     def qnd_readout(self) -> int:
         """CNOT(probe -> ancilla), measure the ancilla (misassigned with eps), reset it;

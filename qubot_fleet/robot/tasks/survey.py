@@ -10,7 +10,8 @@ plane plus a drift in time, 3-sigma clipped) and flags readings whose standardis
 residual passes the threshold for a whole-survey false-alarm probability of
 ``params.false_alarm`` (robot.anomaly).  Each verdict (one per anomaly, or one "clean") goes
 through the sensing QCU: encoded in its probe qubit, read by repeated QND readouts,
-and sent over the quantum bus to the communication QCU.  Cells that are blocked or
+and a copy sent over the quantum bus to the communication QCU; the probe keeps the last
+verdict, and the result's `qnd_verdict` holds its majority read and one later QND reread.  Cells that are blocked or
 cannot be reached are skipped and listed in the result.
 """
 
@@ -94,9 +95,11 @@ class Survey(Executor[SurveyParams]):
         verdict = assess(self.samples, self.times_s, robot.field.cell_size_m, self.params.false_alarm)
         res = verdict.residuals
         found = detect(res)
+        read = 0
         for _ in range(max(1, len(found))):  # one verdict per anomaly, or one "clean"
-            robot.mqcu.report_flag(bool(found))
+            read, _transfer = robot.mqcu.report_flag(bool(found))
             self.flags_sent += 1
+        reread = robot.mqcu.sensing.qnd_readout()  # the probe kept the verdict: QND reads it again
         fit = verdict.fit
         return {
             "sensor": self.sensor,
@@ -116,6 +119,7 @@ class Survey(Executor[SurveyParams]):
             "moves": self.moves,
             "oracle_queries": self.oracle_queries,
             "qnd_readouts": robot.mqcu.sensing.readouts,
+            "qnd_verdict": {"read": read, "reread": reread},
             "bus_pairs_used": self.flags_sent,
         }
 

@@ -10,7 +10,7 @@ import time
 from qubot_fleet.cli import CliError
 
 COMMAND = ("experiment", "patrol")
-HELP = "patrol (Sec. 4): smallest dipole moment detected at P_d=0.9, P_fa=1e-3, SQUID vs Hall, ROC curves"
+HELP = "patrol (Sec. 4): smallest dipole moment detected at P_d=0.9, nominal P_fa=1e-3 (measured), SQUID vs Hall, ROC"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
