@@ -67,31 +67,66 @@ def numpy_counts(dec: DecisionQCU, ctl: QuantumController, rnd: Round, shots: in
     return out
 
 
-@pytest.mark.parametrize(("n_actions", "spec"), [(4, "none"), (8, "none"), (4, "depolarizing=0.05,t1=1e-6,t2=0.8e-6")])
-def test_round_readings_agree_with_the_numpy_path(n_actions: int, spec: str) -> None:
-    noise: NoiseModel = parse_noise(spec)
-    dec = DecisionQCU(n_actions, np.random.default_rng(1), noise=noise)
+def qiskit_counts(
+    sampler: object, dec: DecisionQCU, ctl: QuantumController, rnd: Round, noise: NoiseModel, shots: int
+) -> np.ndarray:
+    """Qiskit-aer's readings of the same round: the register's gates, then the controller's CNOTs
+    (the sampler draws a fresh simulator seed per call from its Generator)."""
+    ops = [(g, tuple(q + dec.n_qubits for q in qs)) for g, qs in round_ops(dec.n_qubits, rnd.marked, rnd.iterations)]
+    return sampler.counts(ops + ctl.cnot_ops(), 2 * dec.n_qubits, list(range(dec.n_qubits)), noise, shots)  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize("n_actions", [4, 8])
+def test_noiseless_round_readings_agree_with_the_numpy_path(n_actions: int) -> None:
+    """The rounds of real decisions that have an oracle and at least one iterate (a round
+    without either reads out uniformly whatever the circuit does, and tests nothing)."""
+    dec = DecisionQCU(n_actions, np.random.default_rng(1))
     ctl = QuantumController(dec, Actuator(dec.n_qubits, np.random.default_rng(2)))
     rounds: dict[tuple[tuple[int, ...], int], Round] = {}
 
     def keep(rnd: Round, _reg: StateVector) -> None:
-        rounds.setdefault((tuple(int(k) for k in rnd.marked), rnd.iterations), rnd)
+        if len(rnd.marked) and rnd.iterations:
+            rounds.setdefault((tuple(int(k) for k in rnd.marked), rnd.iterations), rnd)
 
     costs = np.array([3.0, 1.0, 4.0, 2.0, 6.0, 5.0, 8.0, 7.0][:n_actions])
-    for _ in range(3):  # the rounds of real decisions
+    for _ in range(6):  # the rounds of real decisions
         dec.decide(costs, ctl, on_round=keep)
-    chosen = sorted(rounds.values(), key=lambda r: (len(r.marked), r.iterations))[:6]
+    chosen = sorted(rounds.values(), key=lambda r: -r.iterations)[:4]
+    assert chosen, "no informative round in six decisions"
+    shots = 800
     sampler = make_backend("qiskit", np.random.default_rng(3))
-    shots = 1500
     for rnd in chosen:
-        ops = [
-            (g, tuple(q + dec.n_qubits for q in qs)) for g, qs in round_ops(dec.n_qubits, rnd.marked, rnd.iterations)
-        ]
-        joint = ops + ctl.cnot_ops()
-        q = sampler.counts(joint, 2 * dec.n_qubits, list(range(dec.n_qubits)), noise, shots)  # type: ignore[union-attr]
+        q = qiskit_counts(sampler, dec, ctl, rnd, NOISELESS, shots)
         n = numpy_counts(dec, ctl, rnd, shots)
-        p = homogeneity_p(q, n)
-        assert p > ALPHA / len(chosen), (rnd, q, n, p)
+        assert homogeneity_p(q, n) > ALPHA / len(chosen), (rnd, q, n)
+
+
+NOISE = "depolarizing=0.05,t1=1e-6,t2=0.8e-6"
+
+
+def test_noisy_round_readings_agree_with_the_numpy_path() -> None:
+    """Two rounds chosen for power: one marked action of 4 and one Grover iterate, which
+    reads out that action with certainty without noise, so the readout is where the noise
+    shows (P(marked) 0.33 with this noise model instead of 1).
+
+    Power, computed before the test was written: against a Qiskit path that dropped the
+    depolarizing channel (T1 and T2 kept; P(marked) 0.42 and 0.45), with 1500 shots per
+    path and per round, the test rejects with probability 0.9995 (Monte Carlo over 2000
+    repetitions, both distributions estimated from 5000 numpy trajectories each; 0.97 at
+    1000 shots); against a noiseless Qiskit path, 1 to many digits. Its size: it wrongly
+    fails with probability at most 0.01 (Bonferroni over the two rounds; 0.015 measured)."""
+    noise = parse_noise(NOISE)
+    dec = DecisionQCU(4, np.random.default_rng(1), noise=noise)
+    ctl = QuantumController(dec, Actuator(dec.n_qubits, np.random.default_rng(2)))
+    rounds = [Round(threshold=0, marked=np.array([m]), iterations=1) for m in (1, 2)]
+    shots = 1500
+    sampler = make_backend("qiskit", np.random.default_rng(3))
+    for rnd in rounds:
+        q = qiskit_counts(sampler, dec, ctl, rnd, noise, shots)
+        n = numpy_counts(dec, ctl, rnd, shots)
+        target = int(rnd.marked[0])
+        assert n[target] < 0.6 * shots, n  # the noise is there to be tested (noiseless: all shots)
+        assert homogeneity_p(q, n) > ALPHA / len(rounds), (rnd, q, n)
 
 
 def test_whole_decisions_agree_with_the_numpy_path() -> None:
