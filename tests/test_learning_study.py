@@ -227,3 +227,29 @@ def test_sigterm_stops_the_study_and_its_workers(tmp_path) -> None:
             proc.kill()
             proc.wait()
     assert not (tmp_path / "s.json").exists()  # nothing half-written
+
+
+def test_the_workers_summarise_and_the_parent_only_files(monkeypatch, tmp_path) -> None:
+    """Each tuning and study cell is summarised (bootstrap intervals) where it was trained:
+    with the parent's summarise_config broken, a 2-worker study still reports every cell,
+    and the inline path returns the same summaries the parent would have computed."""
+    from qubot_fleet.experiments import qrl_study
+    from qubot_fleet.experiments.qrl_config import PRESETS, with_overrides
+    from qubot_fleet.experiments.qrl_measures import summarise_config
+
+    cfg = with_overrides(
+        PRESETS["quick"], worlds=("two_routes",), seeds=3, episodes=60, alphas=(0.5,), slips=(0.0,),
+        algorithms=("qrl",), coop_sizes=(),
+    )  # fmt: skip
+    job = qrl_study._job(cfg, "study", "qrl", "two_routes", (0.0,), (0.5,), (0, 1, 2), {"lam": 1.0})
+    _key, outs, summaries, _cpu = qrl_study._run_task(job, 7, cfg.resamples, lambda done, total: None)
+    assert summaries == [summarise_config(o, cfg.resamples) for o in outs] and len(summaries) == 1
+    pilot = qrl_study._pilot_job(cfg, "qrl")
+    assert qrl_study._run_task(pilot, 8, cfg.resamples, lambda done, total: None)[2] == []
+
+    def not_here(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise AssertionError("the parent summarised a cell")
+
+    monkeypatch.setattr(qrl_study, "summarise_config", not_here)
+    result = qrl_study.run_study(cfg, jobs=2)  # spawned workers import the module afresh
+    assert len(result.summaries) == 1 and result.summaries[0].seeds == 3 and result.tuning

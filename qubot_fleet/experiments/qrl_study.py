@@ -102,7 +102,24 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> lis
     return [outcomes_of(r, job.world, job.window, job.tail, job.max_moves) for r in results]
 
 
-def _pool_task(task: Job | CoopJob, key: int, progress_queue: Any) -> tuple[int, list[Any], float]:
+_SUMMARISED = ("tune", "study")  # the phases whose outcomes the report summarises per cell
+
+Done = tuple[int, list[Any], list[ConfigSummary], float]  # key, outcomes, their summaries, CPU s
+
+
+def _run_task(task: Job | CoopJob, key: int, resamples: int, report: Callable[[int, int], None]) -> Done:
+    """One job where it runs: the training and, for tuning and study jobs, each cell's
+    summary (its bootstrap intervals are most of the reduction's cost), so the parent
+    only files results and the summaries run in parallel with the workers."""
+    cpu = time.process_time()
+    if isinstance(task, CoopJob):
+        return key, list(run_coop_job(task, report)), [], time.process_time() - cpu
+    outs = run_job(task, report)
+    summaries = [summarise_config(o, resamples) for o in outs] if task.phase in _SUMMARISED else []
+    return key, list(outs), summaries, time.process_time() - cpu
+
+
+def _pool_task(task: Job | CoopJob, key: int, resamples: int, progress_queue: Any) -> Done:
     """Runs in a worker process; reports progress at most twice a second."""
     last = [0.0]
 
@@ -112,9 +129,7 @@ def _pool_task(task: Job | CoopJob, key: int, progress_queue: Any) -> tuple[int,
             last[0] = now
             progress_queue.put((key, done))
 
-    cpu = time.process_time()
-    outs = run_coop_job(task, report) if isinstance(task, CoopJob) else run_job(task, report)
-    return key, outs, time.process_time() - cpu
+    return _run_task(task, key, resamples, report)
 
 
 def best_cell(cells: list[ConfigSummary], min_converged: int) -> ConfigSummary:
@@ -155,8 +170,9 @@ class StudyResult:
 class _Inline:
     """The executor interface for jobs=1: runs a task when it is submitted."""
 
-    def __init__(self, on_progress: Callable[[int, int], None]) -> None:
+    def __init__(self, on_progress: Callable[[int, int], None], resamples: int) -> None:
         self.on_progress = on_progress
+        self.resamples = resamples
 
     def submit(self, task: Job | CoopJob, key: int) -> Future:
         fut: Future = Future()
@@ -164,9 +180,7 @@ class _Inline:
         def report(done: int, total: int, _key: int = key) -> None:
             self.on_progress(_key, done)
 
-        cpu = time.process_time()
-        outs = run_coop_job(task, report) if isinstance(task, CoopJob) else run_job(task, report)
-        fut.set_result((key, outs, time.process_time() - cpu))
+        fut.set_result(_run_task(task, key, self.resamples, report))
         return fut
 
 
@@ -227,9 +241,9 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
         manager = get_context("spawn").Manager()
         progress_queue = manager.Queue()
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"))
-        executor_submit = lambda task, key: pool.submit(_pool_task, task, key, progress_queue)  # noqa: E731
+        executor_submit = lambda task, key: pool.submit(_pool_task, task, key, cfg.resamples, progress_queue)  # noqa: E731
     else:
-        inline = _Inline(on_progress)
+        inline = _Inline(on_progress, cfg.resamples)
         executor_submit = inline.submit
     pending: set[Future] = set()
     ready: list[tuple[int, float, int]] = []  # a heap of (phase rank, -cost, key)
@@ -312,7 +326,7 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
                     pass
             for fut in finished:
                 pending.discard(fut)
-                key, outs, cpu = fut.result()
+                key, outs, summaries, cpu = fut.result()
                 task = tasks[key]
                 result.cpu_s += cpu
                 result.job_cpu.append((task.label, round(cpu, 1)))
@@ -325,7 +339,7 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
                     result.early_stop[task.algorithm] = early_stop_holds(outs)
                     submit_tuning(task.algorithm)
                 elif task.phase == "tune":
-                    tune_cells[task.algorithm] += [summarise_config(o, cfg.resamples) for o in outs]
+                    tune_cells[task.algorithm] += summaries
                     waiting_tune[task.algorithm] -= 1
                     if waiting_tune[task.algorithm] == 0:
                         best = best_cell(tune_cells[task.algorithm], cfg.min_converged)
@@ -338,7 +352,7 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
                 else:
                     for o in outs:
                         result.outcomes[o.key] = o
-                        result.summaries.append(summarise_config(o, cfg.resamples))
+                    result.summaries.extend(summaries)
                     submit_check(outs)
                     if task.algorithm in coop_waiting and task.world == cfg.coop_world:
                         best = result.best(task.algorithm, cfg.coop_world, 0.0)
