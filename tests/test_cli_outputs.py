@@ -52,3 +52,23 @@ def test_grover_table_writes_no_file_unasked(tmp_path: Path, monkeypatch: pytest
     run = run_cli("experiment", "grover-table", "--actions", "100", "--trials", "5")
     assert run.returncode == 0, run.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_every_option_of_every_command_says_what_it_does() -> None:
+    """`experiment qkd --help` listed --qbers and --sizes with no text."""
+    import argparse
+
+    from qubot_fleet.cli import build_parser
+
+    silent: list[str] = []
+
+    def walk(parser: argparse.ArgumentParser, path: list[str]) -> None:
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    walk(sub, [*path, name])
+            elif action.option_strings and not action.help:
+                silent.append(f"{' '.join(path)} {action.option_strings[0]}")
+
+    walk(build_parser(), [])
+    assert silent == []
