@@ -277,7 +277,7 @@ def pct(values: list[float], q: float) -> float:
     return percentile(values, q)
 
 
-GOALS = {16: (50.0, 0.0), 256: (250.0, 100.0)}  # issue 20: qubots -> (p99 ms, assignments/s at least)
+GOALS = {16: (50.0, 0.0), 256: (250.0, 100.0)}  # the scale goals: qubots -> (p99 ms, assignments/s at least)
 SUMMARY_HEADERS = ("measure", "n", "p50 ms", "p99 ms", "max ms", "p50 x echo", "p99 x echo")
 
 
@@ -330,7 +330,7 @@ def summary_lines(r: DispatchRun, rate: float) -> list[str]:
         p99, rate_min = goal
         met = a99 < p99 and r.assignments_per_s >= rate_min
         lines.append(
-            f"goal (issue 20) with {r.qubots} qubots: submit -> assigned p99 < {p99:g} ms"
+            f"goal with {r.qubots} qubots: submit -> assigned p99 < {p99:g} ms"
             + (f" and >= {rate_min:g} assignments/s" if rate_min else "")
             + f": {a99:.0f} ms, {r.assignments_per_s:.0f}/s -> {'met' if met else 'MISSED'}"
         )

@@ -271,7 +271,7 @@ def latency(run: FleetRun, q: float) -> float:
 
 
 MB = 2**20
-RSS_GOAL = 45 * MB  # per qubot process (issue 20)
+RSS_GOAL = 45 * MB  # per qubot process: the scale goal
 WAVE = 16  # qubots started together (`_start_in_waves`)
 FLEET_HEADERS = (
     "qubots",

@@ -275,7 +275,7 @@ def outcome(rec: Any) -> str:
 def progress_text(detail: dict[str, Any] | None) -> str:
     """A qubot's progress event in a few words: moves done/left, episodes done of all.
 
-    Reads the progress fields of issue 14's contract when a qubot sends them
+    Reads the contract's progress fields when a qubot sends them
     (`moves_done`, `moves_left`, `episodes_done`, `episodes`) and today's navigate/learn
     details (`moves`, `episode`); anything else is shown as it is."""
     d = detail or {}

@@ -2,7 +2,7 @@
 
 Why here and not in the CLI: the sweep, its intervals and its predictions are the results
 docs/quantum.md reports, so they are callable (and tested) without argparse.  The plan
-(hypotheses, arms, levels, intervals) is in docs/quantum.md, "Noise (issue 17)".
+(hypotheses, arms, levels, intervals) is in docs/quantum.md, its section on noise.
 
 A. Routes.  At noise strength eps every channel errs with probability about eps per
    operation (``level_noise``); arms: Durr-Hoyer planning at its full budget, at a lean

@@ -1,11 +1,11 @@
-"""The QRL study (issue 16; plan in docs/learning.md): every algorithm on one alpha grid,
+"""The QRL study (its plan in docs/learning.md): every algorithm on one alpha grid,
 worlds, slips, tuned exploration, 20 seeds, early stop, then the cooperative fleets.
 
 Why a scheduler and not a loop: the study is a few hundred configurations of very
 different cost (a rule that never converges runs to the move budget), and the tuned
 exploration value of an algorithm must be known before its study runs; so every
 configuration is a ``Job`` (one numpy batch of alphas x seeds); an algorithm's pilot
-(does early stop change its verdicts? amendment 3 of the plan) comes first, its tuning
+(does early stop change its verdicts? run to the horizon on seeds used nowhere else) comes first, its tuning
 as soon as the pilot is done, its study jobs as soon as its tuning is, the costly ones
 first, and a
 process pool (spawn context) keeps both cores busy.  ``jobs=1`` runs everything in

@@ -1,7 +1,7 @@
 """The QubotState a qubot publishes every tick, encoded without a pydantic model.
 
-Why: the state is the one message every qubot sends all the time, and issue 20 asks
-for its hot path to be free of needless validation and copies. What does not change in
+Why: the state is the one message every qubot sends all the time (every tick, and the
+moment it moves), so its hot path is kept free of needless validation and copies. What does not change in
 a process (its id, world and kinds) is validated once, through the model, when the
 encoder is made, and encoded once; what changes per tick comes from the runtime as
 ints, a `QubotStatus` and a task id that was validated on its way in, and is formatted

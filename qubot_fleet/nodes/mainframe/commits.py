@@ -1,7 +1,7 @@
 """Records go to the ledger before anyone hears of them, and a commit that fails is kept.
 
-Why a layer of its own: a full disk (`database or disk is full`) used to end the
-mainframe with a traceback. Now a failed commit keeps the records it held (the latest
+Why a layer of its own: a full disk (`database or disk is full`) must not end the
+mainframe. A failed commit keeps the records it held (the latest
 state of each task, in first-seen order so rowids stay the creation order), says why
 once, and is retried every `retry_s` from the loop; what a retry saves is handed back to
 be published, so the rule "saved before published" holds across the outage. While

@@ -2,7 +2,7 @@
 
 Why: at 256 qubots the loop takes in 2,560 QubotState samples a second; with one FIFO
 queue a submit arriving behind a backlog of them waited its whole reply timeout on a
-loaded machine (issue 20: no 256-qubot dispatch figure at all). States only refresh what
+loaded machine. States only refresh what
 the dispatcher knows of a qubot, so everything else (queries, task events, tokens, bid
 and assignment replies) goes first; states are still taken in order, every one decoded
 and counted, just later.

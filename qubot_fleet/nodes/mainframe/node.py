@@ -277,7 +277,7 @@ class Mainframe:
 
     def _handle_isolated(self, event: Event) -> None:
         """One event, whatever it holds: a failure is counted and logged in one line with
-        its key, and the loop goes on serving (issue 14: one message must not stop it)."""
+        its key, and the loop goes on serving (one message must not stop it)."""
         try:
             self._handle(event)
         except Exception as exc:
