@@ -50,6 +50,7 @@ class DispatcherConfig:
     )
     keep_final: int = 256  # final records kept in memory (the most recent); the archive has all
     batch_max: int = BATCH_MAX  # tasks in one auction round at most (1: one auction per task)
+    epoch: str = ""  # the ledger's epoch, carried by every task id it mints (`task_ids.py`)
 
     def __post_init__(self) -> None:
         if self.max_attempts < 1:

@@ -77,7 +77,6 @@ Rules (the issue's, in the order a task meets them):
 from __future__ import annotations
 
 import builtins
-import re
 from collections import Counter, OrderedDict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -89,7 +88,7 @@ from qubot_fleet.contract.messages import (
     TaskRequest,
     TaskTransition,
 )
-from qubot_fleet.nodes.mainframe import auction
+from qubot_fleet.nodes.mainframe import auction, task_ids
 from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids
 from qubot_fleet.nodes.mainframe.admission import same_body
 from qubot_fleet.nodes.mainframe.base import NS
@@ -106,8 +105,6 @@ from qubot_fleet.nodes.mainframe.reports import Reports
 from qubot_fleet.nodes.mainframe.sends import Sends
 
 __all__ = ["Dispatcher", "DispatcherConfig", "QubotView", "RequestConflict", "UnknownTask"]
-
-_TASK_ID_RE = re.compile(r"^t(\d+)$")
 
 
 def _snapshot(rec: TaskRecord) -> TaskRecord:
@@ -161,8 +158,8 @@ class Dispatcher(Reports, Sends, Health):
         if rec.state not in FINAL_STATES:
             self._active.add(rec.task_id)
         self._by_request[rec.request_id] = rec.task_id
-        m = _TASK_ID_RE.match(rec.task_id)
-        number = int(m.group(1)) if m else self._next
+        parsed = task_ids.number(rec.task_id)
+        number = parsed if parsed is not None else self._next
         self._order[rec.task_id] = number
         self._next = max(self._next, number + 1)
         if rec.state in FINAL_STATES:
@@ -189,7 +186,7 @@ class Dispatcher(Reports, Sends, Health):
         if old is not None:
             self.stats["duplicate-request"] += 1
             return old, False, []
-        task_id = f"t{self._next:04d}"
+        task_id = task_ids.mint(self._next, self.config.epoch)
         rec = TaskRecord(
             task_id=task_id,
             request_id=req.request_id,

@@ -9,6 +9,9 @@ Schema 2 follows wire contract 2: records carry `pinned`, and so does a column. 
 file is migrated when it is opened: first copied whole beside itself (`<name>.v1`, never
 over an existing file), then every record is read the way contract 2 reads a version-1
 record (the pin taken from its first history entry) and written back, in one transaction.
+
+Every file has an epoch (`meta.epoch`, drawn when a mainframe first opens it): task ids
+carry it (`task_ids.py`), so two ledgers never mint the same id.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from qubot_fleet.contract.messages import TaskRecord
+from qubot_fleet.nodes.mainframe.task_ids import new_epoch
 
 SCHEMA_VERSION = 2
 
@@ -62,8 +66,18 @@ class Ledger:
                 self._migrate_from_1()
             elif row[0] != str(SCHEMA_VERSION):
                 raise LedgerError(f"{self.path}: ledger schema {row[0]}, this mainframe reads {SCHEMA_VERSION}")
+            self.epoch = self._epoch()
         except sqlite3.DatabaseError as exc:
             raise LedgerError(f"{self.path}: not a usable ledger ({exc})") from None
+
+    def _epoch(self) -> str:
+        """The file's epoch, drawn the first time a mainframe opens it (older files too)."""
+        row = self._db.execute("SELECT value FROM meta WHERE key='epoch'").fetchone()
+        if row is not None:
+            return str(row[0])
+        epoch = new_epoch()
+        self._db.execute("INSERT INTO meta(key, value) VALUES('epoch', ?)", (epoch,))
+        return epoch
 
     def _migrate_from_1(self) -> None:
         """Schema 1 -> 2: keep a copy, add the `pinned` column, rewrite every record."""

@@ -17,13 +17,14 @@ import logging
 import queue
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import MAX_PAYLOAD, DecodeError, decode, encode, to_bytes
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
 from qubot_fleet.mesh import rpc
+from qubot_fleet.nodes.mainframe import task_ids
 from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
 from qubot_fleet.nodes.mainframe.admission import Refusal, refusal
 from qubot_fleet.nodes.mainframe.commits import Commits
@@ -94,8 +95,8 @@ class Mainframe:
         self.keys = Keys(opts.fleet)
         self.recorder = recorder
         self.rejections = rpc.Rejections(log)
-        self.dispatcher = Dispatcher(opts.dispatch)
         self.ledger = Ledger(opts.db)
+        self.dispatcher = Dispatcher(replace(opts.dispatch, epoch=self.ledger.epoch))
         if self.ledger.migrated_from is not None:
             log.info(
                 "ledger %s: migrated from schema %d to %d (the old file is kept as %s)",
@@ -104,6 +105,9 @@ class Mainframe:
                 SCHEMA_VERSION,
                 self.ledger.backup,
             )
+        log.info(
+            "ledger %s: epoch %s (task ids %s, ...)", opts.db, self.ledger.epoch, task_ids.mint(1, self.ledger.epoch)
+        )
         self.commits = Commits(self.ledger)
         self.dispatcher.archive = self.commits  # final records leave memory; the ledger has them
         self._events: Inbox[Event] = Inbox(slow=(QubotStateSample,))  # queries never wait behind states
@@ -338,9 +342,9 @@ class Mainframe:
                     latest = self.commits.latest(state, limit)  # saved before published: the ledger is current
                     query.reply.set_result(m.TaskList(tasks=latest, stamp_ns=now))
                 case GetTask(task_id=task_id):
-                    query.reply.set_result(d.get(task_id).model_copy(deep=True))
+                    query.reply.set_result(d.get(self._full_id(task_id)).model_copy(deep=True))
                 case CancelTask(task_id=task_id):
-                    rec, actions = d.cancel(task_id, now)
+                    rec, actions = d.cancel(self._full_id(task_id), now)
                     self._execute(actions)
                     query.reply.set_result(rec.model_copy(deep=True))
         except UnknownTask as exc:
@@ -352,6 +356,17 @@ class Mainframe:
         except Exception as exc:  # never leave a client hanging on a bug
             log.exception("%s failed", type(query).__name__)
             query.reply.set_exception(rpc.RequestError("internal", str(exc)))
+
+    def _full_id(self, task_id: str) -> str:
+        """A short id (`t0001`) names this ledger's task when no task has the plain id."""
+        full = task_ids.in_epoch(task_id, self.ledger.epoch)
+        if full is None:
+            return task_id
+        try:
+            self.dispatcher.get(task_id)
+        except UnknownTask:
+            return full
+        return task_id
 
     def _admission(self, request: m.TaskRequest) -> Refusal | None:
         """Why the request cannot run now (admission.py), checked against what the fleet

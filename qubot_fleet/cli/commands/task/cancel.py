@@ -11,7 +11,13 @@ HELP = "cancel a task, every task (--all) or a qubot's tasks (--qubot); a qubot 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.client import add_client_arguments
 
-    parser.add_argument("task_id", nargs="?", default=None, metavar="ID", help="task id, e.g. t0001")
+    parser.add_argument(
+        "task_id",
+        nargs="?",
+        default=None,
+        metavar="ID",
+        help="task id, e.g. t0001-3fa9c2, or t0001 for the mainframe's own ledger",
+    )
     parser.add_argument("--all", action="store_true", help="every task that is not final")
     parser.add_argument("--qubot", default=None, metavar="ID", help="every task this qubot holds or is pinned to")
     add_client_arguments(parser, json_help="print the TaskRecord(s) as JSON (one per line)")

@@ -12,7 +12,11 @@ HELP = "submit a failed or canceled task again (a new task, linked to the old on
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.client import add_client_arguments
 
-    parser.add_argument("task_id", metavar="ID", help="the failed or canceled task, e.g. t0001")
+    parser.add_argument(
+        "task_id",
+        metavar="ID",
+        help="the failed or canceled task, e.g. t0001-3fa9c2, or t0001 for the mainframe's own ledger",
+    )
     parser.add_argument("--wait", action="store_true", help="follow the new task; exit 0 completed, 1 otherwise")
     add_client_arguments(parser, json_help="print the new TaskRecord as JSON")
 

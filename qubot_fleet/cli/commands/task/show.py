@@ -12,7 +12,9 @@ HELP = "show one task: params, state, result or error, and every transition (exi
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.cli.client import add_client_arguments
 
-    parser.add_argument("task_id", metavar="ID", help="task id, e.g. t0001")
+    parser.add_argument(
+        "task_id", metavar="ID", help="task id, e.g. t0001-3fa9c2, or t0001 for the mainframe's own ledger"
+    )
     add_client_arguments(parser, json_help="print the TaskRecord as one JSON object")
 
 
