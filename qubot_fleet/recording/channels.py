@@ -11,7 +11,11 @@ recording of a day has as many channels as one of a minute (docs/replay.md):
   `qf/<fleet>/samples/<kind>`, as an envelope `{"key": K, "message": {...}}`;
 * every query the mainframe answered or sent on `qf/<fleet>/exchange/query`, every reply
   on `qf/<fleet>/exchange/reply`: envelopes `{"key", "kind", "ok", "message"}` (the
-  selector, task id and qubot id are in `key`);
+  selector, task id and qubot id are in `key`). A query's message is kept whole only when
+  it is what the channel's schema says (a request its key's model accepted, or one the
+  mainframe sent); anything else a peer sent (a refused request, a body on a key that
+  takes none) is kept as a `RequestDigest` (size, SHA-256, the first characters as
+  text), so no one can make a recording unreadable by what they submit;
 * whatever does not decode on `qf/<fleet>/undecodable`, raw: `role NUL key NUL bytes`;
 * liveliness changes on `qf/<fleet>/liveliness` (`LivelinessChange`);
 * drawn by Foxglove: `/foxglove/scene` (`foxglove.SceneUpdate`), `/foxglove/log`
@@ -66,6 +70,35 @@ REPLY_MODELS: dict[str, type[BaseModel]] = {
     "mainframe_task": m.TaskRecord,
     "mainframe_cancel": m.TaskRecord,
 }
+
+SENT_BY_MAINFRAME = frozenset({"qubot_bid", "qubot_bids", "qubot_assign"})  # queries it asks, never answers
+DIGEST_HEAD = 512  # characters of a digested request kept as text
+
+
+class RequestDigest(BaseModel):
+    """A request recorded by its digest: what a peer sent that the schema cannot describe."""
+
+    reason: str
+    bytes: int
+    sha256: str
+    head: str  # the first DIGEST_HEAD characters, decoded as UTF-8 (bad bytes replaced)
+
+
+def keeps_request(kind: str, ok: bool, data: bytes) -> bool:
+    """Whether a query's payload is recorded as it came (else as a RequestDigest)."""
+    if not data:
+        return True
+    return kind in REQUEST_MODELS and (ok or kind in SENT_BY_MAINFRAME)
+
+
+def digest_request(data: bytes, ok: bool) -> bytes:
+    import hashlib
+
+    reason = "refused" if not ok else "a body this key does not take"
+    head = data[: DIGEST_HEAD * 4].decode("utf-8", "replace")[:DIGEST_HEAD]
+    digest = RequestDigest(reason=reason, bytes=len(data), sha256=hashlib.sha256(data).hexdigest(), head=head)
+    return digest.model_dump_json().encode()
+
 
 MODELS_BY_SCHEMA: dict[str, type[BaseModel]] = {SCHEMA_PREFIX + model.__name__: model for model in WIRE_MODELS}
 
@@ -216,7 +249,7 @@ def route(fleet: str, key: str) -> ChannelSpec:
 def exchange_family(fleet: str, part: str) -> ChannelSpec:
     """`part` is query or reply (an error reply is a reply with ok false)."""
     if part == "query":
-        models: tuple[type[BaseModel], ...] = tuple(dict.fromkeys(REQUEST_MODELS.values()))
+        models: tuple[type[BaseModel], ...] = tuple(dict.fromkeys([*REQUEST_MODELS.values(), RequestDigest]))
     else:
         models = tuple(dict.fromkeys([*REPLY_MODELS.values(), m.ErrorReply]))
     schema = envelope_schema(f"{SCHEMA_PREFIX}Exchange.{part}", models, True)

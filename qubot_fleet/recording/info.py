@@ -48,6 +48,7 @@ class Info:
     metadata: list[tuple[str, dict[str, str]]] = field(default_factory=list)
     attachments: list[tuple[str, str, int]] = field(default_factory=list)
     tasks: dict[str, int] = field(default_factory=dict)
+    skipped: str | None = None  # what reading left out (Recording.skipped_line)
 
     @property
     def duration_s(self) -> float:
@@ -82,6 +83,7 @@ class Info:
             "metadata": {name: data for name, data in self.metadata},
             "attachments": [{"name": n, "media_type": t, "size": s} for n, t, s in self.attachments],
             "tasks": self.tasks,
+            "skipped": self.skipped,
         }
 
 
@@ -129,6 +131,7 @@ def gather(rec: Recording) -> Info:
     info.metadata = list(rec.metadata())
     info.attachments = [(name, media, len(data)) for name, media, _t, data in rec.attachments()]
     info.tasks = book.state_counts()
+    info.skipped = rec.skipped_line()
     return info
 
 
@@ -180,7 +183,7 @@ def channel_rows(info: Info) -> list[list[str]]:
 
 def tail_lines(info: Info) -> list[str]:
     """What comes after the channel table: metadata, attachments, tasks."""
-    lines = []
+    lines = [info.skipped] if info.skipped else []
     for name, data in info.metadata:
         lines.append(f"metadata {name}:")
         for k in sorted(data):

@@ -5,6 +5,9 @@ A finished file is read through its summary and chunk indexes with the `mcap` re
 cut, or written without one) is scanned record by record, with a small re-ordering
 window, so both give messages in log-time order and neither loads the file.
 Every failure to open is a `ReplayError` with one line naming the file and the problem.
+Both paths read within `bounds`: a chunk is inflated only up to its limit, a message too
+large or a JSON message too deep is skipped, and `Recording.skipped` counts what was
+left out and why, so one hostile message never makes the rest of a file unreadable.
 """
 
 from __future__ import annotations
@@ -14,16 +17,21 @@ import io
 import json
 import os
 import re
+import struct
+from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Attachment, Channel, McapRecord, Message, Metadata, Schema
+from mcap.records import Attachment, Channel, Chunk, ChunkIndex, McapRecord, Message, Metadata, Schema
 from mcap.summary import Summary
 
 from qubot_fleet.contract.codec import KIND_MODELS
+from qubot_fleet.recording import bounds
 from qubot_fleet.recording.channels import (
     ENVELOPE,
     MODELS_BY_SCHEMA,
@@ -32,10 +40,11 @@ from qubot_fleet.recording.channels import (
     REQUEST_MODELS,
     SCHEMA_PREFIX,
     TASK_FAMILY,
+    RequestDigest,
     key_kind,
     unframe,
 )
-from qubot_fleet.recording.scan import MAGIC, ChunkStart, ScanEnd, Scanner
+from qubot_fleet.recording.scan import MAGIC, ChunkStart, ScanEnd, Scanner, chunk_records
 
 _loads: Callable[[bytes | str], Any]
 try:  # optional accelerator: several times faster JSON parsing when installed
@@ -108,7 +117,7 @@ class Item(NamedTuple):
 
     def decoded(self) -> Any:
         """The JSON value for JSON channels; None when the bytes are not JSON (shown raw)."""
-        if not self.channel.json:
+        if not self.channel.json or bounds.unreadable(self.data, True):
             return None
         try:
             return _loads(self.data)
@@ -161,6 +170,7 @@ class Recording:
         if int.from_bytes(head[1:], "little") > self.size - 17:
             self.close()
             raise ReplayError(f"{self.path}: damaged MCAP file (its header record runs past the end of the file)")
+        self.skipped: Counter[str] = Counter()  # what a read left out, by reason (bounds.py)
         self.summary: Summary | None = None
         self.complete = False
         self._seeking: SeekingReader | None = None
@@ -249,6 +259,7 @@ class Recording:
         end_ns: int | None = None,
         *,
         ordered: bool = True,
+        expand: bool = True,
     ) -> Iterator[Item]:
         """Messages with start_ns <= log_time < end_ns on channels passing `topics`.
 
@@ -258,14 +269,19 @@ class Recording:
         `mcap` reader's index instead.
 
         A family channel (one channel for many keys, `layout` in its metadata) is expanded
-        here: each message comes out on a channel of its own key, as if it had one."""
+        here: each message comes out on a channel of its own key, as if it had one (unless
+        `expand` is False: a player serving the file's own channels)."""
         expander = Expander()
         inner: TopicFilter | None = None
         if topics is not None:
             wanted = topics
             inner = lambda c: bool(c.metadata.get("layout")) or wanted(c)  # noqa: E731
         for item in self._raw_messages(inner, start_ns, end_ns, ordered=ordered):
-            if item.channel.metadata.get("layout"):
+            why = bounds.unreadable(item.data, item.channel.json)
+            if why is not None:
+                self.skipped[f"message {why}"] += 1
+                continue
+            if expand and item.channel.metadata.get("layout"):
                 item = expander.expand(item)
                 if topics is not None and not topics(item.channel):
                     continue
@@ -291,23 +307,62 @@ class Recording:
         return all(a <= b for a, b in zip(starts, starts[1:]))
 
     def _indexed_messages(self, topics: TopicFilter | None, start_ns: int | None, end_ns: int | None) -> Iterator[Item]:
-        if self.summary is None or self._seeking is None:  # no index after all: read it through
+        """Through the chunk index, chunk by chunk in start-time order, merged in a heap:
+        our own loop (not the `mcap` reader's) so each chunk is inflated within bounds."""
+        if self.summary is None:
             yield from self._scanned_messages(topics, start_ns, end_ns, True)
             return
         infos = {ch.id: ch for ch in self.channels() or []}
-        wanted = None
-        if topics is not None:
-            wanted = [ch.topic for ch in infos.values() if topics(ch)]
-            if not wanted:
-                return
-        by_topic = {ch.topic: ch for ch in infos.values()}
-        for _schema, channel, msg in self._seeking.iter_messages(
-            topics=wanted, starting_at=start_ns, log_time_order=True
-        ):
-            if end_ns is not None and msg.log_time >= end_ns:
-                break
-            info = infos.get(channel.id) or by_topic[channel.topic]
-            yield Item(info, msg.log_time, msg.publish_time, msg.sequence, bytes(msg.data))
+        wanted = None if topics is None else {cid for cid, ch in infos.items() if topics(ch)}
+        if wanted is not None and not wanted:
+            return
+        chunks = sorted(self.summary.chunk_indexes, key=lambda c: (c.message_start_time, c.chunk_start_offset))
+        chunks = [
+            c
+            for c in chunks
+            if (start_ns is None or c.message_end_time >= start_ns)
+            and (end_ns is None or c.message_start_time < end_ns)
+            and (wanted is None or not c.message_index_offsets or wanted & set(c.message_index_offsets))
+        ]
+        heap: list[tuple[int, int, Item]] = []
+        counter = 0
+        for i, index in enumerate(chunks):
+            for record in self._chunk_at(index):
+                if not isinstance(record, Message) or (wanted is not None and record.channel_id not in wanted):
+                    continue
+                if (start_ns is not None and record.log_time < start_ns) or (
+                    end_ns is not None and record.log_time >= end_ns
+                ):
+                    continue
+                info = infos.get(record.channel_id)
+                if info is None:
+                    self.skipped["message on an unknown channel"] += 1
+                    continue
+                item = Item(info, record.log_time, record.publish_time, record.sequence, bytes(record.data))
+                heapq.heappush(heap, (item.log_time, counter, item))
+                counter += 1
+            upto = chunks[i + 1].message_start_time if i + 1 < len(chunks) else None
+            while heap and (upto is None or heap[0][0] <= upto):
+                yield heapq.heappop(heap)[2]
+
+    def _chunk_at(self, index: ChunkIndex) -> list[McapRecord]:
+        """The records of the chunk an index entry points at; [] (counted) when it cannot be read."""
+        if index.uncompressed_size > bounds.MAX_CHUNK_BYTES or index.chunk_length > bounds.MAX_CHUNK_BYTES:
+            self.skipped["chunk too large"] += 1
+            return []
+        try:
+            self._f.seek(index.chunk_start_offset)
+            head = self._f.read(9)
+            opcode, length = struct.unpack("<BQ", head)
+            if opcode != Opcode.CHUNK or length > bounds.MAX_CHUNK_BYTES:
+                raise ValueError(f"no chunk at byte {index.chunk_start_offset}")
+            chunk = Chunk.read(ReadDataStream(io.BytesIO(self._f.read(length))))
+            return chunk_records(chunk, validate_crc=True)
+        except bounds.TooLarge:
+            self.skipped["chunk too large"] += 1
+        except Exception:  # a damaged chunk costs its own messages only
+            self.skipped["chunk damaged"] += 1
+        return []
 
     def _scanned_messages(
         self, topics: TopicFilter | None, start_ns: int | None, end_ns: int | None, ordered: bool
@@ -315,7 +370,7 @@ class Recording:
         schemas: dict[int, Schema] = {}
         infos: dict[int, ChannelInfo] = {}
         heap: list[tuple[int, int, Item]] = []
-        counter = 0
+        counter = held = 0
         for record in self._scan(chunk_marks=True):
             if isinstance(record, Message):
                 info = infos.get(record.channel_id)
@@ -333,12 +388,17 @@ class Recording:
                     continue
                 heapq.heappush(heap, (item.log_time, counter, item))
                 counter += 1
-                if len(heap) > REORDER_WINDOW:
-                    yield heapq.heappop(heap)[2]
+                held += len(item.data)
+                while heap and (len(heap) > REORDER_WINDOW or held > bounds.MAX_HELD_BYTES):
+                    out = heapq.heappop(heap)[2]
+                    held -= len(out.data)
+                    yield out
             elif isinstance(record, ChunkStart):
                 # Nothing after this point is older than the chunk's start (chunks in order).
                 while heap and heap[0][0] <= record.message_start_time:
-                    yield heapq.heappop(heap)[2]
+                    out = heapq.heappop(heap)[2]
+                    held -= len(out.data)
+                    yield out
             elif isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):
@@ -346,12 +406,25 @@ class Recording:
         while heap:
             yield heapq.heappop(heap)[2]
 
+    def skipped_line(self) -> str | None:
+        """What reading left out, in one line (None when nothing was)."""
+        counts = Counter(self.skipped)
+        end = self.scan_end
+        if end is not None and end.bad_chunks:
+            counts["chunk damaged or too large"] += end.bad_chunks
+        if not counts:
+            return None
+        return "skipped: " + ", ".join(f"{n} {why}" for why, n in sorted(counts.items()))
+
     def first_log_time(self) -> int | None:
         if self.summary is not None and self.summary.statistics is not None and self.summary.statistics.message_count:
             return self.summary.statistics.message_start_time
         for item in self.messages(ordered=True):
             return item.log_time
         return None
+
+
+DIGEST_FIELDS = set(RequestDigest.model_fields)
 
 
 class Expander:
@@ -397,6 +470,8 @@ class Expander:
         if role in ("query", "reply"):
             if role == "reply" and value.get("ok") is False:
                 role, model = "reply_err", "ErrorReply"
+            elif role == "query" and isinstance(message, dict) and set(message) == DIGEST_FIELDS:
+                model = "RequestDigest"
             else:
                 found = (REQUEST_MODELS if role == "query" else REPLY_MODELS).get(kind)
                 model = found.__name__ if found else ""

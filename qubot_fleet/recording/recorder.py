@@ -132,6 +132,7 @@ class Recorder:
             "invalid": 0,
             "unknown": 0,
             "filtered": 0,
+            "digested": 0,
             "derived": 0,
             "errors": 0,
         }
@@ -340,6 +341,9 @@ class Recorder:
             except DecodeError as exc:
                 self._undecodable(part, key, b"", log_time_ns, str(exc))
                 continue
+            if part == "query" and not ch.keeps_request(kind, ok, data):
+                data = ch.digest_request(data, ok)
+                self._counts["digested"] += 1
             if data and not ch.looks_like_object(data):
                 self._undecodable(part, key, data, log_time_ns, "not a JSON object")
                 continue

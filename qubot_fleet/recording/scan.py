@@ -5,13 +5,15 @@ first short read, and cannot say where a file was cut or go past a damaged chunk
 one reads one record at a time (opcode, length, body), so it knows exactly where the
 good data ends; a chunk that fails its CRC or does not decompress is skipped and
 counted; a chunk cut short is decompressed as far as it goes and its whole records are
-salvaged. Memory stays at one record (one chunk) at a time.
+salvaged. Memory stays at one record (one chunk) at a time, and a chunk is inflated
+only up to `bounds.MAX_CHUNK_BYTES` (a zstd bomb is a skipped chunk, not 2 GiB of memory).
 """
 
 from __future__ import annotations
 
 import io
 import struct
+import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import IO
@@ -31,7 +33,8 @@ from mcap.records import (
     Metadata,
     Schema,
 )
-from mcap.stream_reader import breakup_chunk
+
+from qubot_fleet.recording import bounds
 
 MAGIC = b"\x89MCAP0\r\n"
 _PARSERS: dict[int, Callable[[ReadDataStream], McapRecord]] = {
@@ -133,29 +136,50 @@ def _inner_records(data: bytes) -> Iterator[McapRecord]:
         pos += 9 + length
 
 
+def chunk_records(chunk: Chunk, validate_crc: bool) -> list[McapRecord]:
+    """A chunk's records, inflated within `bounds` (TooLarge before inflating a bomb)."""
+    data = bounds.decompress(chunk.compression, bytes(chunk.data), chunk.uncompressed_size)
+    if validate_crc and chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise McapError(f"chunk CRC mismatch (expected {chunk.uncompressed_crc}, got {zlib.crc32(data)})")
+    return list(_inner_records(data))
+
+
 def _salvage_chunk(body: bytes) -> list[McapRecord]:
-    """The records of a chunk whose end is missing: decompress what is there, keep whole records."""
+    """The records of a chunk whose end is missing: decompress what is there (within
+    `bounds`), keep whole records."""
     try:
         pos = 8 + 8 + 8 + 4
         (clen,) = struct.unpack_from("<I", body, pos)
         compression = body[pos + 4 : pos + 4 + clen].decode()
         pos += 4 + clen + 8
-        data = body[pos:]
-        if compression == "zstd":
-            import zstandard
-
-            raw = zstandard.ZstdDecompressor().decompressobj().decompress(data)
-        elif compression == "lz4":
-            import lz4.frame
-
-            raw = lz4.frame.LZ4FrameDecompressor().decompress(data)
-        elif compression == "":
-            raw = data
-        else:
-            return []
+        raw = _inflate_cut(compression, body[pos:])
     except Exception:
         return []
     return list(_inner_records(raw))
+
+
+def _inflate_cut(compression: str, data: bytes) -> bytes:
+    """As much of a cut compressed stream as inflates, at most MAX_CHUNK_BYTES."""
+    limit = bounds.MAX_CHUNK_BYTES
+    if compression == "zstd":
+        import zstandard
+
+        out = bytearray()
+        reader = zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data))
+        try:
+            while len(out) <= limit:
+                piece = reader.read(1 << 20)
+                if not piece:
+                    break
+                out += piece
+        except zstandard.ZstdError:  # the cut: keep what came before it
+            pass
+        return bytes(out[:limit])
+    if compression == "lz4":
+        import lz4.frame
+
+        return bytes(lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=limit))
+    return data if compression == "" else b""
 
 
 class Scanner:
@@ -213,6 +237,10 @@ class Scanner:
                     yield from salvaged
                 return
             skip = opcode in _SKIPPED or (opcode == Opcode.ATTACHMENT and not self._attachments)
+            if opcode in (Opcode.CHUNK, Opcode.MESSAGE) and length > bounds.MAX_CHUNK_BYTES:
+                end.bad_chunks += 1  # never read into memory: more than any reader takes
+                end.notes.append(f"{Opcode(opcode).name.lower()} of {length} bytes at byte {offset} skipped")
+                skip = True
             if skip or (in_summary and opcode != Opcode.FOOTER):
                 f.seek(length, io.SEEK_CUR)
                 offset += 9 + length
@@ -227,7 +255,7 @@ class Scanner:
             offset += 9 + length
             if isinstance(record, Chunk):
                 try:
-                    inner = breakup_chunk(record, validate_crc=self._validate)
+                    inner = chunk_records(record, self._validate)
                 except Exception as exc:
                     end.bad_chunks += 1
                     end.notes.append(f"chunk at byte {offset - 9 - length} skipped: {exc}")

@@ -5,6 +5,9 @@ same layout, panels and tools work on both, and a remote Foxglove can look at a 
 that stays on the machine that recorded it. The channels are the file's own (the same
 layout as live), advertised at once; messages are sent at their log times, paced by
 the wall clock times the speed Foxglove asks for; the time is broadcast as it goes.
+The file is read through `reader.Recording` (within its bounds: a damaged or oversized
+chunk is skipped and counted); if the player thread dies anyway, `failed` says why and
+the command ends non-zero instead of serving a frozen scene.
 """
 
 from __future__ import annotations
@@ -24,7 +27,6 @@ from foxglove.websocket import (
     PlaybackStatus,
     ServerListener,
 )
-from mcap.reader import make_reader
 
 from qubot_fleet.recording.reader import Recording, ReplayError
 
@@ -61,11 +63,12 @@ class ReplayServer(ServerListener):
         self._status = PlaybackStatus.Paused
         self._speed = 1.0
         self._now = self.start_ns
-        self._file = open(path, "rb")
+        self._rec = Recording(path)
         self._iter = self._messages_from(self.start_ns)
         self._anchor: tuple[float, int] | None = None  # (wall clock, log time) at the last play/seek
         self._pending: tuple[str, int, bytes] | None = None
         self._stop = threading.Event()
+        self.failed: str | None = None  # why the player thread ended, if it did on its own
         self.sent = 0
         self.server = foxglove.start_server(
             name=f"qubot-fleet replay {path}",
@@ -86,10 +89,8 @@ class ReplayServer(ServerListener):
         return f"ws://{self.host}:{self.port}"
 
     def _messages_from(self, start_ns: int) -> Iterator[tuple[str, int, bytes]]:
-        self._file.seek(0)
-        reader = make_reader(self._file)
-        for _schema, channel, message in reader.iter_messages(starting_at=start_ns, log_time_order=True):
-            yield channel.topic, message.log_time, bytes(message.data)
+        for item in self._rec.messages(start_ns=start_ns, expand=False):
+            yield item.channel.topic, item.log_time, item.data
 
     # ---- Foxglove's requests (the server's thread) -------------------------------------
 
@@ -121,10 +122,18 @@ class ReplayServer(ServerListener):
     # ---- the player --------------------------------------------------------------------
 
     def _run(self) -> None:
-        while not self._stop.is_set():
-            wait = self._step()
-            if wait > 0:
-                self._stop.wait(wait)
+        try:
+            while not self._stop.is_set():
+                wait = self._step()
+                if wait > 0:
+                    self._stop.wait(wait)
+        except Exception as exc:  # the player is the server's reason to be: its end is the command's
+            self.failed = f"{type(exc).__name__}: {exc}"
+            log.error("%s: the player stopped: %s", self.path, self.failed)
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
 
     def _step(self) -> float:
         """Send the next message if it is due; the seconds to wait before trying again."""
@@ -160,4 +169,4 @@ class ReplayServer(ServerListener):
         try:
             self.server.stop()
         finally:
-            self._file.close()
+            self._rec.close()

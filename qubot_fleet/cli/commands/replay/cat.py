@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from qubot_fleet.cli import ui
-    from qubot_fleet.cli.commands.replay.common import cli_errors
+    from qubot_fleet.cli.commands.replay.common import cli_errors, note_skipped
     from qubot_fleet.recording.cat import as_json, as_line, parse_time
     from qubot_fleet.recording.reader import Recording, topic_filter
 
@@ -39,6 +39,7 @@ def run(args: argparse.Namespace) -> int:
             for item in rec.messages(topics=topics, start_ns=start, end_ns=end):
                 out.write((json.dumps(as_json(item), separators=(",", ":")) if args.json else as_line(item)) + "\n")
             out.flush()
+            note_skipped(rec)
             scan_end = rec.scan_end
             if scan_end is not None and scan_end.state != "complete":
                 note = f"note: {args.file} is {scan_end.describe()}; `qubot-fleet replay recover` writes a valid copy"

@@ -7,10 +7,20 @@ import os
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 
 def add_file_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", metavar="FILE", help="an MCAP recording (ours or any other)")
+
+
+def note_skipped(rec: Any) -> None:
+    """One line on stderr when reading left messages or chunks out (the count, per reason)."""
+    from qubot_fleet.cli import ui
+
+    line = rec.skipped_line()
+    if line is not None:
+        ui.line(f"note: {rec.path}: {line}", err=True)
 
 
 @contextmanager

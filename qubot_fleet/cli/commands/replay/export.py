@@ -29,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     import os
 
     from qubot_fleet.cli import CliError, ui
-    from qubot_fleet.cli.commands.replay.common import cli_errors
+    from qubot_fleet.cli.commands.replay.common import cli_errors, note_skipped
     from qubot_fleet.recording.export import export
     from qubot_fleet.recording.reader import Recording, topic_filter
 
@@ -42,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
                 files = export(rec, args.to, args.format, topics)
             except OSError as exc:
                 raise CliError(f"cannot write to {args.to}: {exc.strerror or exc}") from None
+            note_skipped(rec)
     for name, rows in sorted(files.items()):
         ui.line(f"{os.path.join(args.to, name)}  {rows} row{'s' if rows != 1 else ''}")
     if not files:

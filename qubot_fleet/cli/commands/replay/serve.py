@@ -36,9 +36,12 @@ def run(args: argparse.Namespace) -> int:
     stop = StopFlag()
     ui.line(f"serving {args.file} at {server.url} (Foxglove: Open connection, Foxglove WebSocket)")
     try:
-        while not stop.wait(0.5):
+        while not stop.wait(0.5) and server.alive:
             pass
     finally:
         server.close()
+    if server.failed is not None:
+        ui.line(f"qubot-fleet: error: {args.file}: the player stopped ({server.failed})", err=True)
+        return 1
     ui.line(f"replay serve finished: {server.sent} messages sent")
     return 0

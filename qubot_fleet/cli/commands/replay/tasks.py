@@ -19,13 +19,14 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from qubot_fleet.cli import ui
-    from qubot_fleet.cli.commands.replay.common import cli_errors
+    from qubot_fleet.cli.commands.replay.common import cli_errors, note_skipped
     from qubot_fleet.recording.reader import Recording
     from qubot_fleet.recording.tasks import TASK_HEADERS, TaskBook, build, summary_line, task_rows
 
     with cli_errors(args.file):
         with Recording(args.file) as rec:
             book = build(rec.messages(topics=TaskBook.wants))
+            note_skipped(rec)
         if args.json:
             for life in book.lives():
                 ui.line(json.dumps(life.to_json(), default=str))
