@@ -95,6 +95,11 @@ def test_full_disk_refuses_submits_keeps_reads_and_resumes(procs: Processes, tmp
             assert (
                 wait_task(session, again.task_id, lambda r: r.state in m.FINAL_STATES, 30, "final").state == "completed"
             )
+            # The refused submit never ran: only acknowledged tasks were started by a qubot.
+            started = {e.task_id for e in heard.task_events() if e.event == "started"}
+            assert started <= {first.task_id, *acked, again.task_id}, (
+                f"refused but run: {started - {first.task_id, *acked, again.task_id}}"
+            )
             assert mf.proc.poll() is None, mf.output()
             assert "Traceback" not in mf.output(), mf.output()
             for sub in subs:

@@ -331,9 +331,10 @@ class Mainframe:
                         log.info("refused %s request %s: %s", request.kind, request.request_id, refused.text)
                         query.reply.set_exception(rpc.RequestError(refused.code, refused.text))
                         return
-                    rec, created, actions = d.submit(request, now)
+                    rec, created, actions = d.submit(request, now)  # rounds are held (_take_in): not priced yet
                     self._execute(actions)
-                    if self.commits.unsaved(rec.task_id) is not None:
+                    if created and self.commits.unsaved(rec.task_id) is not None:
+                        self._withdraw_unsaved(rec.task_id, now)
                         self._refuse_if_blocked()
                     if not created:
                         log.info("%s: repeated request %s answered with the existing task", rec.task_id, rec.request_id)
@@ -416,6 +417,14 @@ class Mainframe:
         if routers:
             self._had_router = True
         return self._had_router and not routers
+
+    def _withdraw_unsaved(self, task_id: str, now: int) -> None:
+        """The commit of a new task failed: its submit is refused, so it must never run.
+        It is canceled before any round has priced it (its record says so once the
+        ledger can commit again; a new request id submits it anew)."""
+        _, actions = self.dispatcher.cancel(task_id, now)
+        self._execute(actions)
+        log.warning("%s: refused (the ledger cannot commit it); canceled before it ran", task_id)
 
     def _refuse_if_blocked(self) -> None:
         """No new submit while the ledger cannot commit: it could not be kept (a retry of
