@@ -77,3 +77,46 @@ def test_serve_refuses_a_file_that_is_not_a_recording(tmp_path: Path) -> None:
     bad.write_bytes(b"not mcap")
     with pytest.raises(ReplayError, match="not an MCAP file"):
         ReplayServer(str(bad), "127.0.0.1", free_port())
+
+
+def test_a_damaged_chunk_costs_its_messages_and_the_server_plays_on(procs, tmp_path: Path) -> None:
+    """`replay serve` as a process, on a file with one chunk's bytes damaged: the player
+    skips that chunk and serves the rest to the end; nothing dies behind a live server."""
+    import signal
+
+    from mcap.reader import make_reader
+
+    path = tmp_path / "damaged.mcap"
+    rec = Recorder(str(path), "default", {}, chunk_size=2048)
+    for i in range(100):
+        s = m.QubotState(id="q01", seq=i, stamp_ns=T + i * STEP, cell=(1, i % 10), status="idle")
+        rec.record_sample(KEY, encode(s), T + i * STEP)
+    rec.close()
+    with open(path, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    assert len(chunks) > 4
+    bad = chunks[len(chunks) // 2]
+    data = bytearray(path.read_bytes())
+    for at in range(bad.chunk_start_offset + bad.chunk_length - 40, bad.chunk_start_offset + bad.chunk_length - 8):
+        data[at] ^= 0x5A  # the end of its compressed records: a zstd error or a CRC mismatch
+    path.write_bytes(bytes(data))
+
+    port = free_port()
+    server = procs.start("replay", "serve", str(path), "--foxglove", f"127.0.0.1:{port}", name="serve")
+    server.wait_for("serving", timeout=60)
+
+    async def session() -> list[int]:
+        async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL]) as ws:
+            c = FoxgloveClient(ws)
+            await c.pump(lambda: KEY in c.channels, 10)
+            await c.subscribe(KEY)
+            await c.control(True, 100.0, T, "play")
+            await c.pump(lambda: any(json.loads(d)["seq"] == 99 for _t, _ns, d in c.messages), 30)
+            return [json.loads(d)["seq"] for _t, _ns, d in c.messages]
+
+    seqs = asyncio.run(session())
+    assert seqs[0] == 0 and seqs[-1] == 99 and 50 < len(seqs) < 100, seqs  # one chunk's messages missing
+    assert server.proc.poll() is None, server.output()
+    assert "Traceback" not in server.output(), server.output()
+    server.signal(signal.SIGINT)
+    assert server.wait_exit(20) == 0
