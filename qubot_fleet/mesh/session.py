@@ -11,8 +11,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 CONNECT_ENV = "QUBOT_FLEET_CONNECT"  # endpoints (comma-separated) used when no -e is given
@@ -161,6 +162,36 @@ def open_session(opts: MeshOptions | argparse.Namespace) -> Any:
             f"no zenoh router at {where}: start one with `qubot-fleet router` or pass -e ENDPOINT "
             f"(or set {CONNECT_ENV})"
         ) from None
+
+
+WAIT_RETRY_S = 1.0
+
+
+class _Stop(Protocol):
+    def wait(self, timeout: float) -> bool: ...
+
+    def is_set(self) -> bool: ...
+
+
+def open_when_reachable(opts: MeshOptions | argparse.Namespace, stop: _Stop, note: Callable[[str], None]) -> Any | None:
+    """A daemon's session: like `open_session`, but while no router answers it waits
+    (retrying every WAIT_RETRY_S, saying so once through `note`) instead of failing, so a
+    qubot or mainframe started or restarted while its router is down comes up with it.
+    None when `stop` is set first. The CLI uses `open_session` and gives up at once."""
+    waited = False
+    while not stop.is_set():
+        try:
+            session = open_session(opts)
+        except NoRouter as exc:
+            if not waited:
+                note(f"{exc}; waiting for it (Ctrl-C to stop)")
+                waited = True
+            stop.wait(WAIT_RETRY_S)
+            continue
+        if waited:
+            note("router reached")
+        return session
+    return None
 
 
 def describe(opts: MeshOptions) -> str:

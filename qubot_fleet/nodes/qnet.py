@@ -28,7 +28,7 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import ENCODING, DecodeError, decode, encode
 from qubot_fleet.contract.keys import QUANTUM_RX, BadKey, Keys, parse_key
 from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
-from qubot_fleet.mesh.session import MeshOptions, describe, open_session
+from qubot_fleet.mesh.session import MeshOptions, describe, open_when_reachable
 from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
 from qubot_fleet.quantum.network import QnetError, QuantumNetwork
 
@@ -177,7 +177,10 @@ def run_qnet(config: QnetConfig, mesh: MeshOptions, stop: StopFlag) -> int:
         except queue.Full:
             service.rejections.add("overload", str(sample.key_expr), "relay queue full, qubits dropped")
 
-    with open_session(mesh) as session:
+    session = open_when_reachable(mesh, stop, log.warning)
+    if session is None:
+        return 0
+    with session:
 
         def relay_worker() -> None:
             while (item := samples.get()) is not None:

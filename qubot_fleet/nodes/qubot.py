@@ -28,7 +28,7 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import ENCODING, DecodeError, decode
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
 from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
-from qubot_fleet.mesh.session import MeshOptions, describe, open_session
+from qubot_fleet.mesh.session import MeshOptions, describe, open_when_reachable
 from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
 from qubot_fleet.nodes.qkd_files import KeyDump, load_preshared
 from qubot_fleet.nodes.qubot_outbox import FinalOutbox
@@ -305,7 +305,10 @@ class QubotNode:
     def run(self, mesh: MeshOptions, stop: StopFlag) -> int:
         cfg = self.config
         period = 1.0 / cfg.rate_hz
-        with open_session(mesh) as session:
+        session = open_when_reachable(mesh, stop, log.warning)
+        if session is None:
+            return 0
+        with session:
             token = session.liveliness().declare_token(self.keys.qubot_token(cfg.qubot_id))
             servers = [
                 QueryServer(

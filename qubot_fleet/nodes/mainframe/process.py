@@ -33,7 +33,7 @@ def metadata(opts: MainframeOptions) -> dict[str, str]:
 def run_mainframe(opts: MainframeOptions, mesh: Any, stop: Any, ready: Callable[[], None] | None = None) -> int:
     """Open a session, serve until `stop` is set (SIGINT/SIGTERM with a StopFlag), finish
     the recording and the ledger. `mesh` is a MeshOptions (or argparse Namespace)."""
-    from qubot_fleet.mesh.session import MeshOptions, build_config, open_session, options_from_args
+    from qubot_fleet.mesh.session import MeshOptions, build_config, open_when_reachable, options_from_args
     from qubot_fleet.nodes.lifecycle import init_zenoh_logging
 
     init_zenoh_logging()
@@ -54,7 +54,10 @@ def run_mainframe(opts: MainframeOptions, mesh: Any, stop: Any, ready: Callable[
             overwrite=opts.overwrite,
         )
     try:
-        with open_session(mesh) as session:
+        session = open_when_reachable(mesh, stop, log.warning)
+        if session is None:
+            return 0
+        with session:
             unsaved = _serve(session, opts, recorder, stop, ready)
     finally:
         if recorder is not None:

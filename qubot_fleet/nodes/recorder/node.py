@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from qubot_fleet.mesh.session import MeshOptions, build_config, describe, open_session
+from qubot_fleet.mesh.session import MeshOptions, build_config, describe, open_when_reachable
 from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
 from qubot_fleet.nodes.recorder.subscriber import RecordingSubscriber
 from qubot_fleet.recording.recorder import Recorder
@@ -64,7 +64,10 @@ def run_recorder(
         overwrite=opts.overwrite,
     )
     try:
-        with open_session(mesh) as session:
+        session = open_when_reachable(mesh, stop, log.warning)
+        if session is None:
+            return 0
+        with session:
             sub = RecordingSubscriber(session, recorder, opts.fleet)
             live = None
             if opts.foxglove is not None:
