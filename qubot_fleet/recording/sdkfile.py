@@ -45,6 +45,10 @@ def free_path(base: Path, overwrite: bool = False) -> Path:
     crashed run's file for `replay recover`."""
     if base.is_dir():
         raise RecordingError(f"cannot record to {base}: it is a folder, not a file")
+    if base.exists() and not base.is_file():
+        # A device or a pipe: numbering beside it (`/dev/full.1.mcap`) would write where no
+        # one asked, and the writer seeks, splits and measures a file, so none is used.
+        raise RecordingError(f"cannot record to {base}: not a regular file (a device or a pipe); give a file's path")
     if overwrite or not _taken(base):
         return base
     suffix = base.suffix or ".mcap"
