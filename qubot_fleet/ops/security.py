@@ -226,21 +226,28 @@ def fleet_policies(
     `ingress` is what a process sends into the router, `egress` what the router hands to it;
     zenoh checks a query's reply against the reply's own key, and a wildcard query against
     each queryable's subject on egress (measured, zenoh 1.10).
-    - mainframe: puts task records and its own state, serves `mainframe/**`, queries bids
-      and assignments, sees everything (its recorder subscribes to `qf/<fleet>/**`).
+    - mainframe: puts task records, its own state and each qubot's traffic directives
+      (`qubot/<id>/traffic`), serves `mainframe/**` (the traffic schedule's
+      `mainframe/traffic` too), queries bids and assignments, sees everything (its recorder
+      subscribes to `qf/<fleet>/**`).
     - recorder (a separate `record` process): sees everything, sends nothing.
     - qubot <id>: puts only under `qubot/<id>/**` and `qcomm/<id>/**` (but never on the
       `qrx` channel, which only qnet delivers; a matching deny beats an allow), serves its own bid and assign,
-      reads task records (the mainframe's acknowledgement of its final events), asks qnet
+      reads task records (the mainframe's acknowledgement of its final events) and its own
+      traffic directives, queries the traffic schedule (`mainframe/traffic`), asks qnet
       only about its own qubits, and receives only what is addressed to it (never `qtx`:
-      a qubit in flight is seen by qnet alone).
+      a qubit in flight is seen by qnet alone). It is told of the fleet's subscriptions
+      (their key expressions, never their data): a publisher declared on a key drops its
+      puts while it knows no matching subscriber (zenoh 1.10, measured), so without them
+      its state never leaves it, and zenoh checks a declaration by inclusion, so the
+      recorder's `qf/<fleet>/**` must pass whole.
     - cli: queries only `mainframe/submit`, `mainframe/tasks`, `mainframe/tasks/**`; with
       `cli_can_watch` it may also read task records, events and states (`status`, `watch`).
     - qnet: relays `qcomm/**`, serves `qnet/**`.
     - other routers: everything (each router polices its own processes).
-    Liveliness tokens are visible fleet-wide (who is alive). Other processes' subscriber and
-    queryable declarations are not sent to clients at all: a client sends every put and
-    query to its router anyway (measured), so they would only leak key names.
+    Liveliness tokens are visible fleet-wide (who is alive). Other processes' queryable
+    declarations are not sent to clients (a client sends every query to its router
+    anyway, measured), nor subscriber declarations to any but the qubots (above).
     """
     check_id(fleet, "fleet")
     f = f"{ROOT}/{fleet}"
@@ -249,7 +256,7 @@ def fleet_policies(
         _Policy(r).allow("ingress", ALL_MESSAGES, ["**"]).allow("egress", ALL_MESSAGES, ["**"]) for r in routers
     ]
     mf = _Policy(MAINFRAME)
-    mf.allow("ingress", ["put", "delete"], [f"{f}/task/*", f"{f}/mainframe/**"])
+    mf.allow("ingress", ["put", "delete"], [f"{f}/task/*", f"{f}/mainframe/**", f"{f}/qubot/*/traffic"])
     mf.allow(
         "ingress", ["query"], [f"{f}/qubot/*/bid", f"{f}/qubot/*/bids", f"{f}/qubot/*/assign", f"{f}/mainframe/**"]
     )
@@ -289,12 +296,16 @@ def fleet_policies(
         q.allow("ingress", ["put", "delete", "reply", "declare_queryable", "liveliness_token"], [own, f"{own}/**"])
         q.allow("ingress", ["put"], [f"{f}/qcomm/{qid}/**"])
         q.rule("deny", "ingress", ["put"], [f"{f}/qcomm/*/*/{QRX}"])
-        q.allow("ingress", ["declare_subscriber"], [f"{f}/qcomm/*/{qid}/**", f"{f}/task/*"])
-        q.allow("ingress", ["query"], [f"{f}/qnet/ops/{qid}"])
-        q.allow("egress", ["reply"], [f"{f}/qnet/ops/{qid}"])
+        q.rule("deny", "ingress", ["put"], [f"{own}/traffic"])  # its directives are the mainframe's word
+        q.allow("ingress", ["declare_subscriber"], [f"{f}/qcomm/*/{qid}/**", f"{f}/task/*", f"{own}/traffic"])
+        q.allow("ingress", ["query"], [f"{f}/qnet/ops/{qid}", f"{f}/mainframe/traffic"])
+        q.allow("egress", ["reply"], [f"{f}/qnet/ops/{qid}", f"{f}/mainframe/traffic"])
+        q.allow("egress", ["declare_subscriber"], [everything])  # so its publishers publish (above)
         q.allow("ingress", _WATCH, [everything])
         q.allow("egress", ["query"], [f"{own}/**", f"{f}/qubot/*/bid", f"{f}/qubot/*/bids"])
-        q.allow("egress", ["put"], [f"{f}/qcomm/*/{qid}/**", f"{f}/task/*"])  # task records: its outbox's acks
+        q.allow(
+            "egress", ["put"], [f"{f}/qcomm/*/{qid}/**", f"{f}/task/*", f"{own}/traffic"]
+        )  # task records: its outbox's acks
         q.rule("deny", "egress", ["put"], [f"{f}/qcomm/*/*/{QTX}"])  # a qubit in flight is qnet's
         q.allow("egress", ["liveliness_token"], [everything])
         policies.append(q)
