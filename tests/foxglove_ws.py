@@ -25,6 +25,7 @@ class FoxgloveClient:
         self.failures: dict[int, str] = {}
         self.playback: list[tuple[int, int, float, bool, str]] = []  # status, time, speed, did_seek, id
         self.server_info: dict[str, Any] = {}
+        self.token: str | None = None  # sent with every service call when set (the live view's calls)
 
     async def pump(self, until: Any, timeout: float) -> None:
         deadline = time.monotonic() + timeout
@@ -66,7 +67,8 @@ class FoxgloveClient:
     async def call(self, service: str, request: dict[str, Any], call_id: int) -> dict[str, Any]:
         enc = b"json"
         head = struct.pack("<BIII", 2, self.services[service]["id"], call_id, len(enc))
-        await self.ws.send(head + enc + json.dumps(request).encode())
+        body = {**request, "token": self.token} if self.token is not None else request
+        await self.ws.send(head + enc + json.dumps(body).encode())
         await self.pump(lambda: call_id in self.responses or call_id in self.failures, 15)
         assert call_id not in self.failures, self.failures[call_id]
         return json.loads(self.responses[call_id])

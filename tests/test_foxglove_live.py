@@ -21,6 +21,8 @@ from test_recorder_mcap import _validate_all
 
 pytestmark = pytest.mark.slow
 
+TOKEN = "live-view-token-" + uuid.uuid4().hex
+
 
 def _scene_positions(data: bytes) -> list[tuple[float, float]]:
     update = json.loads(data)
@@ -37,6 +39,9 @@ def live_fleet(tmp_path: Path) -> Any:
     try:
         router = start_router(procs)
         port = free_port()
+        token_file = tmp_path / "foxglove.token"
+        token_file.write_text(TOKEN)
+        token_file.chmod(0o600)
         mainframe = procs.start(
             "mainframe",
             "--db",
@@ -47,6 +52,8 @@ def live_fleet(tmp_path: Path) -> Any:
             "rooms_with_corridor",
             "--foxglove",
             f"127.0.0.1:{port}",
+            "--foxglove-token-file",
+            str(token_file),
             *router.mesh_args,
             name="mainframe",
         )
@@ -65,6 +72,7 @@ def test_foxglove_client_sees_channels_scenes_and_submits_a_task(live_fleet: Any
         async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL]) as ws:
             assert ws.subprotocol == SUBPROTOCOL
             c = FoxgloveClient(ws)
+            c.token = TOKEN
             await c.pump(lambda: {"/foxglove/scene", "qf/default/qubot/q01/state"} <= set(c.channels), 20)
             await c.pump(lambda: {"submit", "cancel", "retry"} <= set(c.services), 5)
             assert c.channels["qf/default/qubot/q01/state"]["schemaName"] == "qubot_fleet.QubotState"

@@ -139,3 +139,34 @@ def cell(text: str) -> tuple[int, int]:
     if r < 0 or c < 0:
         raise argparse.ArgumentTypeError(f"cells are 0-based and non-negative, got {text!r}")
     return (r, c)
+
+
+def add_live_arguments(parser: argparse.ArgumentParser, calls: bool) -> None:
+    """The live view's exposure flags (`mainframe`, `record`): nodes/live_access.py's rules."""
+    g = parser.add_argument_group("Foxglove live view (read-only unless calls are enabled)")
+    if calls:
+        g.add_argument(
+            "--foxglove-token-file",
+            metavar="FILE",
+            help="enable submit/cancel/retry calls for requests carrying this owner-only file's token",
+        )
+    g.add_argument("--foxglove-tls", nargs=2, metavar=("CERT", "KEY"), help="serve wss:// with this PEM pair")
+    g.add_argument(
+        "--foxglove-open-view",
+        action="store_true",
+        help="on a secure mesh: accept that anyone reaching the port may watch (the server cannot authenticate)",
+    )
+
+
+def live_access(args: argparse.Namespace) -> Any:
+    """The LiveAccess the flags ask for (CliError on a bad token file or TLS pair)."""
+    from qubot_fleet.cli import CliError
+    from qubot_fleet.nodes.live_access import LiveAccess, LiveAccessError, read_tls, read_token
+
+    try:
+        token_file = getattr(args, "foxglove_token_file", None)
+        token = read_token(token_file) if token_file else None
+        cert, key = read_tls(*args.foxglove_tls) if args.foxglove_tls else (None, None)
+    except LiveAccessError as exc:
+        raise CliError(str(exc)) from None
+    return LiveAccess(token=token, tls_cert=cert, tls_key=key, open_view=args.foxglove_open_view)

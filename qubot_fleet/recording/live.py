@@ -12,8 +12,16 @@ import foxglove
 from foxglove.websocket import Capability
 
 
-def start_live_server(context: Any, name: str, host: str, port: int, services: list[Any] | None = None) -> Any:
-    """The server, started; `.port` is the port it listens on (0 asks for a free one)."""
+def start_live_server(
+    context: Any,
+    name: str,
+    host: str,
+    port: int,
+    services: list[Any] | None = None,
+    tls: dict[str, Any] | None = None,
+) -> Any:
+    """The server, started; `.port` is the port it listens on (0 asks for a free one).
+    `tls` holds `tls_cert` and `tls_key` (PEM) for wss (nodes/live_access.py)."""
     return foxglove.start_server(
         name=name,
         host=host,
@@ -22,4 +30,5 @@ def start_live_server(context: Any, name: str, host: str, port: int, services: l
         services=services or None,
         capabilities=[Capability.Services] if services else [],
         supported_encodings=["json"],
+        **(tls or {}),
     )

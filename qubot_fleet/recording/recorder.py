@@ -314,6 +314,11 @@ class Recorder:
     def _log(self, log_ns: int, level: int, text: str, name: str) -> None:
         self._derived(ch.log_channel(), log_record(log_ns, level, text, name), log_ns)
 
+    def note(self, text: str, log_time_ns: int, warning: bool = False, name: str = "mainframe") -> None:
+        """A line in the recording's log (`/foxglove/log`) for what no message shows (a
+        live-view call and its origin)."""
+        self._log(log_time_ns, LOG_WARNING if warning else LOG_INFO, text, name)
+
     def record_liveliness(self, key: str, kind: Literal["put", "delete"], log_time_ns: int) -> None:
         """A liveliness token appearing (`put`) or going (`delete`)."""
         if kind not in ("put", "delete"):

@@ -9,7 +9,7 @@ HELP = "run the mainframe: hand out tasks by auction, keep the ledger, record th
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from qubot_fleet.cli.flags import address, duration, size
+    from qubot_fleet.cli.flags import add_live_arguments, address, duration, size
     from qubot_fleet.mesh.session import add_mesh_arguments
     from qubot_fleet.nodes.mainframe.books import AUCTIONS
 
@@ -36,6 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--progress-deadline", type=float, default=15.0, metavar="S", help=silent)
     ack = "wait for each Ack this long before retrying (default: 1)"
     add("--assign-timeout", type=float, default=1.0, metavar="S", help=ack)
+    add_live_arguments(parser, calls=True)
     add_mesh_arguments(parser)
 
 
@@ -43,7 +44,7 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
     """Check the flags and turn them into MainframeOptions; CliError names what was wrong."""
     from pathlib import Path
 
-    from qubot_fleet.cli.flags import checked_id, output_folders, require, world
+    from qubot_fleet.cli.flags import checked_id, live_access, output_folders, require, world
     from qubot_fleet.nodes.mainframe.books import AUCTIONS
     from qubot_fleet.nodes.mainframe.dispatcher import DispatcherConfig
     from qubot_fleet.nodes.mainframe.node import MainframeOptions
@@ -67,6 +68,7 @@ def build_options(args: argparse.Namespace):  # -> MainframeOptions
         split_duration=args.split_duration,
         overwrite=args.overwrite,
         foxglove=args.foxglove,
+        live=live_access(args),
         dispatch=DispatcherConfig(
             max_attempts=args.max_attempts,
             bid_window_s=args.bid_window,
@@ -81,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError
     from qubot_fleet.mesh.session import options_from_args
     from qubot_fleet.nodes.lifecycle import StopFlag
+    from qubot_fleet.nodes.live_access import LiveAccessError
     from qubot_fleet.nodes.mainframe.ledger import LedgerError
     from qubot_fleet.nodes.mainframe.process import run_mainframe
     from qubot_fleet.recording.sdkfile import RecordingError
@@ -89,5 +92,5 @@ def run(args: argparse.Namespace) -> int:
     stop = StopFlag()
     try:
         return run_mainframe(opts, options_from_args(args), stop)
-    except (LedgerError, RecordingError) as exc:
+    except (LedgerError, RecordingError, LiveAccessError) as exc:
         raise CliError(str(exc)) from None

@@ -10,7 +10,7 @@ HELP = "record everything on a fleet's mesh to an MCAP file (Ctrl-C finishes the
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from qubot_fleet.cli.flags import address, duration, size
+    from qubot_fleet.cli.flags import add_live_arguments, address, duration, size
     from qubot_fleet.mesh.session import add_mesh_arguments
 
     parser.add_argument("--fleet", default="default", help="fleet to record (default: default)")
@@ -45,14 +45,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--exclude", nargs="+", default=None, metavar="REGEX", help="never record keys matching these")
     parser.add_argument("--overwrite", action="store_true", help="replace FILE if it exists (default: FILE.1.mcap)")
     parser.add_argument("--foxglove", type=address, default=None, metavar="[HOST:]PORT", help="also serve it live")
+    add_live_arguments(parser, calls=False)
     add_mesh_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError, ui
-    from qubot_fleet.cli.flags import checked_id, world
+    from qubot_fleet.cli.flags import checked_id, live_access, world
     from qubot_fleet.mesh.session import options_from_args
     from qubot_fleet.nodes.lifecycle import StopFlag
+    from qubot_fleet.nodes.live_access import LiveAccessError
     from qubot_fleet.nodes.recorder.node import RecordOptions, run_recorder, stats_line
     from qubot_fleet.recording.sdkfile import RecordingError
 
@@ -68,12 +70,13 @@ def run(args: argparse.Namespace) -> int:
         exclude=args.exclude,
         overwrite=args.overwrite,
         foxglove=args.foxglove,
+        live=live_access(args),
     )
     stop = StopFlag()
     try:
         with ui.progress(None, "recording", every=opts.status_every) as bar:
             return run_recorder(options_from_args(args), opts, stop, on_stats=lambda s: bar.show(stats_line(s)))
-    except RecordingError as exc:
+    except (RecordingError, LiveAccessError) as exc:
         raise CliError(str(exc)) from None
     except (OSError, ValueError) as exc:
         raise CliError(f"cannot record to {out}: {exc}") from None

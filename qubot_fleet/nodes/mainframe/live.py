@@ -6,7 +6,9 @@ MCAP file is written from, so Foxglove shows live exactly what the file will hol
 and retry tasks through the mainframe's own query handlers (`Mainframe._on_submit`,
 `_on_get`, `_on_cancel`, the functions the zenoh queryables call), so a task from
 Foxglove takes the dispatcher path a task from the CLI takes, and is recorded as an
-exchange the same way.
+exchange the same way. The services exist only when the operator enabled calls with a
+token, and every call passes `live_access.guard` first (nodes/live_access.py says what
+the view exposes and why).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import DecodeError, decode, encode
 from qubot_fleet.contract.schemas import schema_text
 from qubot_fleet.mesh import rpc
+from qubot_fleet.nodes.live_access import LiveAccess, guard
 from qubot_fleet.recording.live import start_live_server
 
 log = logging.getLogger("qubot_fleet.mainframe")
@@ -49,7 +52,8 @@ def _model_schema(model: type[BaseModel]) -> MessageSchema:
 class LiveView:
     """The SDK's WebSocket server on `recorder.context`, with task services on `node`."""
 
-    def __init__(self, recorder: Any, node: Any, host: str, port: int) -> None:
+    def __init__(self, recorder: Any, node: Any, host: str, port: int, access: LiveAccess | None = None) -> None:
+        access = access or LiveAccess()
         self._node = node
         self._keys = node.keys
         record = _model_schema(m.TaskRecord)
@@ -58,26 +62,35 @@ class LiveView:
             Service(
                 "submit",
                 schema=ServiceSchema("qubot_fleet.Submit", request=_model_schema(m.TaskRequest), response=record),
-                handler=self._submit,
+                handler=guard(access, "submit", self._submit, self._note),
             ),
             Service(
                 "cancel",
                 schema=ServiceSchema("qubot_fleet.Cancel", request=task_id, response=record),
-                handler=self._cancel,
+                handler=guard(access, "cancel", self._cancel, self._note),
             ),
             Service(
                 "retry",
                 schema=ServiceSchema("qubot_fleet.Retry", request=task_id, response=record),
-                handler=self._retry,
+                handler=guard(access, "retry", self._retry, self._note),
             ),
         ]
-        self.server = start_live_server(recorder.context, f"qubot-fleet {recorder.fleet}", host, port, services)
+        self._recorder = recorder
+        calls = services if access.calls else None  # read-only unless the operator gave a token
+        self.server = start_live_server(
+            recorder.context, f"qubot-fleet {recorder.fleet}", host, port, calls, access.server_options()
+        )
         self.host = host
         self.port = self.server.port
+        self._scheme = access.scheme
+        self.calls = access.calls
 
     @property
     def url(self) -> str:
-        return f"ws://{self.host}:{self.port}"
+        return f"{self._scheme}://{self.host}:{self.port}"
+
+    def _note(self, line: str, allowed: bool) -> None:
+        self._recorder.note(line, m.now_ns(), warning=not allowed)
 
     def _call(self, key: str, raw: bytes, handler: Any, body: Any) -> bytes:
         """One service call through a mainframe handler, recorded like the query it stands for."""

@@ -24,6 +24,7 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import MAX_PAYLOAD, DecodeError, decode, encode, to_bytes
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
 from qubot_fleet.mesh import rpc
+from qubot_fleet.nodes.live_access import LiveAccess
 from qubot_fleet.nodes.mainframe import task_ids
 from qubot_fleet.nodes.mainframe.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
 from qubot_fleet.nodes.mainframe.admission import Refusal, refusal
@@ -65,6 +66,7 @@ class MainframeOptions:
     split_duration: float | None = None
     overwrite: bool = False  # replace an existing --record file (else the next free FILE.N.mcap)
     foxglove: tuple[str, int] | None = None  # serve the live view here (host, port)
+    live: LiveAccess = field(default_factory=LiveAccess)  # what the live view exposes (nodes/live_access.py)
     dispatch: DispatcherConfig = field(default_factory=DispatcherConfig)
     assign_timeout_s: float = 1.0
     state_period_s: float = 1.0

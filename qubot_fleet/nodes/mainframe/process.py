@@ -35,11 +35,15 @@ def run_mainframe(opts: MainframeOptions, mesh: Any, stop: Any, ready: Callable[
     the recording and the ledger. `mesh` is a MeshOptions (or argparse Namespace)."""
     from qubot_fleet.mesh.session import MeshOptions, build_config, open_when_reachable, options_from_args
     from qubot_fleet.nodes.lifecycle import init_zenoh_logging
+    from qubot_fleet.nodes.live_access import secure_mesh
 
     init_zenoh_logging()
     # A bad mesh configuration is refused before any file is made; then the recorder, before
     # the session: an unwritable path is one line (RecordingError), no mesh needed.
-    build_config(mesh if isinstance(mesh, MeshOptions) else options_from_args(mesh))
+    mesh_opts = mesh if isinstance(mesh, MeshOptions) else options_from_args(mesh)
+    build_config(mesh_opts)
+    if opts.foxglove is not None:  # refused before anything starts: LiveAccessError, one line
+        opts.live.check(opts.foxglove[0], secure_mesh(mesh_opts.config_file))
     recorder = None
     if opts.record or opts.foxglove:  # the live view serves the recorder's channels
         from qubot_fleet.nodes.recorder import Recorder
@@ -87,11 +91,12 @@ def _serve(session: Any, opts: MainframeOptions, recorder: Any, stop: Any, ready
             from qubot_fleet.nodes.mainframe.live import LiveView
 
             try:
-                live = LiveView(recorder, node, *opts.foxglove)
+                live = LiveView(recorder, node, *opts.foxglove, access=opts.live)
             except Exception as exc:  # a taken port costs the live view, never the fleet
                 log.error("foxglove live view not started on %s:%d: %s", *opts.foxglove, exc)
             else:
-                print(f"foxglove live view at {live.url} (Foxglove: Open connection, Foxglove WebSocket)", flush=True)
+                calls = "calls with a token" if live.calls else "read-only"
+                print(f"foxglove live view at {live.url}, {calls} (Foxglove: Open connection)", flush=True)
 
         def announce() -> None:
             current = f", recording {recorder.paths[-1]}" if recorder is not None and recorder.paths else ""

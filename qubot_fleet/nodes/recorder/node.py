@@ -13,6 +13,7 @@ from typing import Any
 
 from qubot_fleet.mesh.session import MeshOptions, build_config, describe, open_when_reachable
 from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
+from qubot_fleet.nodes.live_access import LiveAccess, secure_mesh
 from qubot_fleet.nodes.recorder.subscriber import RecordingSubscriber
 from qubot_fleet.recording.recorder import Recorder
 
@@ -32,6 +33,7 @@ class RecordOptions:
     exclude: list[str] | None = None
     overwrite: bool = False
     foxglove: tuple[str, int] | None = None  # serve the live view here (no services: no mainframe)
+    live: LiveAccess = field(default_factory=LiveAccess)  # its exposure (nodes/live_access.py)
 
 
 def run_recorder(
@@ -52,6 +54,8 @@ def run_recorder(
         **opts.extra,
     }
     build_config(mesh)  # a bad mesh configuration is refused before any file is made
+    if opts.foxglove is not None:
+        opts.live.check(opts.foxglove[0], secure_mesh(mesh.config_file))
     recorder = Recorder(
         opts.out,
         opts.fleet,
@@ -73,8 +77,9 @@ def run_recorder(
             if opts.foxglove is not None:
                 from qubot_fleet.recording.live import start_live_server
 
-                live = start_live_server(recorder.context, f"qubot-fleet record {opts.fleet}", *opts.foxglove)
-                print(f"foxglove live view at ws://{opts.foxglove[0]}:{live.port}", flush=True)
+                name = f"qubot-fleet record {opts.fleet}"
+                live = start_live_server(recorder.context, name, *opts.foxglove, tls=opts.live.server_options())
+                print(f"foxglove live view at {opts.live.scheme}://{opts.foxglove[0]}:{live.port}", flush=True)
             print(f"recorder ready {recorder.stats()['path']}", flush=True)
             try:
                 while not stop.wait(0.5):
