@@ -28,6 +28,7 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.keys import Keys
 from qubot_fleet.mesh import rpc
 from qubot_fleet.mesh.matching import wait_matching
+from qubot_fleet.nodes.mainframe.task_ids import number
 
 pytestmark = pytest.mark.slow
 
@@ -335,7 +336,8 @@ def test_restart_resumes_queued_and_catches_up_with_finished_work(fleet: Fleet) 
     assert fleet.get(waiting.task_id).state == "queued"
     fresh = fleet.submit((0, 1), qubot="q99")
     assert fresh.task_id not in {waiting.task_id, held.task_id}
-    assert int(fresh.task_id[1:]) > int(held.task_id[1:])
+    assert number(fresh.task_id) > number(held.task_id)  # type: ignore[operator]
+    assert fresh.task_id.split("-")[1] == held.task_id.split("-")[1]  # the same ledger, the same epoch
 
 
 def test_a_stopped_mainframe_s_recording_is_finished_and_complete(fleet: Fleet) -> None:
