@@ -13,12 +13,13 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import jsonschema
 import pytest
 from conftest import ROOT, Processes, Router, wait_until
-from faults_harness import KEYS, start_mainframe
+from faults_harness import KEYS, observe, start_mainframe
 from hostile_mcap import write_bomb
 from mcap.reader import make_reader
 
@@ -47,6 +48,23 @@ def test_hostile_requests_and_samples_leave_the_recording_readable(
     rec_path = tmp_path / "run.mcap"
     mf = start_mainframe(procs, tmp_path / "f.db", router.mesh_args, record=rec_path)
     mf.wait_for("mainframe ready", timeout=60)
+    # A raw "qubot" whose bids reply nests as deep: its token, and a thread answering (never in a callback).
+    token = session.liveliness().declare_token(KEYS.qubot_token("q66"))  # type: ignore[attr-defined]
+    bids = session.declare_queryable(KEYS.qubot_bids("q66"))  # type: ignore[attr-defined]
+    answered = threading.Event()
+
+    def answer() -> None:
+        for query in bids.handler:
+            query.reply(query.key_expr, b'{"auction":1,"qubot":"q66","bids":' + deep(DEEP) + b"}")
+            query.drop()
+            answered.set()
+
+    threading.Thread(target=answer, daemon=True).start()
+    heard, watch = observe(session)
+    wait_until(lambda: any("q66" in s.qubots for s in heard.mainframe_states()), 20, "the mainframe seeing q66")
+    nav = m.TaskRequest(request_id="nav", kind="navigate", params={"goal": [1, 1]})
+    rpc.call(session, KEYS.mainframe_submit, m.TaskRecord, nav)
+    assert answered.wait(20), "the mainframe never asked q66 for bids"
     bomb = b'{"request_id":"deep","kind":"navigate","params":' + deep(DEEP) + b"}"
     for key, body in ((KEYS.mainframe_submit, bomb), (KEYS.mainframe_tasks, b'{"x":' + deep(DEEP) + b"}")):
         replies = list(session.get(key, payload=body, timeout=5))  # type: ignore[attr-defined]
@@ -55,23 +73,29 @@ def test_hostile_requests_and_samples_leave_the_recording_readable(
     wait_until(lambda: rpc.call(session, KEYS.mainframe_tasks, m.TaskList, timeout=5) is not None, 10, "the mainframe")
     mf.signal(signal.SIGTERM)
     mf.wait_exit(30)
+    for sub in watch:
+        sub.undeclare()
+    bids.undeclare()
+    token.undeclare()
 
     # What the mainframe recorded of the exchanges is bounded and valid against its channel's schema.
-    digests = 0
+    digests: dict[str, int] = {}
+    topics = ["qf/default/exchange/query", "qf/default/exchange/reply"]
     with open(rec_path, "rb") as f:
-        for schema, _channel, message in make_reader(f).iter_messages(topics=["qf/default/exchange/query"]):
+        for schema, channel, message in make_reader(f).iter_messages(topics=topics):
             value = json.loads(message.data)
             jsonschema.validate(value, json.loads(schema.data))
             if isinstance(value["message"], dict) and "sha256" in value["message"]:
-                digests += 1
+                digests[channel.topic] = digests.get(channel.topic, 0) + 1
                 assert len(message.data) < 4096, len(message.data)
-    assert digests == 2, "both hostile requests are recorded as digests"
+    assert digests.get(topics[0]) == 2, f"both hostile requests are recorded as digests: {digests}"
+    assert digests.get(topics[1], 0) >= 1, f"the hostile bids reply is recorded as a digest: {digests}"
 
     for cmd in (["info"], ["tasks"], ["cat"], ["export", "--out", str(tmp_path / "csv")]):
         res = replay(*cmd, str(rec_path))
         assert res.returncode == 0, (cmd, res.stderr)
     res = replay("cat", str(rec_path))
-    assert "RequestDigest" in res.stdout and "qf/default/mainframe/submit/reply_err" in res.stdout
+    assert "PayloadDigest" in res.stdout and "qf/default/mainframe/submit/reply_err" in res.stdout
     assert "skipped: 1 message too-deep" in res.stderr, res.stderr  # the qcomm sample, counted
 
     out = tmp_path / "recovered.mcap"

@@ -14,8 +14,9 @@ recording of a day has as many channels as one of a minute (docs/replay.md):
   selector, task id and qubot id are in `key`). A query's message is kept whole only when
   it is what the channel's schema says (a request its key's model accepted, or one the
   mainframe sent); anything else a peer sent (a refused request, a body on a key that
-  takes none) is kept as a `RequestDigest` (size, SHA-256, the first characters as
-  text), so no one can make a recording unreadable by what they submit;
+  takes none) is kept as a `PayloadDigest` (size, SHA-256, the first characters as
+  text), and so is a reply from a qubot that its key's model (or ErrorReply) does not
+  accept, so no one can make a recording unreadable by what they send;
 * whatever does not decode on `qf/<fleet>/undecodable`, raw: `role NUL key NUL bytes`;
 * liveliness changes on `qf/<fleet>/liveliness` (`LivelinessChange`);
 * drawn by Foxglove: `/foxglove/scene` (`foxglove.SceneUpdate`), `/foxglove/log`
@@ -75,8 +76,8 @@ SENT_BY_MAINFRAME = frozenset({"qubot_bid", "qubot_bids", "qubot_assign"})  # qu
 DIGEST_HEAD = 512  # characters of a digested request kept as text
 
 
-class RequestDigest(BaseModel):
-    """A request recorded by its digest: what a peer sent that the schema cannot describe."""
+class PayloadDigest(BaseModel):
+    """A payload recorded by its digest: what a peer sent that the schema cannot describe."""
 
     reason: str
     bytes: int
@@ -85,18 +86,30 @@ class RequestDigest(BaseModel):
 
 
 def keeps_request(kind: str, ok: bool, data: bytes) -> bool:
-    """Whether a query's payload is recorded as it came (else as a RequestDigest)."""
+    """Whether a query's payload is recorded as it came (else as a PayloadDigest)."""
     if not data:
         return True
     return kind in REQUEST_MODELS and (ok or kind in SENT_BY_MAINFRAME)
 
 
-def digest_request(data: bytes, ok: bool) -> bytes:
+def keeps_reply(kind: str, ok: bool, data: bytes) -> bool:
+    """Whether a reply is recorded as it came: ours always; a qubot's when it is valid."""
+    if kind not in SENT_BY_MAINFRAME or not data:
+        return True
+    model = REPLY_MODELS[kind] if ok else m.ErrorReply
+    try:
+        model.model_validate_json(data)
+    except ValueError:
+        return False
+    return True
+
+
+def digest_payload(data: bytes, ok: bool, reason: str | None = None) -> bytes:
     import hashlib
 
-    reason = "refused" if not ok else "a body this key does not take"
+    reason = reason or ("refused" if not ok else "a body this key does not take")
     head = data[: DIGEST_HEAD * 4].decode("utf-8", "replace")[:DIGEST_HEAD]
-    digest = RequestDigest(reason=reason, bytes=len(data), sha256=hashlib.sha256(data).hexdigest(), head=head)
+    digest = PayloadDigest(reason=reason, bytes=len(data), sha256=hashlib.sha256(data).hexdigest(), head=head)
     return digest.model_dump_json().encode()
 
 
@@ -249,9 +262,9 @@ def route(fleet: str, key: str) -> ChannelSpec:
 def exchange_family(fleet: str, part: str) -> ChannelSpec:
     """`part` is query or reply (an error reply is a reply with ok false)."""
     if part == "query":
-        models: tuple[type[BaseModel], ...] = tuple(dict.fromkeys([*REQUEST_MODELS.values(), RequestDigest]))
+        models: tuple[type[BaseModel], ...] = tuple(dict.fromkeys([*REQUEST_MODELS.values(), PayloadDigest]))
     else:
-        models = tuple(dict.fromkeys([*REPLY_MODELS.values(), m.ErrorReply]))
+        models = tuple(dict.fromkeys([*REPLY_MODELS.values(), m.ErrorReply, PayloadDigest]))
     schema = envelope_schema(f"{SCHEMA_PREFIX}Exchange.{part}", models, True)
     meta = {"role": part, "layout": ENVELOPE}
     return ChannelSpec(f"qf/{fleet}/exchange/{part}", JSON, schema, meta)

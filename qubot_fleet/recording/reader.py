@@ -40,7 +40,7 @@ from qubot_fleet.recording.channels import (
     REQUEST_MODELS,
     SCHEMA_PREFIX,
     TASK_FAMILY,
-    RequestDigest,
+    PayloadDigest,
     key_kind,
     unframe,
 )
@@ -424,7 +424,7 @@ class Recording:
         return None
 
 
-DIGEST_FIELDS = set(RequestDigest.model_fields)
+DIGEST_FIELDS = set(PayloadDigest.model_fields)
 
 
 class Expander:
@@ -468,10 +468,10 @@ class Expander:
         data = b"" if message is None else json.dumps(message, separators=(",", ":")).encode()
         role = ch.role
         if role in ("query", "reply"):
-            if role == "reply" and value.get("ok") is False:
+            if isinstance(message, dict) and set(message) == DIGEST_FIELDS:
+                model = "PayloadDigest"
+            elif role == "reply" and value.get("ok") is False:
                 role, model = "reply_err", "ErrorReply"
-            elif role == "query" and isinstance(message, dict) and set(message) == DIGEST_FIELDS:
-                model = "RequestDigest"
             else:
                 found = (REQUEST_MODELS if role == "query" else REPLY_MODELS).get(kind)
                 model = found.__name__ if found else ""

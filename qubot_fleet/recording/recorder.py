@@ -347,7 +347,10 @@ class Recorder:
                 self._undecodable(part, key, b"", log_time_ns, str(exc))
                 continue
             if part == "query" and not ch.keeps_request(kind, ok, data):
-                data = ch.digest_request(data, ok)
+                data = ch.digest_payload(data, ok)
+                self._counts["digested"] += 1
+            elif part == "reply" and ch.looks_like_object(data) and not ch.keeps_reply(kind, ok, data):
+                data = ch.digest_payload(data, ok, "a reply its model does not accept")
                 self._counts["digested"] += 1
             if data and not ch.looks_like_object(data):
                 self._undecodable(part, key, data, log_time_ns, "not a JSON object")
