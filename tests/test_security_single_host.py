@@ -74,7 +74,8 @@ def test_a_secure_single_host_fleet_shows_its_robots(procs: Processes, tmp_path:
     mf_rec, rec_out = tmp_path / "mainframe.mcap", tmp_path / "recorder.mcap"
     mf = procs.start(
         "mainframe", "--db", str(tmp_path / "fleet.db"), "--record", str(mf_rec), "--map", "rooms_with_corridor",
-        "--foxglove", f"127.0.0.1:{live_port}", "-c", str(cfg / "mainframe.json5"), name="mainframe",
+        "--foxglove", f"127.0.0.1:{live_port}", "--foxglove-open-view", "-c", str(cfg / "mainframe.json5"),
+        name="mainframe",
     )  # fmt: skip
     recorder = procs.start("record", "--out", str(rec_out), "-c", str(cfg / "recorder.json5"), name="recorder")
     mf.wait_for("mainframe ready", timeout=60)
@@ -106,8 +107,8 @@ def test_a_secure_single_host_fleet_shows_its_robots(procs: Processes, tmp_path:
         }
         assert set(rows) == set(QUBOTS) and all(r[1] == "idle" for r in rows.values()), status.stdout
 
-        # The live view draws both qubots.
-        async def scene() -> set[str]:
+        # The live view draws both qubots and carries their states, events and readings.
+        async def scene() -> tuple[set[str], set[str]]:
             async with websockets.connect(f"ws://127.0.0.1:{live_port}", subprotocols=[SUBPROTOCOL]) as ws:
                 c = FoxgloveClient(ws)
                 await c.pump(lambda: "/foxglove/scene" in c.channels, 15)
@@ -121,9 +122,12 @@ def test_a_secure_single_host_fleet_shows_its_robots(procs: Processes, tmp_path:
                     return {f"qubot/{q}" for q in QUBOTS} <= seen
 
                 await c.pump(both, 20)
-                return seen
+                return seen, set(c.channels)
 
-        assert {f"qubot/{q}" for q in QUBOTS} <= asyncio.run(scene())
+        drawn, channels = asyncio.run(scene())
+        assert {f"qubot/{q}" for q in QUBOTS} <= drawn
+        missing = [f"{F}/qubot/{q}/{k}" for q in QUBOTS for k in KINDS if f"{F}/qubot/{q}/{k}" not in channels]
+        assert not missing, f"not in the live view: {missing}"
 
         # What the ACL forbids stays forbidden, while the fleet runs.
         with _open(cfg, "qubot-q01") as q01, _open(cfg, "cli") as cli_s:
