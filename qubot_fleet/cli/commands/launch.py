@@ -57,7 +57,9 @@ def run(args: argparse.Namespace) -> int:
         for note in plan.notes:
             ui.line(f"  note:      {note}")
         if plan.foxglove:
-            ui.line(f"  foxglove:  ws://{plan.foxglove}, read-only (Open connection, Foxglove WebSocket; deploy/foxglove/)")
+            ui.line(
+                f"  foxglove:  ws://{plan.foxglove}, read-only (Open connection, Foxglove WebSocket; deploy/foxglove/)"
+            )
         ui.line(f"  ledger:    {plan.db}")
         ui.line(f"  try:       qubot-fleet status -e {plan.endpoint}")
         ui.line("Ctrl-C stops the fleet.")
