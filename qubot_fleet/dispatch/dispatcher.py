@@ -123,7 +123,7 @@ class Dispatcher:
     def __init__(self, config: DispatcherConfig | None = None) -> None:
         self.config = config or DispatcherConfig()
         self.stats: Counter[str] = Counter()
-        self.book = TaskBook(self.config.keep_final)
+        self.book = TaskBook(self.config.keep_final, self.config.epoch)
         self.mail = Mailbox(self.config)
         self.watch = Watch(self.config, self.stats)
         self.rounds = Rounds()

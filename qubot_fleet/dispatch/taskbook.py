@@ -8,15 +8,14 @@ memory for the `archive` (the ledger), which answers for them from then on.
 
 from __future__ import annotations
 
-import re
 from collections import Counter, OrderedDict
 from typing import Protocol
 
 from qubot_fleet.contract.messages import FINAL_STATES, TaskRecord, TaskTransition
+from qubot_fleet.dispatch import task_ids
 from qubot_fleet.dispatch.actions import PublishRecord
 from qubot_fleet.dispatch.config import UnknownTask
 
-_TASK_ID_RE = re.compile(r"^t(\d+)$")
 HELD = ("assigned", "underway")  # the states in which a qubot holds the task
 
 
@@ -37,8 +36,9 @@ def holder(rec: TaskRecord) -> tuple[str | None, int]:
 
 
 class TaskBook:
-    def __init__(self, keep_final: int) -> None:
+    def __init__(self, keep_final: int, epoch: str = "") -> None:
         self.keep_final = keep_final
+        self.epoch = epoch
         self.tasks: dict[str, TaskRecord] = {}
         self.archive: Archive | None = None
         self._by_request: dict[str, str] = {}
@@ -53,15 +53,15 @@ class TaskBook:
         if rec.state not in FINAL_STATES:
             self._active.add(rec.task_id)
         self._by_request[rec.request_id] = rec.task_id
-        m = _TASK_ID_RE.match(rec.task_id)
-        number = int(m.group(1)) if m else self._next
+        parsed = task_ids.number(rec.task_id)
+        number = parsed if parsed is not None else self._next
         self._order[rec.task_id] = number
         self._next = max(self._next, number + 1)
         if rec.state in FINAL_STATES:
             self._retire(rec.task_id)
 
     def next_id(self) -> str:
-        return f"t{self._next:04d}"
+        return task_ids.mint(self._next, self.epoch)
 
     def order(self, task_id: str) -> int:
         return self._order[task_id]

@@ -14,9 +14,17 @@ from foxglove.websocket import Capability
 
 
 def start_live_server(
-    context: Any, name: str, host: str, port: int, services: list[Any] | None = None, listener: Any = None
+    context: Any,
+    name: str,
+    host: str,
+    port: int,
+    services: list[Any] | None = None,
+    tls: dict[str, Any] | None = None,
+    listener: Any = None,
 ) -> Any:
-    """The server, started; `.port` is the port it listens on (0 asks for a free one)."""
+    """The server, started; `.port` is the port it listens on (0 asks for a free one).
+    `tls` holds `tls_cert` and `tls_key` (PEM) for wss (nodes/live_access.py); a
+    `listener` takes what clients publish (clicks), advertised only when there is one."""
     capabilities = [Capability.Services] if services else []
     if listener is not None:
         capabilities.append(Capability.ClientPublish)
@@ -29,4 +37,5 @@ def start_live_server(
         capabilities=capabilities,
         server_listener=listener,
         supported_encodings=["json"],
+        **(tls or {}),
     )

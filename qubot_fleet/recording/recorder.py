@@ -132,6 +132,7 @@ class Recorder:
             "invalid": 0,
             "unknown": 0,
             "filtered": 0,
+            "digested": 0,
             "derived": 0,
             "errors": 0,
         }
@@ -313,9 +314,9 @@ class Recorder:
     def _log(self, log_ns: int, level: int, text: str, name: str) -> None:
         self._derived(ch.log_channel(), log_record(log_ns, level, text, name), log_ns)
 
-    def note(self, log_time_ns: int, text: str, name: str, warning: bool = False) -> None:
-        """A line for the Foxglove log (and the file's log channel) from a node: e.g. a
-        clicked goal the mainframe refused, which has no reply to carry its reason."""
+    def note(self, text: str, log_time_ns: int, warning: bool = False, name: str = "mainframe") -> None:
+        """A line in the recording's log (`/foxglove/log`) for what no message shows (a
+        live-view call and its origin)."""
         self._log(log_time_ns, LOG_WARNING if warning else LOG_INFO, text, name)
 
     def record_liveliness(self, key: str, kind: Literal["put", "delete"], log_time_ns: int) -> None:
@@ -345,6 +346,12 @@ class Recorder:
             except DecodeError as exc:
                 self._undecodable(part, key, b"", log_time_ns, str(exc))
                 continue
+            if part == "query" and not ch.keeps_request(kind, ok, data):
+                data = ch.digest_payload(data, ok)
+                self._counts["digested"] += 1
+            elif part == "reply" and ch.looks_like_object(data) and not ch.keeps_reply(kind, ok, data):
+                data = ch.digest_payload(data, ok, "a reply its model does not accept")
+                self._counts["digested"] += 1
             if data and not ch.looks_like_object(data):
                 self._undecodable(part, key, data, log_time_ns, "not a JSON object")
                 continue

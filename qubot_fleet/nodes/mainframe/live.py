@@ -6,14 +6,16 @@ MCAP file is written from, so Foxglove shows live exactly what the file will hol
 and retry tasks through the mainframe's own query handlers (`Mainframe._on_submit`,
 `_on_get`, `_on_cancel`, the functions the zenoh queryables call), so a task from
 Foxglove takes the dispatcher path a task from the CLI takes, is refused for the same
-reasons, and is recorded as an exchange the same way.
+reasons, and is recorded as an exchange the same way. The services exist only when the
+operator enabled calls with a token, and every call passes `live_access.guard` first
+(nodes/live_access.py says what the view exposes and why).
 
 A submit without a `request_id` gets a fresh one here, so a Service Call panel that
-sends the same payload on every click makes a new task each time. A point clicked in the
-3-D panel (published on `recording.layout.CLICK_TOPIC`) becomes a navigate task to that
-cell, submitted the same way; a refusal goes to the Foxglove log, as a click has no reply.
-A refused call reaches Foxglove as one sentence: the SDK shows `<exception class>: <text>`,
-so the class is named as the sentence's start (`Refused`).
+sends the same payload on every click makes a new task each time. With calls enabled, a
+point clicked in the 3-D panel (published on `recording.layout.CLICK_TOPIC`) becomes a
+navigate task to that cell, submitted the same way; a refusal goes to the Foxglove log,
+as a click has no reply. A refused call reaches Foxglove as one sentence: the SDK shows
+`<exception class>: <text>`, so the class is named as the sentence's start (`Refused`).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import DecodeError, decode, encode
 from qubot_fleet.contract.schemas import schema_text
 from qubot_fleet.mesh import rpc
+from qubot_fleet.nodes.live_access import LiveAccess, guard
 from qubot_fleet.recording.layout import CLICK_TOPIC
 from qubot_fleet.recording.live import start_live_server
 
@@ -105,7 +108,8 @@ def clicked_cell(payload: bytes) -> list[int] | None:
 class LiveView:
     """The SDK's WebSocket server on `recorder.context`, with task services on `node`."""
 
-    def __init__(self, recorder: Any, node: Any, host: str, port: int) -> None:
+    def __init__(self, recorder: Any, node: Any, host: str, port: int, access: LiveAccess | None = None) -> None:
+        access = access or LiveAccess()
         self._node = node
         self._recorder = recorder
         self._keys = node.keys
@@ -116,28 +120,41 @@ class LiveView:
             Service(
                 "submit",
                 schema=ServiceSchema("qubot_fleet.Submit", request=_submit_schema(), response=record),
-                handler=self._submit,
+                handler=guard(access, "submit", self._submit, self._note),
             ),
             Service(
                 "cancel",
                 schema=ServiceSchema("qubot_fleet.Cancel", request=task_id, response=record),
-                handler=self._cancel,
+                handler=guard(access, "cancel", self._cancel, self._note),
             ),
             Service(
                 "retry",
                 schema=ServiceSchema("qubot_fleet.Retry", request=task_id, response=record),
-                handler=self._retry,
+                handler=guard(access, "retry", self._retry, self._note),
             ),
         ]
+        self._recorder = recorder
+        calls = services if access.calls else None  # read-only unless the operator gave a token
         self.server = start_live_server(
-            recorder.context, f"qubot-fleet {recorder.fleet}", host, port, services, listener=self
+            recorder.context,
+            f"qubot-fleet {recorder.fleet}",
+            host,
+            port,
+            calls,
+            access.server_options(),
+            listener=self if access.calls else None,  # clicks are calls too
         )
         self.host = host
         self.port = self.server.port
+        self._scheme = access.scheme
+        self.calls = access.calls
 
     @property
     def url(self) -> str:
-        return f"ws://{self.host}:{self.port}"
+        return f"{self._scheme}://{self.host}:{self.port}"
+
+    def _note(self, line: str, allowed: bool) -> None:
+        self._recorder.note(line, m.now_ns(), warning=not allowed)
 
     def _call(self, key: str, raw: bytes, handler: Any, body: Any) -> bytes:
         """One service call through a mainframe handler, recorded like the query it stands for."""
@@ -197,7 +214,7 @@ class LiveView:
             return
         cell = clicked_cell(bytes(payload))
         if cell is None:
-            self._recorder.note(m.now_ns(), "a click that is not a point was ignored.", "foxglove", warning=True)
+            self._recorder.note("a click that is not a point was ignored.", m.now_ns(), warning=True, name="foxglove")
             return
         request = m.TaskRequest(request_id=fresh_request_id("click"), kind="navigate", params={"goal": cell})
         try:
@@ -205,13 +222,13 @@ class LiveView:
                 self._call(self._keys.mainframe_submit, encode(request), self._node._on_submit, request), m.TaskRecord
             )
         except Refused as exc:
-            self._recorder.note(m.now_ns(), f"navigate to {cell} refused: {exc}", "foxglove", warning=True)
+            self._recorder.note(f"navigate to {cell} refused: {exc}", m.now_ns(), warning=True, name="foxglove")
             return
         except Exception as exc:  # a click must never take the live view down
             log.exception("clicked goal %s not submitted", cell)
-            self._recorder.note(m.now_ns(), f"navigate to {cell} not submitted: {exc}.", "foxglove", warning=True)
+            self._recorder.note(f"navigate to {cell} not submitted: {exc}.", m.now_ns(), warning=True, name="foxglove")
             return
-        self._recorder.note(m.now_ns(), f"navigate to {cell} submitted as task {record.task_id}.", "foxglove")
+        self._recorder.note(f"navigate to {cell} submitted as task {record.task_id}.", m.now_ns(), name="foxglove")
 
     def close(self) -> None:
         try:

@@ -17,17 +17,19 @@ import logging
 import queue
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import MAX_PAYLOAD, DecodeError, decode, encode, to_bytes
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
 from qubot_fleet.contract.traffic import TrafficRequest
+from qubot_fleet.dispatch import task_ids
 from qubot_fleet.dispatch.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
 from qubot_fleet.dispatch.admission import Refusal, refusal
 from qubot_fleet.dispatch.dispatcher import Dispatcher, DispatcherConfig, RequestConflict, UnknownTask
 from qubot_fleet.mesh import rpc
+from qubot_fleet.nodes.live_access import LiveAccess
 from qubot_fleet.nodes.mainframe.commits import Commits
 from qubot_fleet.nodes.mainframe.events import (
     AnyQuery,
@@ -66,6 +68,7 @@ class MainframeOptions:
     split_duration: float | None = None
     overwrite: bool = False  # replace an existing --record file (else the next free FILE.N.mcap)
     foxglove: tuple[str, int] | None = None  # serve the live view here (host, port)
+    live: LiveAccess = field(default_factory=LiveAccess)  # what the live view exposes (nodes/live_access.py)
     dispatch: DispatcherConfig = field(default_factory=DispatcherConfig)
     assign_timeout_s: float = 1.0
     state_period_s: float = 1.0
@@ -96,8 +99,8 @@ class Mainframe:
         self.keys = Keys(opts.fleet)
         self.recorder = recorder
         self.rejections = rpc.Rejections(log)
-        self.dispatcher = Dispatcher(opts.dispatch)
         self.ledger = Ledger(opts.db)
+        self.dispatcher = Dispatcher(replace(opts.dispatch, epoch=self.ledger.epoch))
         if self.ledger.migrated_from is not None:
             log.info(
                 "ledger %s: migrated from schema %d to %d (the old file is kept as %s)",
@@ -106,6 +109,9 @@ class Mainframe:
                 SCHEMA_VERSION,
                 self.ledger.backup,
             )
+        log.info(
+            "ledger %s: epoch %s (task ids %s, ...)", opts.db, self.ledger.epoch, task_ids.mint(1, self.ledger.epoch)
+        )
         self.commits = Commits(self.ledger)
         self.dispatcher.archive = self.commits  # final records leave memory; the ledger has them
         self._events: Inbox[Event] = Inbox(slow=(QubotStateSample,))  # queries never wait behind states
@@ -327,9 +333,10 @@ class Mainframe:
                         log.info("refused %s request %s: %s", request.kind, request.request_id, refused.text)
                         query.reply.set_exception(rpc.RequestError(refused.code, refused.text))
                         return
-                    rec, created, actions = d.submit(request, now)
+                    rec, created, actions = d.submit(request, now)  # rounds are held (_take_in): not priced yet
                     self._execute(actions)
-                    if self.commits.unsaved(rec.task_id) is not None:
+                    if created and self.commits.unsaved(rec.task_id) is not None:
+                        self._withdraw_unsaved(rec.task_id, now)
                         self._refuse_if_blocked()
                     if not created:
                         log.info("%s: repeated request %s answered with the existing task", rec.task_id, rec.request_id)
@@ -338,9 +345,9 @@ class Mainframe:
                     latest = self.commits.latest(state, limit)  # saved before published: the ledger is current
                     query.reply.set_result(m.TaskList(tasks=latest, stamp_ns=now))
                 case GetTask(task_id=task_id):
-                    query.reply.set_result(d.get(task_id).model_copy(deep=True))
+                    query.reply.set_result(d.get(self._full_id(task_id)).model_copy(deep=True))
                 case CancelTask(task_id=task_id):
-                    rec, actions = d.cancel(task_id, now)
+                    rec, actions = d.cancel(self._full_id(task_id), now)
                     self._execute(actions)
                     query.reply.set_result(rec.model_copy(deep=True))
         except UnknownTask as exc:
@@ -352,6 +359,17 @@ class Mainframe:
         except Exception as exc:  # never leave a client hanging on a bug
             log.exception("%s failed", type(query).__name__)
             query.reply.set_exception(rpc.RequestError("internal", str(exc)))
+
+    def _full_id(self, task_id: str) -> str:
+        """A short id (`t0001`) names this ledger's task when no task has the plain id."""
+        full = task_ids.in_epoch(task_id, self.ledger.epoch)
+        if full is None:
+            return task_id
+        try:
+            self.dispatcher.get(task_id)
+        except UnknownTask:
+            return full
+        return task_id
 
     def _admission(self, request: m.TaskRequest) -> Refusal | None:
         """Why the request cannot run now (admission.py), checked against what the fleet
@@ -385,6 +403,14 @@ class Mainframe:
         except Exception:  # a session without info (tests' fakes): the link counts as up
             return
         self.dispatcher.router_link(bool(routers))
+
+    def _withdraw_unsaved(self, task_id: str, now: int) -> None:
+        """The commit of a new task failed: its submit is refused, so it must never run.
+        It is canceled before any round has priced it (its record says so once the
+        ledger can commit again; a new request id submits it anew)."""
+        _, actions = self.dispatcher.cancel(task_id, now)
+        self._execute(actions)
+        log.warning("%s: refused (the ledger cannot commit it); canceled before it ran", task_id)
 
     def _refuse_if_blocked(self) -> None:
         """No new submit while the ledger cannot commit: it could not be kept (a retry of

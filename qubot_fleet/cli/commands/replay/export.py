@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     import os
 
     from qubot_fleet.cli import CliError, ui
-    from qubot_fleet.cli.commands.replay.common import cli_errors
+    from qubot_fleet.cli.commands.replay.common import cli_errors, note_skipped
     from qubot_fleet.cli.flags import needs
     from qubot_fleet.recording.reader import Recording, topic_filter
 
@@ -53,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
                     files = export(rec, folder, args.format, topics)
             except OSError as exc:
                 raise CliError(f"cannot write to {folder}: {exc.strerror or exc}") from None
+            note_skipped(rec)
     unit = "message" if args.format == "rosbag2" else "row"
     for name, rows in sorted(files.items()):
         where = name if args.format == "rosbag2" else os.path.join(folder, name)
