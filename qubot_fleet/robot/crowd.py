@@ -156,12 +156,7 @@ class Crowd:
 
     def finals(self) -> dict[str, EventOut]:
         """Each task's final event, by task id."""
-        out = {}
-        for fq in self.qubots:
-            for ev in fq.events:
-                if ev.event in ("completed", "failed", "canceled"):
-                    out[ev.task_id] = ev
-        return out
+        return {ev.task_id: ev for fq in self.qubots for ev in fq.runtime.finals()}
 
     def busy(self) -> list[str]:
         return [fq.qubot_id for fq in self.qubots if not fq.stopped and fq.runtime.snapshot().task_id is not None]

@@ -323,6 +323,11 @@ class QubotRuntime:
                 cur.executor.goal if cur else None,
             )
 
+    def finals(self) -> list[EventOut]:
+        """The final event of every attempt that ended here (the latest `MAX_FINISHED`)."""
+        with self._lock:
+            return list(self._finished.values())
+
     def drain_events(self) -> list[EventOut]:
         with self._lock:
             events, self._events = self._events, []
