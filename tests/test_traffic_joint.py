@@ -24,6 +24,7 @@ from qubot_fleet.traffic.joint import (
     encode,
     execution_order,
     refusal,
+    tie_weight,
 )
 from qubot_fleet.world.grid import DELTAS, World
 
@@ -115,17 +116,26 @@ def test_the_all_wait_move_is_ruled_out_only_in_a_deadlock() -> None:
 def test_costs_sum_steps_and_distances_idle_members_pay_per_move() -> None:
     world = floor(walls=((1, 4), (2, 4), (3, 4), (4, 4), (0, 4)))  # column 4 cut off: (x, 5) unreachable
     space = JointSpace.build(world, [((2, 1), (2, 3)), ((0, 0), None)], [], deadlocked=False)
-    assert space.costs[encode((RIGHT, WAIT))] == 1 + 1
-    assert space.costs[encode((LEFT, RIGHT))] == 1 + 3 + IDLE_MOVE_COST
+    # plus the priority tie-break, which stays below a quarter (it only orders equal costs)
+    assert 0 < space.costs[encode((RIGHT, WAIT))] - (1 + 1) < 0.25
+    assert 0 < space.costs[encode((LEFT, RIGHT))] - (1 + 3 + IDLE_MOVE_COST) < 0.25
     cut = JointSpace.build(world, [((2, 1), (2, 5)), ((0, 0), None)], [], deadlocked=False)
     assert cut.costs[encode((RIGHT, WAIT))] == 1 + UNREACHABLE < INVALID
+
+
+def test_equal_costs_prefer_the_lower_member_s_progress() -> None:
+    world = floor(rows=1, cols=7)  # head-on in a one-cell corridor: every shuffle costs the same
+    members = [((0, 3), (0, 0)), ((0, 2), (0, 6))]  # member 0 goes left, member 1 right
+    space = JointSpace.build(world, members, [], deadlocked=True)
+    best = space.target_cells(int(np.argmin(space.costs)))
+    assert best == ((0, 2), (0, 1))  # member 0 advances, member 1 backs off ahead of it
 
 
 def test_occupied_cells_are_walls_for_the_distances() -> None:
     world = floor(rows=1, cols=6)
     open_ = JointSpace.build(world, [((0, 0), (0, 5)), ((0, 1), (0, 5))], [], deadlocked=False)
     walled = JointSpace.build(world, [((0, 0), (0, 5)), ((0, 1), (0, 5))], [(0, 3)], deadlocked=False)
-    assert open_.costs[encode((WAIT, RIGHT))] == (1 + 5) + (1 + 3)
+    assert 0 < open_.costs[encode((WAIT, RIGHT))] - ((1 + 5) + (1 + 3)) < 0.25
     assert walled.costs[encode((WAIT, RIGHT))] == 2 * (1 + UNREACHABLE)
 
 
@@ -177,12 +187,14 @@ def brute_force(world: World, members, occupied, deadlocked: bool) -> tuple[np.n
                 ok = False
         cost = 0.0
         ways = [(d, d.get(c, UNREACHABLE)) for (c, _), d in zip(members, dists) if d is not None]
-        for (_cell, goal), t, d, a in zip(members, targets, dists, moves):
+        for i, ((_cell, goal), t, d, a) in enumerate(zip(members, targets, dists, moves)):
             if goal is None:
                 cost += 0.0 if a == WAIT else IDLE_MOVE_COST
                 cost += IN_THE_WAY if any(dj.get(t, UNREACHABLE) < here for dj, here in ways) else 0.0
             else:
                 cost += 1 + d.get(t, UNREACHABLE)
+                if t in d:
+                    cost += tie_weight(world, k) * (k - i) * min(d[t], world.rows * world.cols)
         valid.append(ok)
         costs.append(cost if ok else INVALID)
     return np.array(valid), np.array(costs)

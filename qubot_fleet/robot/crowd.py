@@ -120,9 +120,9 @@ class Crowd:
         by_id = {fq.qubot_id: fq for fq in self.qubots}
         for qubot, cell, _group in self.schedule.directives(self.now):  # the mainframe's puts to idle qubots
             fq = by_id.get(qubot)
-            if fq is not None and not fq.stopped and fq.runtime.snapshot().task_id is None:
-                if self.rng.random() >= self.losses.reply:
-                    fq.client.offer(cell)
+            idle = fq is not None and not fq.stopped and fq.runtime.snapshot().task_id is None
+            if fq is not None and idle and self.rng.random() >= self.losses.reply:
+                fq.client.offer(cell)
         for i in self.rng.permutation(len(self.qubots)):
             fq = self.qubots[int(i)]
             if fq.stopped:

@@ -23,7 +23,9 @@ Cost: for a member with a goal, 1 + d_i(target), d_i the BFS distance to its goa
 the map with ``occupied`` as walls (UNREACHABLE when the goal cannot be reached); an
 idle member (goal None) costs IDLE_MOVE_COST per move and nothing for waiting, and
 IN_THE_WAY more wherever it ends on a cell closer to a goal member's goal than that
-member stands (so an idle qubot asked to yield steps out of the way, not along it).  An
+member stands (so an idle qubot asked to yield steps out of the way, not along it);
+among joint moves of equal cost, the one that brings the lowest member nearest to its
+goal (`tie_weight`).  An
 invalid joint move costs INVALID, larger than any sum of valid costs: Durr-Hoyer
 needs finite values.
 """
@@ -52,6 +54,7 @@ __all__ = [
     "encode",
     "execution_order",
     "refusal",
+    "tie_weight",
 ]
 
 MOVES: tuple[str, ...] = (*ACTIONS, "wait")
@@ -139,6 +142,7 @@ class JointSpace:
         steps = np.empty((k, BASE, 2), dtype=np.int64)
         ok = np.zeros((k, BASE), dtype=bool)
         cost = np.zeros((k, BASE))
+        rank = np.zeros((k, BASE))  # the tie-break: lower members' distances weigh more
         dists = [None if goal is None else bfs_distances(free, [goal]) for goal in goals]
         ahead = [(d, float(d[c])) for d, c in zip(dists, cells) if d is not None]  # each goal member's way
         for i, cell in enumerate(cells):
@@ -154,6 +158,7 @@ class JointSpace:
                 elif ok[i, a]:
                     d = float(dist[t])
                     cost[i, a] = 1.0 + (d if np.isfinite(d) else UNREACHABLE)
+                    rank[i, a] = (k - i) * min(d, float(world.rows * world.cols)) if np.isfinite(d) else 0.0
         ids = steps[:, :, 0] * world.cols + steps[:, :, 1]  # (k, 5) target cell ids
         here = ids[:, WAIT]
 
@@ -167,7 +172,7 @@ class JointSpace:
         total = np.zeros(grid)
         for i in range(k):
             valid &= axis(i, ok[i])
-            total = total + axis(i, cost[i])
+            total = total + axis(i, cost[i]) + tie_weight(world, k) * axis(i, rank[i])
         for i in range(k):
             for j in range(i + 1, k):
                 ti, tj = axis(i, ids[i]), axis(j, ids[j])
@@ -231,6 +236,19 @@ def _cycles(ids: np.ndarray, here: np.ndarray) -> list[list[int]]:
     for s in range(k):
         extend([s])
     return found
+
+
+def tie_weight(world: World, k: int) -> float:
+    """How much the priority tie-break weighs: below any real difference of costs (at least
+    0.5) whatever the distances, so it only orders joint moves of equal cost.
+
+    Why a tie-break at all: two qubots head-on in a one-cell corridor conserve the sum of
+    their distances whichever way they shuffle, so every joint move that moves them both
+    costs the same; picking among those at random makes them swing back and forth. With
+    the lower member's progress preferred (members come in id order), one side yields
+    every time until the other is through.
+    """
+    return 0.25 / (k * k * world.rows * world.cols + 1.0)
 
 
 def execution_order(cells: Sequence[Cell], targets: Sequence[Cell]) -> tuple[int, ...]:
