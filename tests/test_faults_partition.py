@@ -172,8 +172,12 @@ def test_partition_requeues_after_the_lease_and_a_late_completion_is_kept_once(
     client = ["-m", "client", "-e", local]
     db = tmp_path / "fleet.db"
     mf = start_mainframe(procs, db, client, prefix=in_a)
-    q1 = start_qubot(procs, "q01", "0,12", client, rate=1, seed=1, prefix=in_a)
-    q2 = start_qubot(procs, "q02", "12,12", client, rate=0.5, seed=2, prefix=in_b)
+    # Traffic off: this checks the dispatcher's lease and late-completion rules, and a qubot
+    # on the traffic schedule does not move while it is cut off from it (so it could not
+    # complete late); test_traffic_fleet holds the traffic rules through faults.
+    alone = ["--traffic", "off"]
+    q1 = start_qubot(procs, "q01", "0,12", client, rate=1, seed=1, prefix=in_a, extra=alone)
+    q2 = start_qubot(procs, "q02", "12,12", client, rate=0.5, seed=2, prefix=in_b, extra=alone)
     agent = Agent(procs, in_a, local)
     for child, text in ((mf, "mainframe ready"), (q1, "qubot q01 ready"), (q2, "qubot q02 ready")):
         child.wait_for(text, 60)

@@ -97,6 +97,8 @@ def test_record_real_qubots_navigating(procs, router, session, tmp_path: Path, c
             "20",
             "--seed",
             str(i),
+            "--traffic",  # no mainframe here, so no traffic schedule: each qubot alone on the map
+            "off",
             *router.mesh_args,
             name=q,
         )

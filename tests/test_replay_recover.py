@@ -117,13 +117,16 @@ def test_a_file_that_grows_while_it_is_scanned_is_read_to_the_size_it_had(tmp_pa
     rec.close()
     with open(full, "rb") as f:
         chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
-    # measured when the writer had put only 4 bytes of the second chunk's record header down
-    size = chunks[1].chunk_start_offset + 4
+    # measured when the writer had put only 4 bytes down of the record header of the chunk
+    # after the first one that holds messages (the writer may put schemas and channels in
+    # a chunk of their own first)
+    first = next(i for i, c in enumerate(chunks) if c.message_index_offsets)
+    size = chunks[first + 1].chunk_start_offset + 4
     with open(full, "rb") as f:
         scanner = Scanner(f, size, chunk_marks=True)
         seqs = [r.sequence for r in scanner.records() if getattr(r, "channel_id", None) is not None]
     assert scanner.end.state == "truncated" and scanner.end.lost_bytes == 4
-    assert seqs and seqs == list(range(1, len(seqs) + 1))  # the first chunk, whole (the SDK counts from 1)
+    assert seqs and seqs == list(range(1, len(seqs) + 1))  # that chunk, whole (the SDK counts from 1)
 
 
 def _chunk_of_each_state(path: Path) -> dict[int, int]:
