@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 import websockets
 from foxglove_ws import SUBPROTOCOL, FoxgloveClient
-from test_foxglove_live import live_fleet  # noqa: F401  (the fixture: router, mainframe --foxglove, q01)
+from test_foxglove_live import TOKEN, live_fleet  # noqa: F401  (the fixture: router, mainframe --foxglove, q01)
 
 from qubot_fleet.recording.layout import CLICK_TOPIC
 
@@ -33,6 +33,7 @@ def test_fresh_request_ids_plain_refusals_and_clicked_goals(live_fleet: Any) -> 
     async def session() -> None:
         async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL]) as ws:
             c = FoxgloveClient(ws)
+            c.token = TOKEN  # calls are enabled for the fixture's token only
             await c.pump(lambda: {"submit", "cancel", "retry"} <= set(c.services) and "/foxglove/log" in c.channels, 20)
             assert CAPABILITY_CLIENT_PUBLISH in c.server_info["capabilities"]
 

@@ -154,12 +154,20 @@ def not_existing(force: bool, *flags: tuple[str, str | None]) -> None:
     def taken(value: str) -> bool:
         return Path(value).exists() and not Path(value).is_dir()
 
+    def device(value: str) -> bool:  # a device or a pipe: no file to keep or replace
+        return Path(value).exists() and not Path(value).is_dir() and not Path(value).is_file()
+
     require(
+        *(
+            (not device(value), f"{flag} {value}: not a regular file (a device or a pipe); give a file's path")
+            for flag, value in flags
+            if value is not None
+        ),
         *(
             (force or not taken(value), f"{flag} {value} exists: not overwriting it (--force replaces it)")
             for flag, value in flags
             if value is not None
-        )
+        ),
     )
 
 

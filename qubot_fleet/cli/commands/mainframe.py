@@ -20,20 +20,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--record", metavar="FILE", help="record every sample on the mesh to this MCAP file")
     add("--overwrite", action="store_true", help="replace an existing --record file (default: FILE.1.mcap, ...)")
     add("--foxglove", type=address, metavar="[HOST:]PORT", help="serve the live view to Foxglove (e.g. 8765)")
-    add(
-        "--map",
-        metavar="WORLD",
-        help="world (shipped name or map file): drawn in the recording, the traffic schedule's floor",
-    )
+    add("--map", metavar="WORLD", help="world (shipped name or map file): drawn, and the traffic schedule's floor")
     add("--split-size", type=size, metavar="SIZE", help="start a new MCAP file past this size (e.g. 500M)")
     add("--split-duration", type=duration, metavar="DURATION", help="start a new MCAP file after this long (e.g. 15m)")
-    add(
-        "--max-attempts",
-        type=int,
-        default=3,
-        metavar="N",
-        help="attempts before a task whose qubot keeps vanishing fails (default: 3)",
-    )
+    attempts = "attempts before a task whose qubot keeps vanishing fails (default: 3)"
+    add("--max-attempts", type=int, default=3, metavar="N", help=attempts)
     add("--bid-window", type=float, default=0.2, metavar="S", help="auction window in seconds (default: 0.2)")
     batch = f"batch (default): one round prices up to {AUCTIONS['batch']} tasks, min-cost matching; single: one task"
     add("--auction", choices=sorted(AUCTIONS), default="batch", help=batch)

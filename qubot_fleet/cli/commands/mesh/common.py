@@ -29,7 +29,12 @@ def client(args: argparse.Namespace) -> Any:
     """The session (FleetClient's, so a mesh that cannot be joined is one line)."""
     from qubot_fleet.cli import CliError
     from qubot_fleet.cli.client import FleetClient
+    from qubot_fleet.mesh.session import MeshConfigError, build_config, options_from_args
 
+    try:  # the mesh flags first, as every command checks them: a bad config file is one line
+        build_config(options_from_args(args))
+    except MeshConfigError as exc:
+        raise CliError(str(exc)) from None
     if not args.keyexpr or args.keyexpr.strip() != args.keyexpr:
         raise CliError(f"not a key expression: {args.keyexpr!r}")
     try:
