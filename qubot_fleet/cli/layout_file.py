@@ -52,5 +52,6 @@ def write_fleet_layout(plan: Any, specs: list[Any], run_dir: Path) -> str | None
     except (OSError, ValueError):
         world = None
     run_dir.mkdir(parents=True, exist_ok=True)
-    write_layout(path, fleet_layout(plan.fleet, qubot_names(specs), world, goals=True))
+    # launch and demo serve a read-only view (no token): a layout without calls or clicks
+    write_layout(path, fleet_layout(plan.fleet, qubot_names(specs), world, goals=False))
     return f"{path} (Foxglove: Layouts, Import from file)"

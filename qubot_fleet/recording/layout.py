@@ -6,8 +6,9 @@ task table, the log, a plot series per qubot and sensor (the field each reading 
 in tesla, so SQUID and Hall share an axis), the mainframe's task counts by state (data
 from the first second, before any survey) and a Service Call panel whose request has no
 `request_id` (the server makes a fresh one per call, so each click is a new task). The
-3-D panel offers click-to-navigate only where the server takes clicks (`goals`): a
-clicked point on `CLICK_TOPIC` becomes a navigate task through the submit path.
+3-D panel offers click-to-navigate, and the Service Call panel is there, only where the
+server takes calls (`goals`: a view with a token): a clicked point on `CLICK_TOPIC`
+becomes a navigate task through the submit path.
 
 The file format is the one Foxglove's "Import layout from file" reads (`configById` and
 a split tree of panel ids); `deploy/foxglove/qubot-fleet.json` is this function's output
@@ -74,7 +75,7 @@ def fleet_layout(fleet: str, qubots: Sequence[str], world: Any = None, *, goals:
         for sensor, label in SENSOR_LABELS.items()
     ]
     request = {"kind": "navigate", "params": {"goal": _goal_hint(world)}}
-    return {
+    layout: dict[str, Any] = {
         "configById": {
             "3D!scene": scene,
             "Table!tasks": {"topicPath": f"{TASKS_TOPIC}.tasks"},
@@ -118,27 +119,35 @@ def fleet_layout(fleet: str, qubots: Sequence[str], world: Any = None, *, goals:
         "globalVariables": {},
         "userNodes": {},
         "playbackConfig": {"speed": 1},
-        "layout": {
-            "first": {
-                "first": "3D!scene",
-                "second": {"first": "Plot!sensor", "second": "Plot!tasks", "direction": "row", "splitPercentage": 60},
-                "direction": "column",
-                "splitPercentage": 65,
-            },
-            "second": {
-                "first": "Table!tasks",
-                "second": {
-                    "first": "RosOut!log",
-                    "second": "CallService!submit",
-                    "direction": "column",
-                    "splitPercentage": 60,
-                },
-                "direction": "column",
-                "splitPercentage": 45,
-            },
-            "direction": "row",
-            "splitPercentage": 60,
+        "layout": _split(goals),
+    }
+    if not goals:  # a read-only view takes no calls: the layout offers none
+        del layout["configById"]["CallService!submit"]
+    return layout
+
+
+def _split(calls: bool) -> dict[str, Any]:
+    """The panels' arrangement; the Service Call panel only where the server takes calls."""
+    log: Any = (
+        {"first": "RosOut!log", "second": "CallService!submit", "direction": "column", "splitPercentage": 60}
+        if calls
+        else "RosOut!log"
+    )
+    return {
+        "first": {
+            "first": "3D!scene",
+            "second": {"first": "Plot!sensor", "second": "Plot!tasks", "direction": "row", "splitPercentage": 60},
+            "direction": "column",
+            "splitPercentage": 65,
         },
+        "second": {
+            "first": "Table!tasks",
+            "second": log,
+            "direction": "column",
+            "splitPercentage": 45,
+        },
+        "direction": "row",
+        "splitPercentage": 60,
     }
 
 
