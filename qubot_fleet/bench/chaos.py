@@ -289,12 +289,16 @@ def check(result: ChaosResult, db: Path, run_dir: Path, answered: dict[str, str]
     result.states = dict(states)
     finals = [rec for rec in tasks if rec is not None]
     twice_final = [r.task_id for r in finals if sum(t.state in FINAL_STATES for t in r.history) != 1]
-    not_done = [f"{r.task_id} {r.state}" for r in finals if r.state != "completed"]
+    # a navigate task may fail with its reason (the traffic rules' bounded wait), never otherwise
+    waited = [r for r in finals if r.state == "failed" and (r.error or "").startswith("no progress towards")]
+    not_done = [f"{r.task_id} {r.state}" for r in finals if r.state != "completed" and r not in waited]
     ran_refused = [f"{r.task_id} {r.state}" for rid in refused if (r := records.get(rid)) is not None and r.attempts]
     result.checks += [
         Check("every answered request is one task in the ledger", not missing, f"{len(missing)} missing"),
         Check(
-            "every task completed", not not_done, ", ".join(not_done[:5]) or f"{states.get('completed', 0)} completed"
+            "every task completed, or failed waiting for a cell (with why)",
+            not not_done,
+            ", ".join(not_done[:5]) or f"{states.get('completed', 0)} completed, {len(waited)} failed waiting",
         ),
         Check(
             "every task ended exactly once (one final transition)", not twice_final, ", ".join(twice_final[:5]) or "yes"

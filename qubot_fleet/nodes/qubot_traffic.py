@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -25,6 +26,7 @@ log = logging.getLogger("qubot_fleet.qubot")
 __all__ = ["TRAFFIC_TIMEOUT_S", "TrafficLink"]
 
 TRAFFIC_TIMEOUT_S = 0.3  # a grant not answered in this long is no grant: the qubot waits a tick
+BACKOFF_S = 1.0  # after a query with no reply, the next this much later (no grant meanwhile)
 
 
 class TrafficLink:
@@ -33,16 +35,19 @@ class TrafficLink:
     def __init__(self, qubot_id: str, world: str, keys: Keys, rejections: Rejections) -> None:
         self.qubot_id, self.world, self.keys, self.rejections = qubot_id, world, keys, rejections
         self.session: Any = None  # the node's session while it runs
+        self._quiet_until = 0.0  # no query before this (monotonic): the schedule did not answer
         self._directives: queue.Queue[bytes] = queue.Queue(maxsize=100)
 
     def ask(self, ask: Ask) -> Answer | None:
         """One traffic query; None when the schedule does not answer (no grant, then)."""
-        if self.session is None:
-            return None
+        if self.session is None or time.monotonic() < self._quiet_until:
+            return None  # while the schedule is unreachable the tick must not stall on it:
+            # its progress heartbeats keep the mainframe from withdrawing the task
         req = ask_to_wire(ask).model_copy(update={"world": self.world})
         try:
             reply = call(self.session, self.keys.mainframe_traffic, t.TrafficReply, req, timeout=TRAFFIC_TIMEOUT_S)
         except (NoReply, RequestError) as exc:
+            self._quiet_until = time.monotonic() + BACKOFF_S
             self.rejections.add("traffic-no-reply", self.keys.mainframe_traffic, str(exc))
             return None
         return answer_from_wire(reply)
