@@ -155,11 +155,10 @@ def dumps(layout: dict[str, Any]) -> str:
     return json.dumps(layout, indent=2) + "\n"
 
 
-def recording_layout(rec: Any) -> dict[str, Any]:
-    """The layout of the fleet a recording holds: its fleet and map from the mainframe's
-    metadata, its qubots from the liveliness tokens it saw; no click-to-navigate (a
-    replay takes no tasks)."""
-    from qubot_fleet.contract.keys import BadKey, check_id, parse_key
+def fleet_and_world(rec: Any) -> tuple[str, Any]:
+    """The recording's fleet and map (by its shipped name only: a file never makes a
+    reader open a path), from the mainframe's metadata."""
+    from qubot_fleet.contract.keys import BadKey, check_id
     from qubot_fleet.world.grid import load_world, shipped_worlds
 
     fleet, world = "default", None
@@ -170,6 +169,16 @@ def recording_layout(rec: Any) -> dict[str, Any]:
             pass
         if world is None and md.get("world", "") in shipped_worlds():
             world = load_world(md["world"])
+    return fleet, world
+
+
+def recording_layout(rec: Any) -> dict[str, Any]:
+    """The layout of the fleet a recording holds: its fleet and map from the mainframe's
+    metadata, its qubots from the liveliness tokens it saw; no click-to-navigate (a
+    replay takes no tasks)."""
+    from qubot_fleet.contract.keys import BadKey, parse_key
+
+    fleet, world = fleet_and_world(rec)
     qubots: set[str] = set()
     for item in rec.messages(topics=lambda c: c.role == "liveliness"):
         value = item.decoded()

@@ -15,28 +15,12 @@ from typing import Any
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import DecodeError, decode
+from qubot_fleet.recording.layout import fleet_and_world
 from qubot_fleet.recording.reader import Recording
 from qubot_fleet.ros2 import messages as rm
 from qubot_fleet.ros2.graph import Topic
 
 __all__ = ["export_rosbag2"]
-
-
-def _about(rec: Recording) -> tuple[str, Any]:
-    """The recording's fleet and map (by its shipped name only: a file never makes a
-    reader open a path), from the mainframe's metadata."""
-    from qubot_fleet.contract.keys import BadKey, check_id
-    from qubot_fleet.world.grid import load_world, shipped_worlds
-
-    fleet, world = "default", None
-    for _name, md in rec.metadata():
-        try:
-            fleet = check_id(md.get("fleet", fleet), "fleet")
-        except BadKey:
-            pass
-        if world is None and md.get("world", "") in shipped_worlds():
-            world = load_world(md["world"])
-    return fleet, world
 
 
 class _Bag:
@@ -89,7 +73,7 @@ def export_rosbag2(rec: Recording, out_dir: str) -> dict[str, int]:
         raise FileExistsError(f"{out_dir} exists (a rosbag2 is a new folder)")
     bag = _Bag(folder)
     try:
-        fleet, world = _about(rec)
+        fleet, world = fleet_and_world(rec)
         fleet_topics = rm.FleetTopics.of(fleet)
         latest: dict[str, m.QubotState] = {}
         last_diag: dict[str, int] = {}

@@ -47,6 +47,7 @@ from qubot_fleet.nodes.mainframe.events import (
 )
 from qubot_fleet.nodes.mainframe.inbox import Inbox
 from qubot_fleet.nodes.mainframe.ledger import SCHEMA_VERSION, Ledger
+from qubot_fleet.nodes.mainframe.maps import Maps
 from qubot_fleet.nodes.mainframe.outbound import Outbound
 from qubot_fleet.nodes.mainframe.traffic import TrafficDesk
 
@@ -128,7 +129,7 @@ class Mainframe:
         self._servers: list[rpc.QueryServer] = []
         self._subs: list[Any] = []
         self._token: Any = None
-        self._maps: dict[str, Any] = {}  # world name -> World (None: the name loads no map)
+        self._map = Maps(opts.world)  # the maps qubots announce, by name
         self.traffic = TrafficDesk(self.keys, self.ledger, self._map, self.rejections)
         self._execute(self.dispatcher.restore(self.ledger.load(), m.now_ns()))
         restored = self.dispatcher.counts()
@@ -381,19 +382,6 @@ class Mainframe:
         worlds = {q: self._map(v.state.world) for q, v in d.qubots.items() if v.state is not None}
         cells = {q: tuple(v.state.cell) for q, v in d.qubots.items() if v.state is not None}
         return refusal(request, alive, worlds, cells, self.opts.world)  # type: ignore[arg-type]
-
-    def _map(self, name: str | None) -> Any:
-        """The World a qubot announced by name (shipped maps; loaded once, None if unknown)."""
-        if name is None:
-            return None
-        if name not in self._maps:
-            from qubot_fleet.world.grid import load_world, shipped_worlds
-
-            if self.opts.world is not None and getattr(self.opts.world, "name", None) == name:
-                self._maps[name] = self.opts.world
-            else:  # a name only, never a path a sample could point anywhere
-                self._maps[name] = load_world(name) if name in shipped_worlds() else None
-        return self._maps[name]
 
     def _look_at_link(self) -> None:
         """Tell the dispatcher whether this session has a router now: tokens that go while
