@@ -4,6 +4,7 @@ the actuator's readings as the rounds' outcomes, and noisy decisions at the pred
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -129,3 +130,47 @@ def test_the_full_budget_decision_is_robust_to_noise() -> None:
     assert predicted_differ_rate(costs, parse_noise("depolarizing=1"), None) < 1e-4
     dec, ctl = wired(4, seed=7, noise=parse_noise("depolarizing=0.3"))
     assert all(dec.decide(costs, ctl).optimal for _ in range(50))
+
+
+class GateByGate(DecisionQCU):
+    """The same QCU made to run every round's gates, even without noise."""
+
+    def _output(self, marked: tuple[int, ...], iterations: int) -> np.ndarray | None:
+        return None
+
+
+@pytest.mark.parametrize("n_actions", [4, 5, 8])
+def test_a_noiseless_rounds_reused_output_decides_as_its_gates_do(n_actions: int) -> None:
+    """Without noise a round's register is computed once and reused; seeded decision streams
+    with and without the reuse must pick the same actions round for round, with the same
+    counts, and the reused register must equal the gates' (to rounding)."""
+    rng = np.random.default_rng(7)
+    fast, fast_ctl = wired(n_actions, 11)
+    slow = GateByGate(n_actions, np.random.default_rng(11))
+    slow_ctl = QuantumController(slow, Actuator(slow.n_qubits, np.random.default_rng(12)))
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+    registers: dict[str, np.ndarray] = {}
+
+    def keep(name: str) -> Callable[[Round, StateVector], None]:
+        def on_round(rnd: Round, register: StateVector) -> None:
+            registers[name] = register.amplitudes.copy()
+
+        return on_round
+
+    for _ in range(60):
+        costs = rng.integers(1, 20, n_actions).astype(float)
+        a = fast.decide(costs, fast_ctl, keep("fast"))
+        b = slow.decide(costs, slow_ctl, keep("slow"))
+        assert (a.action, a.rounds, a.oracle_queries, a.gates) == (b.action, b.rounds, b.oracle_queries, b.gates)
+        if "fast" in registers:
+            seen.append((registers.pop("fast"), registers.pop("slow")))
+    assert seen and all(np.allclose(x, y, atol=1e-12) for x, y in seen)
+    assert fast.stats() == slow.stats()
+
+
+def test_a_noisy_round_runs_its_gates_every_time() -> None:
+    """With noise each run of a round is its own trajectory: nothing is reused."""
+    noisy, _ = wired(4, 3, noise=parse_noise("depolarizing=0.05"))
+    assert noisy._output((1,), 1) is None
+    clean, _ = wired(4, 3)
+    assert clean._output((1,), 1) is not None

@@ -100,6 +100,20 @@ def _round_ops(n_qubits: int, marked: tuple[int, ...], iterations: int) -> tuple
     return tuple(ops)
 
 
+@lru_cache(maxsize=4096)
+def _round_output(n_qubits: int, marked: tuple[int, ...], iterations: int) -> np.ndarray:
+    """What a noiseless round leaves on the register: its circuit applied gate by gate to
+    |0...0>, once. Without noise the round is a pure function of (register, marked set,
+    iterations), and Durr-Hoyer asks for the same few rounds at every move; with noise
+    each run is its own trajectory and every gate runs every time."""
+    register = StateVector(n_qubits)
+    for gate, qubits in _round_ops(n_qubits, marked, iterations):
+        register.apply(gate, *qubits)
+    out = register.amplitudes.copy()
+    out.flags.writeable = False
+    return out
+
+
 class DecisionQCU(QCU):
     """The action register, the search that runs on it, and its counters."""
 
@@ -144,11 +158,12 @@ class DecisionQCU(QCU):
         machine = DurrHoyerRounds(c, max_queries=self.max_queries)
         y = self.n_actions
         while y >= self.n_actions:  # round 0: a uniformly random first threshold
-            y = self.run_round(round_ops(self.n_qubits, [], 0), controller)
+            y = self.run_round(round_ops(self.n_qubits, [], 0), controller, output=self._output((), 0))
         machine.start(y)
         while (rnd := machine.next_round(self.rng)) is not None:
             ops = round_ops(self.n_qubits, rnd.marked, rnd.iterations)
-            machine.record(self.run_round(ops, controller, rnd, on_round))
+            output = self._output(tuple(sorted(int(k) for k in rnd.marked)), rnd.iterations)
+            machine.record(self.run_round(ops, controller, rnd, on_round, output))
         res = machine.result()
         optimal = bool(c[res.index] <= c.min())
         self.oracle_queries += res.oracle_queries
@@ -164,14 +179,24 @@ class DecisionQCU(QCU):
             optimal,
         )
 
+    def _output(self, marked: tuple[int, ...], iterations: int) -> np.ndarray | None:
+        """The round's register after its gates, when that is the same every time (no noise)."""
+        if self.backend is not None or not self.noise.is_noiseless:
+            return None
+        return _round_output(self.n_qubits, marked, iterations)
+
     def run_round(
         self,
         ops: Circuit,
         controller: QuantumController,
         rnd: Round | None = None,
         on_round: Callable[[Round, StateVector], None] | None = None,
+        output: np.ndarray | None = None,
     ) -> int:
-        """One round: its gates on the register, the controller's CNOTs, the actuator's reading."""
+        """One round: its gates on the register, the controller's CNOTs, the actuator's reading.
+
+        ``output``, when given, is what ``ops`` leave on |0...0> without noise
+        (``_round_output``): the register is set to it instead of running the gates again."""
         n = self.n_qubits
         self.gates += len(ops) + n  # the round's gates and the controller's n CNOTs
         self.round_measurements += 1
@@ -180,9 +205,13 @@ class DecisionQCU(QCU):
             outcome = self.backend.sample(joint, 2 * n, list(range(n)), self.noise)
             controller.record_remote(outcome)
             return outcome
-        self.reset()
-        for gate, qubits in ops:
-            self.apply(gate, *qubits)
+        if output is not None:
+            self.register = StateVector(n, output)
+            self.ops += len(ops)
+        else:
+            self.reset()
+            for gate, qubits in ops:
+                self.apply(gate, *qubits)
         if on_round is not None and rnd is not None:
             on_round(rnd, self.register)
         return controller.drive()
