@@ -75,3 +75,23 @@ def test_the_cost_replay_runs_the_stream_through_both_auctions() -> None:
         assert batch.matched <= batch.one_by_one + 1e-9
     lines = cost_lines([batch, single])
     assert any(line.startswith("batch / single total cost") for line in lines)
+
+
+def test_the_closed_loop_never_fills_the_fleet_past_its_concurrency() -> None:
+    """An overdue task still holds its qubot: it keeps its place until its final state (or
+    three timeouts), so the bench never submits into a fleet it filled itself."""
+    from qubot_fleet.bench.dispatch import ClosedLoop
+
+    loop = ClosedLoop(concurrency=2, timeout_ns=10)
+    loop.add("a", 0)
+    loop.add("b", 5)
+    assert not loop.room() and loop.waiting_on() == 2
+    assert loop.check(11) == ["a"]  # a is lost as far as the figures go...
+    assert not loop.room()  # ...but its qubot may still be driving it
+    assert loop.waiting_on() == 1  # the run does not wait for it to end
+    assert loop.check(12) == []  # counted once
+    loop.ended("a")  # its final state came late: the place is free
+    assert loop.room()
+    loop.add("c", 20)
+    loop.check(36)  # b overdue (31 > 10) and dropped after three timeouts (31 > 30)
+    assert "b" not in loop.in_flight and loop.room()

@@ -46,6 +46,46 @@ class Task:
     state: str = "queued"
 
 
+class ClosedLoop:
+    """Which tasks hold a place in the fleet: at most `concurrency` at once.
+
+    A task past `timeout_ns` counts as lost, but keeps its place (its qubot may still be
+    driving it) until its final state or three timeouts, so no submit ever waits behind a
+    fleet the bench itself filled: what is measured is the mainframe's latency, not a queue.
+    """
+
+    def __init__(self, concurrency: int, timeout_ns: int) -> None:
+        self.concurrency = concurrency
+        self.timeout_ns = timeout_ns
+        self.in_flight: dict[str, int] = {}  # task id -> submitted ns
+        self.overdue: set[str] = set()
+
+    def room(self) -> bool:
+        return len(self.in_flight) < self.concurrency
+
+    def add(self, task_id: str, submitted_ns: int) -> None:
+        self.in_flight[task_id] = submitted_ns
+
+    def ended(self, task_id: str) -> None:
+        self.in_flight.pop(task_id, None)
+        self.overdue.discard(task_id)
+
+    def check(self, now_ns: int) -> list[str]:
+        """The tasks that became overdue now; drops those past three timeouts."""
+        late = []
+        for tid, ns in list(self.in_flight.items()):
+            if now_ns - ns > self.timeout_ns and tid not in self.overdue:
+                self.overdue.add(tid)
+                late.append(tid)
+            if now_ns - ns > 3 * self.timeout_ns:
+                self.ended(tid)
+        return late
+
+    def waiting_on(self) -> int:
+        """Tasks in flight the run still waits for (overdue ones do not hold it open)."""
+        return len(self.in_flight) - len(self.overdue)
+
+
 @dataclass
 class DispatchRun:
     qubots: int
@@ -194,7 +234,7 @@ def run_dispatch(
                 meter.start()
                 tasks: dict[str, Task] = {}
                 early: dict[str, list[tuple[int, str]]] = {}
-                in_flight: set[str] = set()
+                loop = ClosedLoop(conc, int(task_timeout * 1e9))
                 submitted = 0
                 t_start = time.monotonic()
                 last_progress = 0.0
@@ -205,10 +245,10 @@ def run_dispatch(
                         t.assigned_ns = ns
                     if t.final_ns is None and state in FINAL_STATES:
                         t.final_ns, t.state = ns, state
-                        in_flight.discard(task_id)
+                        loop.ended(task_id)
 
-                while len(tasks) < n_tasks or in_flight:
-                    while submitted < n_tasks and len(in_flight) < conc:
+                while len(tasks) < n_tasks or loop.waiting_on():
+                    while submitted < n_tasks and loop.room():
                         goal = goals[submitted]
                         req = m.TaskRequest(
                             request_id=f"bench-{run_tag}-{submitted}",
@@ -220,7 +260,7 @@ def run_dispatch(
                         result.submit_retries += rec[1]
                         rec = rec[0]
                         tasks[rec.task_id] = Task(submitted_ns=ns, task_id=rec.task_id)
-                        in_flight.add(rec.task_id)
+                        loop.add(rec.task_id, ns)
                         submitted += 1
                         for ens, state in early.pop(rec.task_id, []):
                             note(rec.task_id, ens, state)
@@ -240,15 +280,15 @@ def run_dispatch(
                             else:
                                 early.setdefault(seen.task_id, []).append((ns, seen.state))
                     now_ns = time.time_ns()
-                    for tid in list(in_flight):
-                        if now_ns - tasks[tid].submitted_ns > task_timeout * 1e9:
-                            in_flight.discard(tid)
-                            tasks[tid].state = "timeout"
+                    for tid in loop.check(now_ns):
+                        tasks[tid].state = "timeout"
                     now = time.monotonic()
                     if now - last_progress > 0.5:
                         last_progress = now
                         done = sum(1 for t in tasks.values() if t.final_ns is not None)
-                        say(f"{done}/{n_tasks} tasks done, {len(in_flight)} in flight, {done / (now - t_start):.1f}/s")
+                        say(
+                            f"{done}/{n_tasks} tasks done, {len(loop.in_flight)} in flight, {done / (now - t_start):.1f}/s"
+                        )
                 result.seconds = time.monotonic() - t_start
                 result.mainframe_cpu = meter.stop()
                 sub.undeclare()
