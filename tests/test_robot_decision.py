@@ -132,13 +132,6 @@ def test_the_full_budget_decision_is_robust_to_noise() -> None:
     assert all(dec.decide(costs, ctl).optimal for _ in range(50))
 
 
-class GateByGate(DecisionQCU):
-    """The same QCU made to run every round's gates, even without noise."""
-
-    def _output(self, marked: tuple[int, ...], iterations: int) -> np.ndarray | None:
-        return None
-
-
 @pytest.mark.parametrize("n_actions", [4, 5, 8])
 def test_a_noiseless_rounds_reused_output_decides_as_its_gates_do(n_actions: int) -> None:
     """Without noise a round's register is computed once and reused; seeded decision streams
@@ -146,7 +139,7 @@ def test_a_noiseless_rounds_reused_output_decides_as_its_gates_do(n_actions: int
     counts, and the reused register must equal the gates' (to rounding)."""
     rng = np.random.default_rng(7)
     fast, fast_ctl = wired(n_actions, 11)
-    slow = GateByGate(n_actions, np.random.default_rng(11))
+    slow = DecisionQCU(n_actions, np.random.default_rng(11), reuse_rounds=False)
     slow_ctl = QuantumController(slow, Actuator(slow.n_qubits, np.random.default_rng(12)))
     seen: list[tuple[np.ndarray, np.ndarray]] = []
     registers: dict[str, np.ndarray] = {}

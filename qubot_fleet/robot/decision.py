@@ -125,12 +125,14 @@ class DecisionQCU(QCU):
         noise: NoiseModel = NOISELESS,
         max_queries: int | None = None,
         backend: RoundBackend | None = None,
+        reuse_rounds: bool = True,
     ) -> None:
         n_qubits = max(1, (int(n_actions) - 1).bit_length())
         super().__init__(name=name, role="decision", n_qubits=n_qubits, rng=rng, noise=noise)
         self.n_actions = int(n_actions)
         self.max_queries = max_queries
         self.backend = backend
+        self.reuse_rounds = reuse_rounds  # False: every round's gates run even without noise (bench decision)
         self.oracle_queries = 0
         self.decisions = 0
         self.gates = 0
@@ -181,7 +183,7 @@ class DecisionQCU(QCU):
 
     def _output(self, marked: tuple[int, ...], iterations: int) -> np.ndarray | None:
         """The round's register after its gates, when that is the same every time (no noise)."""
-        if self.backend is not None or not self.noise.is_noiseless:
+        if self.backend is not None or not self.reuse_rounds or not self.noise.is_noiseless:
             return None
         return _round_output(self.n_qubits, marked, iterations)
 
