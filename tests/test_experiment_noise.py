@@ -10,7 +10,7 @@ from conftest import run_cli
 
 from qubot_fleet.experiments.noise import GATE_TIME, level_noise, run_route
 from qubot_fleet.experiments.noise_table import best_iterations, noisy_success, sample_success
-from qubot_fleet.experiments.stats import bootstrap_mean, wilson
+from qubot_fleet.stats import bootstrap_mean, wilson
 from qubot_fleet.world.grid import load_world
 
 

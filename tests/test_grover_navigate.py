@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from qubot_fleet.experiments.grover_navigate import budget_crossover, decision_sweep, measured_crossover, wilson
+from qubot_fleet.experiments.grover_navigate import budget_crossover, decision_sweep, measured_crossover
 from qubot_fleet.quantum.search import durr_hoyer_budget, durr_hoyer_expected
 from qubot_fleet.robot.waypoints import WaypointPlanner, waypoint_route
 from qubot_fleet.world.frontier import bfs_distances
@@ -109,13 +109,6 @@ def test_route_reaches_the_goal_optimally_and_counts_both_costs() -> None:
     assert math.ceil(route.optimal_moves / 8) <= route.decisions <= route.optimal_moves // 4
     assert route.classical_comparisons == round(route.decisions * (route.mean_actions - 1))
     assert route.oracle_queries > route.classical_comparisons  # N_a ~ 100 < 741: Grover does not pay yet
-
-
-def test_wilson_interval_contains_the_rate() -> None:
-    lo, hi = wilson(200, 200)
-    assert 0.98 < lo < 1.0 and hi == 1.0
-    lo, hi = wilson(50, 100)
-    assert lo < 0.5 < hi and hi - lo == pytest.approx(2 * 1.96 * 0.05, rel=0.03)
 
 
 def test_cli_prints_both_tables_and_refuses_to_overwrite_a_plot(tmp_path: Path) -> None:

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from qubot_fleet.experiments.joint_search import make_instance, open_grid
-from qubot_fleet.experiments.stats import wilson
 from qubot_fleet.quantum.noise import NOISELESS, NoiseModel, parse_noise
 from qubot_fleet.quantum.search import durr_hoyer_budget, grover_pays
 from qubot_fleet.robot.decision import DecisionQCU, round_ops
 from qubot_fleet.robot.decision_model import round_distribution
 from qubot_fleet.robot.joint_search import choose_joint_move, gate_survival, joint_method, round_survival
+from qubot_fleet.stats import wilson
 from qubot_fleet.traffic.joint import JointSpace, execution_order
 from qubot_fleet.world.grid import World
 

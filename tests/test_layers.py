@@ -24,6 +24,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "qubot_fleet"
 
 _ALL = frozenset(
     {
+        "stats",
         "world",
         "quantum",
         "learning",
@@ -43,6 +44,10 @@ _ALL = frozenset(
 # Which other top-level packages each one may import (itself always; the root package
 # `qubot_fleet/__init__.py` holds only __version__ and may be imported by anyone).
 LAYERS: dict[str, frozenset[str]] = {
+    # Intervals, exact quantiles, the one bootstrap, significance tests: numpy only, the
+    # bottom row, since the robot's survey threshold needs the t quantile as much as the
+    # experiments and benches need the intervals.
+    "stats": frozenset(),
     # The grid world, its dynamics, the magnetic field, the rewards: numpy only, the
     # ground the learners, the robot, the recorder's map and the manifests stand on.
     "world": frozenset(),
@@ -59,7 +64,7 @@ LAYERS: dict[str, frozenset[str]] = {
     # Traffic rules and multi-agent planners: cells and searches, so the world and the
     # quantum search only; the robot, the mainframe and the replay checker share them.
     "traffic": frozenset({"quantum", "world"}),
-    "robot": frozenset({"quantum", "world", "learning", "tasks", "traffic"}),
+    "robot": frozenset({"stats", "quantum", "world", "learning", "tasks", "traffic"}),
     # The wire contract (messages, keys, codec, schemas): pydantic only, so every process
     # and every offline reader shares it without pulling in the simulation.
     "contract": frozenset({"tasks"}),
@@ -78,6 +83,7 @@ LAYERS: dict[str, frozenset[str]] = {
     # subprocesses by module name, never the other way) and nothing above.
     "nodes": frozenset(
         {
+            "stats",
             "world",
             "quantum",
             "learning",
@@ -105,7 +111,9 @@ LAYERS: dict[str, frozenset[str]] = {
 }
 
 # Packages whose code is pure computation or data: none of it may open a zenoh session.
-NO_ZENOH = frozenset({"quantum", "world", "learning", "traffic", "robot", "contract", "ros2", "recording", "dispatch"})
+NO_ZENOH = frozenset(
+    {"stats", "quantum", "world", "learning", "traffic", "robot", "contract", "ros2", "recording", "dispatch"}
+)
 
 _ROOT_MODULES = {"qubot_fleet": frozenset(), "qubot_fleet.__main__": frozenset({"cli"})}
 

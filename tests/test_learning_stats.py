@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from qubot_fleet.experiments.stats import (
+from qubot_fleet.stats import (
     bootstrap_ci,
     bootstrap_stats,
     fisher_exact,
     holm,
     mann_whitney_u,
-    wilson_interval,
+    wilson,
 )
 
 
@@ -77,9 +77,9 @@ def test_holm_by_hand() -> None:
 
 def test_wilson_by_formula() -> None:
     z = 1.959963984540054
-    assert wilson_interval(20, 20) == pytest.approx((20 / (20 + z * z), 1.0), rel=1e-9)
-    assert wilson_interval(0, 20) == pytest.approx((0.0, 1 - 20 / (20 + z * z)), rel=1e-9)
-    lo, hi = wilson_interval(10, 20)
+    assert wilson(20, 20) == pytest.approx((20 / (20 + z * z), 1.0), rel=1e-9)
+    assert wilson(0, 20) == pytest.approx((0.0, 1 - 20 / (20 + z * z)), rel=1e-9)
+    lo, hi = wilson(10, 20)
     assert lo == pytest.approx(1 - hi) and lo == pytest.approx(0.2992980, abs=1e-6)
 
 

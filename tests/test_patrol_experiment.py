@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from conftest import run_cli
 
-from qubot_fleet.experiments.patrol import clopper_pearson, wilson
+from qubot_fleet.stats import clopper_pearson, wilson
 
 
 def test_wilson_and_clopper_pearson_match_published_values() -> None:

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from qubot_fleet.robot.anomaly import assess
-from qubot_fleet.robot.background import fit_background, student_t_isf, student_t_sf, threshold_sigma
+from qubot_fleet.robot.background import fit_background, threshold_sigma
 from qubot_fleet.robot.sensors import SensorSample, make_sensor
+from qubot_fleet.stats import student_t_isf, student_t_sf
 from qubot_fleet.world.field import Dipole, MagneticField
 
 SIDE = 8

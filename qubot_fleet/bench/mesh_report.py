@@ -10,6 +10,7 @@ import numpy as np
 
 from qubot_fleet.bench.measure import percentile
 from qubot_fleet.bench.mesh import MeshRun
+from qubot_fleet.stats import DEFAULT_BOOTSTRAP, bootstrap_ci
 
 
 def lines(r: MeshRun) -> list[str]:
@@ -53,13 +54,10 @@ def _ms(values: list[float]) -> tuple[str, str, str, str]:
 
 
 def median_interval(
-    values: list[float], level: float = 0.95, resamples: int = 2000, seed: int = 0
+    values: list[float], level: float = 0.95, resamples: int = DEFAULT_BOOTSTRAP, seed: int = 0
 ) -> tuple[float, float]:
-    """A percentile-bootstrap interval for the median (seeded: the same run prints the same)."""
-    rng = np.random.default_rng(seed)
-    x = np.asarray(values, dtype=float)
-    medians = np.median(rng.choice(x, size=(resamples, len(x)), replace=True), axis=1)
-    return float(np.quantile(medians, (1 - level) / 2)), float(np.quantile(medians, (1 + level) / 2))
+    """The package's bootstrap interval for the median (seeded: the same run prints the same)."""
+    return bootstrap_ci(values, statistic=np.median, resamples=resamples, level=level, seed=seed)
 
 
 def side_by_side(runs: list[MeshRun]) -> tuple[list[str], list[list[object]]]:

@@ -29,6 +29,7 @@ import numpy as np
 from qubot_fleet.quantum.exact import DENSE_AUTO_MAX, register_size
 from qubot_fleet.quantum.search import durr_hoyer_budget, durr_hoyer_expected, grover_pays
 from qubot_fleet.robot.waypoints import WaypointPlanner, waypoint_route
+from qubot_fleet.stats import t_halfwidth, wilson
 from qubot_fleet.world.grid import World
 from qubot_fleet.world.largemaps import generate_map
 
@@ -50,7 +51,6 @@ __all__ = [
     "route_sweep",
     "route_table",
     "route_title",
-    "wilson",
 ]
 
 DEFAULT_RADII = (2, 3, 5, 7, 10, 14, 20, 28, 40, 57, 80, 113, 160, 226)
@@ -135,28 +135,6 @@ class RouteRow:
     classical_ci: float
     wrong_decisions: int
     seconds: float
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval for k successes in n trials."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    mid = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, mid - half), min(1.0, mid + half))
-
-
-_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228}
-
-
-def _ci(x: Sequence[float]) -> float:
-    """Half-width of the 95% t-interval of the mean (normal quantile beyond 10 d.o.f.)."""
-    n = len(x)
-    if n < 2:
-        return math.nan
-    t = _T975.get(n - 1, 2.2 if n <= 15 else 2.1 if n <= 21 else 1.96)
-    return float(t * np.std(x, ddof=1) / math.sqrt(n))
 
 
 def decision_sweep(
@@ -284,9 +262,9 @@ def route_sweep(
                 float(np.mean([r.decisions for r in rs])),
                 float(np.mean([r.mean_actions for r in rs])),
                 float(np.mean(q)),
-                _ci(q),
+                t_halfwidth(q),
                 float(np.mean(c)),
-                _ci(c),
+                t_halfwidth(c),
                 sum(r.wrong_decisions for r in rs),
                 seconds[radius],
             )

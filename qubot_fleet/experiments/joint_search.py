@@ -23,10 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qubot_fleet.experiments.stats import bootstrap_mean, wilson
 from qubot_fleet.quantum.noise import parse_noise
 from qubot_fleet.robot.decision import DecisionQCU
 from qubot_fleet.robot.joint_search import choose_joint_move, joint_method
+from qubot_fleet.stats import bootstrap_mean, wilson
 from qubot_fleet.traffic.joint import BASE, MAX_MEMBERS
 from qubot_fleet.world.frontier import bfs_distances
 from qubot_fleet.world.grid import Cell, World, load_world

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from qubot_fleet.experiments.planners import ALL_PLANNERS as STEP_PLANNERS
-from qubot_fleet.experiments.stats import bootstrap_ci, wilson_interval
+from qubot_fleet.stats import bootstrap_ci, wilson
 from qubot_fleet.traffic.cbs import solve_cbs
 from qubot_fleet.traffic.floor import Floor
 from qubot_fleet.traffic.instance import Instance, Solution
@@ -154,7 +154,7 @@ def summarize(trials: Sequence[Trial], *, by_size: bool = False, seed: int = 0) 
     for planner, agents, size in keys:
         group = [t for t in trials if t.planner == planner and t.agents == agents and (size is None or t.size == size)]
         k = sum(t.status == "solved" for t in group)
-        lo, hi = wilson_interval(k, len(group))
+        lo, hi = wilson(k, len(group))
         ratios = [r for t in group if (r := t.ratio) is not None]
         mean = rlo = rhi = None
         if ratios:

@@ -23,11 +23,11 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from qubot_fleet.experiments.noise_table import TABLE_ACTIONS, TABLE_EPS, NoisyRow, format_table, noisy_row
-from qubot_fleet.experiments.stats import bootstrap_mean, wilson
 from qubot_fleet.learning.train import train_batch
 from qubot_fleet.quantum.noise import NoiseModel
 from qubot_fleet.robot.decision_model import predicted_differ_rate
 from qubot_fleet.robot.mqcu import Qubot
+from qubot_fleet.stats import bootstrap_mean, wilson
 from qubot_fleet.world.grid import World
 
 __all__ = [

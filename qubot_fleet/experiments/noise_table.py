@@ -21,9 +21,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from qubot_fleet.experiments.stats import wilson
 from qubot_fleet.quantum.exact import register_size
 from qubot_fleet.quantum.grover import amplify, optimal_iterations
+from qubot_fleet.stats import wilson
 
 __all__ = [
     "COMPACT_COLUMNS",

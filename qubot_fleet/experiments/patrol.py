@@ -17,9 +17,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from qubot_fleet.robot.background import betainc, fit_background, threshold_sigma
+from qubot_fleet.robot.background import fit_background, threshold_sigma
 from qubot_fleet.robot.sensors import make_sensor
 from qubot_fleet.robot.tasks.survey import SECONDS_PER_MOVE
+from qubot_fleet.stats import clopper_pearson, wilson
 from qubot_fleet.tasks.params import SurveyParams
 from qubot_fleet.world.field import EARTH_FIELD_T, dipole_field
 
@@ -32,14 +33,11 @@ __all__ = [
     "PatrolConfig",
     "PatrolResult",
     "Point",
-    "clopper_pearson",
     "run_patrol",
-    "wilson",
     "with_overrides",
 ]
 
 SENSORS = ("squid", "hall")
-Z95 = 1.959963984540054  # two-sided 95%
 
 
 @dataclass(frozen=True)
@@ -118,36 +116,6 @@ class PatrolResult:
 
     def m90(self, sensor: str, depth_m: float, tilt_deg: float = DEFAULT_TILT_DEG) -> M90:
         return next(m for m in self.m90s if (m.sensor, m.depth_m, m.tilt_deg) == (sensor, depth_m, tilt_deg))
-
-
-# -- intervals -------------------------------------------------------------------------
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval for a binomial proportion (Wilson, JASA 22, 209 (1927))."""
-    if n <= 0:
-        return 0.0, 1.0
-    p = k / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half))  # contains p despite rounding
-
-
-def _beta_ppf(q: float, a: float, b: float) -> float:
-    lo, hi = 0.0, 1.0
-    for _ in range(100):
-        mid = 0.5 * (lo + hi)
-        if betainc(a, b, mid) < q:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
-def clopper_pearson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
-    """Exact binomial interval (Clopper & Pearson, Biometrika 26, 404 (1934))."""
-    lo = 0.0 if k == 0 else _beta_ppf(alpha / 2, k, n - k + 1)
-    hi = 1.0 if k == n else _beta_ppf(1 - alpha / 2, k + 1, n - k)
-    return lo, hi
 
 
 # -- one batch of surveyed sites ------------------------------------------------------------

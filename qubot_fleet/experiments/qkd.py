@@ -35,6 +35,7 @@ import numpy as np
 from qubot_fleet.robot.tasks.qkd import auth, cascade, finite_key
 from qubot_fleet.robot.tasks.qkd.alice import SAMPLE_FRACTION, SCHEDULE
 from qubot_fleet.robot.tasks.qkd.keys import AUTH_BITS
+from qubot_fleet.stats import t_halfwidth
 from qubot_fleet.tasks.params import QkdParams
 
 __all__ = [
@@ -66,12 +67,7 @@ __all__ = [
 # the task's own defaults (the qkd params model owns them), so the sweep models what a task does
 EPSILON_SEC: float = QkdParams.model_fields["epsilon_sec"].default
 EPSILON_COR: float = QkdParams.model_fields["epsilon_cor"].default
-T95_BY_DOF = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
 Progress = Callable[[int, int], None]  # on_progress(done, total), as cli.ui's bar takes it
-
-
-def _t95(dof: int) -> float:
-    return T95_BY_DOF.get(dof, 1.96 + 2.4 / max(dof, 1))  # within 0.01 of Student's t beyond 9
 
 
 def asymptotic_rate(qber: float) -> float:
@@ -170,7 +166,7 @@ def key_rate_sweep(
             runs = [one_block(q, size, s, eps_sec, eps_cor) for s in range(seeds)]
             rates = np.array([r["rate"] for r in runs])
             effs = [r["efficiency"] for r in runs if math.isfinite(r["efficiency"])]
-            half = _t95(seeds - 1) * float(np.std(rates, ddof=1)) / math.sqrt(seeds) if seeds > 1 else 0.0
+            half = t_halfwidth(rates) if seeds > 1 else 0.0
             points.append(
                 RatePoint(
                     qber=q,

@@ -17,7 +17,7 @@ from qubot_fleet.experiments.coop_study import CoopOutcomes
 from qubot_fleet.experiments.qrl_config import CLASSICAL
 from qubot_fleet.experiments.qrl_measures import SeedOutcomes, censored
 from qubot_fleet.experiments.qrl_study import StudyResult
-from qubot_fleet.experiments.stats import fisher_exact, holm, mann_whitney_u
+from qubot_fleet.stats import fisher_exact, holm, mann_whitney_u
 
 __all__ = ["LEVEL", "TestResult", "Verdicts", "early_stop_check", "early_stop_pilot", "run_tests"]
 

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from qubot_fleet.experiments.stats import bootstrap_ci, wilson_interval
 from qubot_fleet.learning.train import BatchResult, first_streak
+from qubot_fleet.stats import bootstrap_ci, wilson
 
 __all__ = ["ConfigSummary", "SeedOutcomes", "censored", "outcomes_of", "summarise_config"]
 
@@ -190,11 +190,11 @@ def summarise_config(out: SeedOutcomes, resamples: int, seed: int = 0) -> Config
         optimum=out.optimum,
         seeds=n,
         converged=k,
-        converged_ci=list(wilson_interval(k, n)),
+        converged_ci=list(wilson(k, n)),
         episodes_to_converge=_median_block(out.converged, out.converged, resamples, seed),
         moves_to_converge=_median_block(out.moves_to_converge, out.converged, resamples, seed),
         lockins=locks,
-        lockin_ci=list(wilson_interval(locks, n)),
+        lockin_ci=list(wilson(locks, n)),
         behaviour_end=float(behaviour.mean()) if behaviour.size else float("nan"),
         behaviour_end_ci=[float(blo), float(bhi)],
         stopped_on_episodes=sum(s == STOP_EPISODES for s in out.stop),

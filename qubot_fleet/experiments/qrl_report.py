@@ -29,7 +29,7 @@ from qubot_fleet.experiments.qrl_hypotheses import (
 from qubot_fleet.experiments.qrl_measures import censored
 from qubot_fleet.experiments.qrl_plots import plot_study
 from qubot_fleet.experiments.qrl_study import StudyResult, run_study
-from qubot_fleet.experiments.stats import bootstrap_ci, wilson_interval
+from qubot_fleet.stats import bootstrap_ci, wilson
 from qubot_fleet.world.catalog import resolve_world
 from qubot_fleet.world.dynamics import slip_value_iteration
 
@@ -107,7 +107,7 @@ def coop_summary(c: CoopOutcomes, resamples: int) -> dict:
         "qubots": c.fleet,
         "seeds": n,
         "converged": k,
-        "converged_ci": list(wilson_interval(k, n)),
+        "converged_ci": list(wilson(k, n)),
         "episodes_per_qubot": block(c.converged),
         "fleet_episodes": block(c.converged * c.fleet),
         "moves_per_qubot": block(c.moves_per_qubot),

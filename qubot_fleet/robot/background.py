@@ -34,14 +34,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from qubot_fleet.stats import student_t_isf
+
 __all__ = [
     "CLIP_SIGMA",
     "MIN_DOF",
     "BackgroundFit",
-    "betainc",
     "fit_background",
-    "student_t_isf",
-    "student_t_sf",
     "threshold_sigma",
 ]
 
@@ -167,76 +166,6 @@ def fit_background(
         z=z,
         iterations=iterations,
     )
-
-
-# -- Student's t, for the threshold (numpy has no distributions; scipy is not a dependency)
-def _betacf(a: float, b: float, x: float) -> float:
-    """Continued fraction of the incomplete beta function (modified Lentz)."""
-    tiny = 1e-300
-    qab, qap, qam = a + b, a + 1.0, a - 1.0
-    c, d = 1.0, 1.0 - qab * x / qap
-    d = 1.0 / (d if abs(d) > tiny else tiny)
-    h = d
-    for m in range(1, 400):
-        m2 = 2 * m
-        aa = m * (b - m) * x / ((qam + m2) * (a + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c
-        c = c if abs(c) > tiny else tiny
-        h *= d * c
-        aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c
-        c = c if abs(c) > tiny else tiny
-        delta = d * c
-        h *= delta
-        if abs(delta - 1.0) < 1e-15:
-            break
-    return h
-
-
-def betainc(a: float, b: float, x: float) -> float:
-    """Regularised incomplete beta I_x(a, b)."""
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    lbt = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
-    if x < (a + 1.0) / (a + b + 2.0):
-        return math.exp(lbt) * _betacf(a, b, x) / a
-    return 1.0 - math.exp(lbt) * _betacf(b, a, 1.0 - x) / b
-
-
-def student_t_sf(t: float, nu: float) -> float:
-    """P(T > t) for Student's t with ``nu`` degrees of freedom (t >= 0)."""
-    if nu <= 0:
-        raise ValueError(f"nu must be > 0, got {nu!r}")
-    if t < 0:
-        return 1.0 - student_t_sf(-t, nu)
-    return 0.5 * betainc(0.5 * nu, 0.5, nu / (nu + t * t))
-
-
-def student_t_isf(p: float, nu: float) -> float:
-    """The t with P(T > t) = p (0 < p <= 1/2), by bisection on log p."""
-    if not 0.0 < p <= 0.5:
-        raise ValueError(f"p must be in (0, 1/2], got {p!r}")
-    lo, hi = 0.0, 1.0
-    while student_t_sf(hi, nu) > p:
-        hi *= 2.0
-        if hi > 1e12:
-            return math.inf
-    target = math.log(p)
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if math.log(max(student_t_sf(mid, nu), 1e-320)) > target:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-10 * hi:
-            break
-    return 0.5 * (lo + hi)
 
 
 def threshold_sigma(false_alarm: float, readings: int, dof: int) -> float:

@@ -1,99 +1,25 @@
-"""The study's statistics, numpy and the standard library only (scipy is not a runtime
-dependency): bootstrap percentile intervals, Wilson intervals for proportions, Fisher's
-exact test, the Mann-Whitney U test and Holm's correction.
+"""Significance tests for the studies: Fisher's exact test, the Mann-Whitney U test and
+Holm's correction, numpy and the standard library only.
 
-Why written out here: the study must run wherever the package runs, and each test is a
-few lines that a reader can check against a textbook; the tests compare them with
-published and hand-computed values (and with scipy when it happens to be installed).
+Why written out here: the studies must run wherever the package runs (scipy is not a
+runtime dependency), and each test is a few lines a reader can check against a
+textbook; the tests compare them with published and hand-computed values (and with
+scipy when it happens to be installed).
 
-Censored values: a seed that never converged is counted as +inf (later than every
-seed that did); medians and ranks handle inf (ties at the worst rank), so a median that
-is inf means "not reached within the horizon".
+Censored values: a seed that never converged is counted as +inf (later than every seed
+that did); ranks handle inf (ties at the worst rank).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = [
-    "DEFAULT_BOOTSTRAP",
-    "bootstrap_ci",
-    "bootstrap_mean",
-    "bootstrap_stats",
-    "fisher_exact",
-    "holm",
-    "mann_whitney_u",
-    "normal_sf",
-    "wilson",
-    "wilson_interval",
-]
+from qubot_fleet.stats.distributions import normal_sf
 
-DEFAULT_BOOTSTRAP = 2000  # resamples (B) for every interval of the study
-
-
-def normal_sf(z: float) -> float:
-    """P(Z > z) for a standard normal Z."""
-    return 0.5 * math.erfc(z / math.sqrt(2.0))
-
-
-def _normal_quantile(q: float) -> float:
-    """z with P(Z <= z) = q, by bisection on erfc (exact to ~1e-12; called rarely)."""
-    lo, hi = -40.0, 40.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if 1.0 - normal_sf(mid) < q:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
-def bootstrap_stats(
-    x: Sequence[float] | np.ndarray,
-    statistic: Callable[[np.ndarray], float] = np.median,
-    resamples: int = DEFAULT_BOOTSTRAP,
-    seed: int = 0,
-) -> np.ndarray:
-    """The statistic of ``resamples`` resamples (with replacement, same size) of x."""
-    data = np.asarray(x, dtype=float)
-    if data.size == 0:
-        raise ValueError("bootstrap needs at least one value")
-    rng = np.random.default_rng(seed)
-    picks = rng.integers(0, data.size, size=(int(resamples), data.size))
-    return np.array([statistic(data[row]) for row in picks], dtype=float)
-
-
-def bootstrap_ci(
-    x: Sequence[float] | np.ndarray,
-    statistic: Callable[[np.ndarray], float] = np.median,
-    resamples: int = DEFAULT_BOOTSTRAP,
-    level: float = 0.95,
-    seed: int = 0,
-) -> tuple[float, float]:
-    """Percentile interval: the (1 - level)/2 and (1 + level)/2 quantiles of the bootstrap
-    distribution, read as order statistics (no interpolation, so +inf stays +inf)."""
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level must be in (0, 1), got {level!r}")
-    stats = np.sort(bootstrap_stats(x, statistic, resamples, seed))
-    b = stats.size
-    lo = stats[max(0, math.ceil(b * (1.0 - level) / 2.0) - 1)]
-    hi = stats[min(b - 1, math.ceil(b * (1.0 + level) / 2.0) - 1)]
-    return float(lo), float(hi)
-
-
-def wilson_interval(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval for a proportion k/n."""
-    if n <= 0 or not 0 <= k <= n:
-        raise ValueError(f"need 0 <= k <= n and n > 0, got k={k}, n={n}")
-    z = _normal_quantile(0.5 + level / 2.0)
-    p = k / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+__all__ = ["fisher_exact", "holm", "mann_whitney_u"]
 
 
 def _log_comb(n: int, k: int) -> float:
@@ -201,22 +127,3 @@ def holm(pvalues: Sequence[float]) -> list[float]:
         running = max(running, (m - i) * p[j])
         adjusted[j] = min(1.0, running)
     return adjusted.tolist()
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson interval at a z-score (95% at 1.96) that takes n = 0 as knowing nothing,
-    (0, 1): the noise experiment's rates, some of whose arms make no decisions."""
-    if n == 0:
-        return (0.0, 1.0)
-    return wilson_interval(k, n, level=1.0 - 2.0 * normal_sf(z))
-
-
-def bootstrap_mean(x: Sequence[float], rng: np.random.Generator, resamples: int = 2000) -> tuple[float, float, float]:
-    """(mean, lo, hi): percentile bootstrap 95% interval of the mean from the caller's
-    stream (the noise experiment draws it from its one seeded Generator); nan when empty."""
-    a = np.asarray(x, dtype=float)
-    if a.size == 0:
-        return (math.nan, math.nan, math.nan)
-    means = a[rng.integers(0, a.size, size=(resamples, a.size))].mean(axis=1)
-    lo, hi = np.percentile(means, [2.5, 97.5])
-    return (float(a.mean()), float(lo), float(hi))
