@@ -1,5 +1,5 @@
 """The QRL study end to end on a small map (the quick preset with a smaller grid),
-the summary JSON's shape, the selection rule, and the cooperative merge rule."""
+the summary JSON's shape, the selection rule."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from qubot_fleet.cli import main
-from qubot_fleet.experiments.coop_study import CoopJob, merge_stack, run_coop_job
+from qubot_fleet.experiments.coop_study import CoopJob, run_coop_job
 from qubot_fleet.experiments.qrl_measures import ConfigSummary
 from qubot_fleet.experiments.qrl_study import best_cell
 from qubot_fleet.world.rewards import DEFAULT_REWARDS
@@ -123,21 +123,6 @@ def test_best_cell_rule() -> None:
     assert best_cell([_cell(0.1, 20, 900.0), _cell(0.2, 20, 900.0)], 15).alpha == 0.1  # ties: smaller alpha
     none_reliable = [_cell(0.1, 3, 5000.0), _cell(0.5, 9, None), _cell(1.0, 9, 7000.0)]
     assert best_cell(none_reliable, 15).alpha == 1.0  # most converged, then fewer median moves
-
-
-def test_merge_rule_is_coop_workers() -> None:
-    from qubot_fleet.nodes.coop_worker import merge_tables
-
-    rng = np.random.default_rng(2)
-    copies = []
-    for _ in range(3):
-        p = rng.random((5, 4))
-        p /= p.sum(axis=1, keepdims=True)
-        copies.append({"V": rng.normal(size=5), "log_amp": 0.5 * np.log(p), "amp": np.sqrt(p[::-1].copy())})
-    theirs = merge_tables(copies)
-    for name in ("V", "log_amp", "amp"):
-        ours = merge_stack(name, np.stack([c[name] for c in copies]), axis=0)
-        np.testing.assert_allclose(ours, theirs[name], rtol=1e-12, atol=1e-15)
 
 
 def test_cooperative_fleets_share_one_table_and_count_per_qubot() -> None:

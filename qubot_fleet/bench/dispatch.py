@@ -28,13 +28,12 @@ from pathlib import Path
 import numpy as np
 
 from qubot_fleet.bench.measure import CpuMeter, percentile
-from qubot_fleet.contract.messages import FINAL_STATES, TASK_STATES
+from qubot_fleet.contract.keys import Keys
+from qubot_fleet.contract.messages import AWARDED_STATES, FINAL_STATES
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ops.supervisor import free_port
-
-ASSIGNED = frozenset(TASK_STATES) - {"queued"}  # every state a task reaches once awarded
 
 
 @dataclass
@@ -105,7 +104,7 @@ def echo_round_trips(session, fleet: str, n: int) -> list[float]:
     """Milliseconds per query to the echo queryable (first answer), `n` in a row."""
     import zenoh
 
-    key = f"qf/{fleet}/bench/echo"
+    key = Keys(fleet).bench_echo
     out = []
     for i in range(n + 5):
         t0 = time.perf_counter()
@@ -201,7 +200,7 @@ def run_dispatch(
 
                 def note(task_id: str, ns: int, state: str) -> None:
                     t = tasks[task_id]
-                    if t.assigned_ns is None and state in ASSIGNED:
+                    if t.assigned_ns is None and state in AWARDED_STATES:
                         t.assigned_ns = ns
                     if t.final_ns is None and state in FINAL_STATES:
                         t.final_ns, t.state = ns, state

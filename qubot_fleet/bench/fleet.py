@@ -90,22 +90,25 @@ class FleetRun:
 def read_states(path: Path, fleet: str) -> dict[str, list[tuple[int, int, int]]]:
     """(seq, stamp_ns, log_ns) per qubot id, from the `qf/<fleet>/qubot/<id>/state` channels: the
     qubot's own seq and stamp are in the message (the SDK's writer numbers and times records itself)."""
-    import json
+    from qubot_fleet.contract.keys import BadKey, parse_key
+    from qubot_fleet.recording.reader import Recording
 
-    from mcap.reader import make_reader
+    def owner(topic: str) -> str | None:
+        try:
+            key = parse_key(topic)
+        except BadKey:
+            return None
+        return key.qubot if key.kind == "qubot_state" and key.fleet == fleet else None
 
-    prefix = f"qf/{fleet}/qubot/"
     out: dict[str, list[tuple[int, int, int]]] = {}
-    with open(path, "rb") as fh:
-        for _schema, channel, message in make_reader(fh).iter_messages():
-            topic = channel.topic
-            if topic.startswith(prefix) and topic.endswith("/state"):
-                qid = topic[len(prefix) : -len("/state")]
-                try:
-                    state = json.loads(bytes(message.data))
-                    row = (int(state["seq"]), int(state["stamp_ns"]), message.log_time)
-                except (ValueError, KeyError, TypeError):
-                    continue  # not a state (undecodable ones have a channel of their own anyway)
+    with Recording(str(path)) as rec:
+        for item in rec.messages(lambda ch: owner(ch.topic) is not None, ordered=False):
+            qid, state = owner(item.channel.topic), item.decoded()
+            try:
+                row = (int(state["seq"]), int(state["stamp_ns"]), item.log_time)
+            except (KeyError, TypeError, ValueError):
+                continue  # not a state (undecodable ones have a channel of their own anyway)
+            if qid is not None:
                 out.setdefault(qid, []).append(row)
     return out
 

@@ -24,14 +24,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from qubot_fleet.contract.messages import TASK_STATES
+from qubot_fleet.contract.messages import AWARDED_STATES
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes, router_spec
 from qubot_fleet.ops.netns import Hosts
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ops.shaping import Shaping
 from qubot_fleet.ops.supervisor import Supervisor
 
-ASSIGNED = frozenset(TASK_STATES) - {"queued"}
 PORT = 7447  # every host's router port (each namespace has its own)
 SHAPER_PORT = 7500  # + j: on host i's loopback, the shaped way to host j's router
 
@@ -64,7 +63,7 @@ class Watch:
             if rec is not None:
                 self.latest[rec.task_id] = rec
                 self.seen.append((ns, rec))
-                if rec.state in ASSIGNED and rec.task_id not in self.first_assigned and rec.qubot:
+                if rec.state in AWARDED_STATES and rec.task_id not in self.first_assigned and rec.qubot:
                     self.first_assigned[rec.task_id] = (ns, rec.qubot)
             try:
                 ns, raw = self.q.get_nowait()

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from qubot_fleet.contract.keys import Keys
 from qubot_fleet.ops.lab import local_router
 from qubot_fleet.ops.process import Ladder, ProcessSpec
 from qubot_fleet.ops.supervisor import Supervisor
@@ -190,7 +191,7 @@ def mcap_writer_rate(messages: int, qubots: int = 8) -> float:
         w = Writer(fh, chunk_size=1 << 20, compression=CompressionType.ZSTD)
         w.start(profile="", library="bench")
         sid = w.register_schema("qubot_fleet.QubotState", "jsonschema", b"{}")
-        cids = [w.register_channel(f"qf/b/qubot/b{i + 1:02d}/state", "json", sid) for i in range(qubots)]
+        cids = [w.register_channel(Keys("b").qubot_state(f"b{i + 1:02d}"), "json", sid) for i in range(qubots)]
         t0 = time.perf_counter()
         for n in range(messages):
             i = n % qubots
@@ -215,7 +216,7 @@ def sdk_writer_rate(messages: int, qubots: int = 8) -> float:
     ctx = foxglove.Context()
     schema = foxglove.Schema(name="qubot_fleet.QubotState", encoding="jsonschema", data=b"{}")
     chans = [
-        ctx._create_channel(f"qf/b/qubot/b{i + 1:02d}/state", message_encoding="json", schema=schema)
+        ctx._create_channel(Keys("b").qubot_state(f"b{i + 1:02d}"), message_encoding="json", schema=schema)
         for i in range(qubots)
     ]
     with tempfile.TemporaryDirectory() as tmp:
@@ -235,7 +236,6 @@ def recorder_call_rate(messages: int, qubots: int = 8) -> float:
     """Messages/s of `Recorder.record_sample` called in a loop: the recorder's own ceiling,
     no mesh, no threads (a diagnostic between the mcap Writer and the recorder process)."""
     from qubot_fleet.bench.publisher import CELLS, template
-    from qubot_fleet.contract.keys import Keys
     from qubot_fleet.contract.messages import now_ns
     from qubot_fleet.nodes.recorder import Recorder
 

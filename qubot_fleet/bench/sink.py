@@ -20,11 +20,11 @@ import sys
 import threading
 import time
 
+from qubot_fleet.contract.keys import Keys
+
 
 class _Bare:
     def __init__(self, session, fleet: str) -> None:
-        from qubot_fleet.contract.keys import Keys
-
         self.received = 0
         self._lock = threading.Lock()
         self._sub = session.declare_subscriber(Keys(fleet).everything, self._on_sample)
@@ -48,7 +48,7 @@ class _Echo:
         import zenoh
 
         self.received = 0
-        self._q = session.declare_queryable(f"qf/{fleet}/bench/echo", zenoh.handlers.FifoChannel(1024))
+        self._q = session.declare_queryable(Keys(fleet).bench_echo, zenoh.handlers.FifoChannel(1024))
         self._worker = threading.Thread(target=self._serve, name="echo", daemon=True)
         self._worker.start()
 

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from qubot_fleet.bench.measure import rss_bytes
-from qubot_fleet.contract.messages import FINAL_STATES
+from qubot_fleet.contract.messages import FINAL_STATES, HELD_STATES
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.supervisor import free_port
@@ -117,20 +117,16 @@ def _event_id(obj: dict[str, Any]) -> tuple[Any, ...] | None:
 
 def recorded_events(paths: list[str]) -> set[tuple[Any, ...]]:
     """Every TaskEvent in the recording (all files of a split recording)."""
-    from mcap.reader import make_reader
+    from qubot_fleet.recording.reader import Recording
 
     out: set[tuple[Any, ...]] = set()
     for path in paths:
         if not os.path.exists(path):
             continue
-        with open(path, "rb") as f:
-            for _schema, channel, message in make_reader(f).iter_messages():
-                if not channel.topic.endswith("/event"):
-                    continue
-                try:
-                    ident = _event_id(json.loads(message.data))
-                except ValueError:
-                    continue
+        with Recording(path) as rec:
+            for item in rec.messages(lambda ch: ch.topic.endswith("/event"), ordered=False):
+                obj = item.decoded()
+                ident = _event_id(obj) if isinstance(obj, dict) else None
                 if ident is not None:
                     out.add(ident)
     return out
@@ -278,9 +274,7 @@ def run_soak(
                     # only qubots up for a whole period: a restarted one gets the chance to finish
                     # something, or a fast schedule would kill one task's every attempt
                     up = {q for q in names if fl.child(q).alive() and now - fl.child(q).started_at >= kill_every}
-                    holding = sorted(
-                        {r.qubot for r in records.values() if r.state in ("assigned", "underway") and r.qubot in up}
-                    )
+                    holding = sorted({r.qubot for r in records.values() if r.state in HELD_STATES and r.qubot in up})
                     alive = sorted(up)
                     pool = holding or alive
                     if pool:

@@ -24,7 +24,9 @@ def _where(rec: Any) -> str:
 
 def exit_code(rec: Any) -> int:
     """0 for a completed task (or one not final yet), 1 for a failed or canceled one."""
-    return 1 if rec.state in ("failed", "canceled") else 0
+    from qubot_fleet.contract.messages import UNSUCCESSFUL_STATES
+
+    return 1 if rec.state in UNSUCCESSFUL_STATES else 0
 
 
 def submit(client: FleetClient, request: Any, wait_for_qubot: float | None) -> Any:

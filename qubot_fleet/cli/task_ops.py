@@ -31,10 +31,10 @@ def cancel_where(client: FleetClient, qubot: str | None) -> list[Any]:
 def retry(client: FleetClient, task_id: str) -> Any:
     """Submit a failed or canceled task again (same kind, params, priority and pin) as a
     new task whose request id names the old one."""
-    from qubot_fleet.contract.messages import TaskRequest
+    from qubot_fleet.contract.messages import UNSUCCESSFUL_STATES, TaskRequest
 
     old = client.get(task_id)
-    if old.state not in ("failed", "canceled"):
+    if old.state not in UNSUCCESSFUL_STATES:
         raise CliError(f"{task_id} is {old.state}: only a failed or canceled task can be retried")
     request = TaskRequest(
         request_id=f"{old.task_id}{RETRY_MARK}{uuid.uuid4().hex[:8]}",

@@ -38,6 +38,33 @@ def check_link(text: str, flag: str = "--eavesdrop") -> tuple[str, str]:
     return check_id(parts[0], f"qubot id in {flag}"), check_id(parts[1], f"qubot id in {flag}")
 
 
+def fleet_key(fleet: str, rest: str) -> str:
+    """`qf/<fleet>/<rest>`, the fleet not checked: a recording's own topics (family
+    channels, the liveliness log) sit under the fleet's base, so one `qf/<fleet>/**`
+    filter keeps them with the samples they hold, whatever fleet name a file carries."""
+    return f"{ROOT}/{fleet}/{rest}"
+
+
+def is_fleet_key(key: str) -> bool:
+    """A key under the contract's root (of any fleet)."""
+    return str(key).startswith(f"{ROOT}/")
+
+
+def below_fleet(key: str) -> str:
+    """The part of a key below `qf/<fleet>/` (`qubot/q01`, a log line's short name); a
+    key outside the contract unchanged."""
+    return str(key).split("/", 2)[-1] if is_fleet_key(key) else str(key)
+
+
+def with_fleet(key: str, fleet: str | None) -> str:
+    """`qf/<any>/rest` -> `qf/<fleet>/rest` (a recording played into another fleet);
+    other keys, and every key when fleet is None, unchanged."""
+    if not fleet or not is_fleet_key(key):
+        return key
+    parts = key.split("/", 2)
+    return fleet_key(fleet, parts[2]) if len(parts) == 3 else key
+
+
 def _chunk(value: str, what: str) -> str:
     if not isinstance(value, str) or not _CHANNEL_RE.match(value):
         raise BadKey(f"invalid {what} {value!r}: must match {_CHANNEL_RE.pattern}")
@@ -165,8 +192,17 @@ class Keys:
     def all_tasks(self) -> str:
         return f"{self.base}/task/*"
 
+    def qcomm_into(self, receiver: str, channel: str) -> str:
+        """One qcomm channel into ``receiver`` from any sender (a coordinator's reports)."""
+        return f"{self.base}/qcomm/*/{check_id(receiver, 'receiver id')}/{_chunk(channel, 'channel')}"
+
     def qcomm_to(self, receiver: str) -> str:
         return f"{self.base}/qcomm/*/{check_id(receiver, 'receiver id')}/*"
+
+    # benchmarks: the echo queryable, the floor of a query round trip
+    @property
+    def bench_echo(self) -> str:
+        return f"{self.base}/bench/echo"
 
     # qnet: the simulated quantum physical layer
     @property

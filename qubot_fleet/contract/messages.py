@@ -44,11 +44,14 @@ from qubot_fleet.contract.tasks import AnyParams, BadParams, Kind, describe_vali
 from qubot_fleet.tasks.params import ID_PATTERN, Cell, Id, SensorName
 
 __all__ = [
+    "AWARDED_STATES",
     "BATCH_MAX",
     "CONTRACT_VERSION",
     "FINAL_STATES",
+    "HELD_STATES",
     "ID_PATTERN",
     "TASK_STATES",
+    "UNSUCCESSFUL_STATES",
     "Cell",
     "Id",
     "SensorName",
@@ -64,6 +67,9 @@ FinalState = Literal["completed", "failed", "canceled"]
 FINAL_STATES = frozenset(get_args(FinalState))  # also the TaskEvent kinds that end an attempt
 TaskState = Literal["queued", "assigned", "underway", FinalState]
 TASK_STATES: tuple[str, ...] = get_args(TaskState)
+HELD_STATES = frozenset({"assigned", "underway"})  # a qubot holds the task (it may be running it)
+AWARDED_STATES = frozenset(TASK_STATES) - {"queued"}  # every state a task reaches once awarded
+UNSUCCESSFUL_STATES = FINAL_STATES - {"completed"}  # ended without a result: a retry may follow
 QubotStatus = Literal["idle", "busy", "offline"]
 
 

@@ -95,6 +95,7 @@ from collections.abc import Iterable
 
 from qubot_fleet.contract.messages import (
     FINAL_STATES,
+    HELD_STATES,
     Ack,
     Assignment,
     Bid,
@@ -113,7 +114,7 @@ from qubot_fleet.dispatch.links import Links
 from qubot_fleet.dispatch.mailbox import Mailbox, snapshot
 from qubot_fleet.dispatch.reports import Reports
 from qubot_fleet.dispatch.rounds import Rounds
-from qubot_fleet.dispatch.taskbook import HELD, Archive, TaskBook, holder
+from qubot_fleet.dispatch.taskbook import Archive, TaskBook, holder
 from qubot_fleet.dispatch.watch import QubotView, Watch
 
 __all__ = ["Dispatcher", "DispatcherConfig", "QubotView", "RequestConflict", "UnknownTask"]
@@ -158,7 +159,7 @@ class Dispatcher:
         actions: list[Action] = []
         for rec in records:
             self.book.add(rec)
-            if rec.state in HELD and rec.qubot:
+            if rec.state in HELD_STATES and rec.qubot:
                 self.mail.queue(rec, "run", now, deadline=now + int(self.config.recheck_grace_s * NS))
                 actions.append(
                     Note("info", f"{rec.task_id}: re-checking {rec.state} attempt {rec.attempts} with {rec.qubot}")
@@ -210,7 +211,7 @@ class Dispatcher:
         rec = self.get(task_id)
         if rec.state in FINAL_STATES:
             return rec, []
-        current = rec.qubot if rec.state in HELD else None
+        current = rec.qubot if rec.state in HELD_STATES else None
         self.mail.drop(task_id, "run")
         note = "canceled by request" + (f"; withdrawn from {current}" if current else "")
         actions: list[Action] = [self.steps.move(rec, "canceled", now, note, qubot=rec.qubot)]

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 from collections import Counter
 
-from qubot_fleet.contract.messages import FINAL_STATES, TaskRecord
+from qubot_fleet.contract.messages import FINAL_STATES, HELD_STATES, TaskRecord
 from qubot_fleet.dispatch.actions import Action, PublishRecord
 from qubot_fleet.dispatch.config import NS, DispatcherConfig
 from qubot_fleet.dispatch.mailbox import Mailbox
 from qubot_fleet.dispatch.rounds import Rounds
-from qubot_fleet.dispatch.taskbook import HELD, TaskBook
+from qubot_fleet.dispatch.taskbook import TaskBook
 from qubot_fleet.dispatch.watch import Watch
 
 
@@ -32,7 +32,7 @@ class Lifecycle:
         self._refusals: dict[str, list[str]] = {}  # lasting refusals of awards, per task
 
     def move(self, rec: TaskRecord, state: str, now: int, note: str, qubot: str | None = None) -> PublishRecord:
-        if state not in HELD:
+        if state not in HELD_STATES:
             self.watch.forget(rec.task_id)
         if state in FINAL_STATES:
             self.rounds.forget(rec.task_id)
@@ -84,7 +84,7 @@ class Lifecycle:
         held = {
             r.task_id: (r.qubot, r.attempts, r.state)
             for r in self.book.live()
-            if r.state in HELD and r.qubot is not None
+            if r.state in HELD_STATES and r.qubot is not None
         }
         acked = {t for t, (_, attempt, _) in held.items() if not self.mail.pending((t, attempt, "run"))}
         out: list[Action] = []

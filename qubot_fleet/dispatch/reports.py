@@ -10,11 +10,11 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable
 
-from qubot_fleet.contract.messages import FINAL_STATES, QubotState, TaskEvent, TaskRecord
+from qubot_fleet.contract.messages import FINAL_STATES, HELD_STATES, QubotState, TaskEvent, TaskRecord
 from qubot_fleet.dispatch.actions import Action, Note
 from qubot_fleet.dispatch.config import NS, DispatcherConfig
 from qubot_fleet.dispatch.lifecycle import Lifecycle
-from qubot_fleet.dispatch.taskbook import HELD, holder
+from qubot_fleet.dispatch.taskbook import holder
 
 Tick = Callable[[int], list[Action]]
 
@@ -46,7 +46,7 @@ class Reports:
         actions: list[Action] = [Note("warning", f"qubot {qubot} vanished")]
         self.steps.mail.drop_for(qubot)
         for rec in self.book.live():
-            if rec.state in HELD and rec.qubot == qubot:
+            if rec.state in HELD_STATES and rec.qubot == qubot:
                 if link_down:
                     actions.append(self._hold(rec, qubot, now))
                 else:
@@ -130,7 +130,7 @@ class Reports:
         )
 
     def _accept_late(self, rec: TaskRecord, ev: TaskEvent, now: int) -> list[Action]:
-        current = rec.qubot if rec.state in HELD else None
+        current = rec.qubot if rec.state in HELD_STATES else None
         self.steps.mail.drop(rec.task_id, "run")
         rec.result = ev.result or {}
         self.stats["late-completion"] += 1

@@ -11,12 +11,10 @@ from __future__ import annotations
 from collections import Counter, OrderedDict
 from typing import Protocol
 
-from qubot_fleet.contract.messages import FINAL_STATES, TaskRecord, TaskTransition
+from qubot_fleet.contract.messages import FINAL_STATES, HELD_STATES, TaskRecord, TaskTransition
 from qubot_fleet.dispatch import task_ids
 from qubot_fleet.dispatch.actions import PublishRecord
 from qubot_fleet.dispatch.config import UnknownTask
-
-HELD = ("assigned", "underway")  # the states in which a qubot holds the task
 
 
 class Archive(Protocol):
@@ -97,7 +95,7 @@ class TaskBook:
 
     def held_by(self) -> set[str]:
         """The qubots holding a task."""
-        return {r.qubot for r in self.live() if r.state in HELD and r.qubot}
+        return {r.qubot for r in self.live() if r.state in HELD_STATES and r.qubot}
 
     def move(self, rec: TaskRecord, state: str, now: int, note: str, qubot: str | None = None) -> PublishRecord:
         """The transition: the new state and its history entry; the record to publish."""

@@ -4,15 +4,10 @@ that share what they learn, simulated in one process, 20 seeds per fleet size.
 How it relates to ``experiment cooperative``: that experiment runs every qubot as its
 own process and sends the tables over the mesh (nodes/coop_worker.py); this module
 runs the same merge rule on a numpy batch (every qubot of every fleet is a row), so
-many seeds and fleet sizes fit in minutes.  The rule, as in ``coop_worker.merge_tables``
-(a test checks that the two agree): every ``sync_every`` episodes each fleet averages
-its value tables (V, Q) and its amplitudes as probabilities |C_a|^2 (renormalised), and
-every qubot continues from the merge.  A fleet of one never merges.
-
-Why the merge is written here and not imported: experiments sit below nodes (imports
-point down only), and the real-process experiment's logic is moving into
-``experiments/cooperative.py``; when it has, this module should import the rule from
-there instead of restating it.
+many seeds and fleet sizes fit in minutes.  Both apply ``learning.cooperation``'s rule:
+every ``sync_every`` episodes each fleet averages its value tables (V, Q) and its
+amplitudes as probabilities |C_a|^2 (renormalised), and every qubot continues from the
+merge.  A fleet of one never merges.
 
 Converged: the shared greedy route (checked at every merge, on the deterministic map)
 is optimal at every merge for ``window`` episodes per qubot; episodes per qubot to
@@ -31,28 +26,15 @@ from typing import Any
 import numpy as np
 
 from qubot_fleet.learning.base import SeedStreams
+from qubot_fleet.learning.cooperation import TABLES, merge_stack
 from qubot_fleet.learning.learners import Learner, make_learner
 from qubot_fleet.learning.train import ENV_SALT, greedy_lengths, run_episodes
 from qubot_fleet.world.catalog import resolve_world
 from qubot_fleet.world.rewards import Rewards
 
-__all__ = ["MEMBER_STRIDE", "CoopJob", "CoopOutcomes", "merge_stack", "run_coop_job"]
+__all__ = ["MEMBER_STRIDE", "CoopJob", "CoopOutcomes", "run_coop_job"]
 
 MEMBER_STRIDE = 100_000  # qubot j of a fleet learns with seed (seed + j * MEMBER_STRIDE)
-_MEAN = ("V", "Q")
-_PROB_LOG = ("log_amp",)
-_PROB_AMP = ("amp",)
-TABLES = (*_MEAN, *_PROB_LOG, *_PROB_AMP)
-
-
-def merge_stack(name: str, stack: np.ndarray, axis: int = 0) -> np.ndarray:
-    """The merge of the copies of one table stacked along ``axis`` (coop_worker's rule)."""
-    if name in _MEAN:
-        return stack.mean(axis=axis)
-    probs = np.exp(2 * stack) if name in _PROB_LOG else stack**2
-    p = probs.mean(axis=axis)
-    p /= p.sum(axis=-1, keepdims=True)
-    return 0.5 * np.log(np.clip(p, 1e-300, None)) if name in _PROB_LOG else np.sqrt(p)
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from typing import Any
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import decode
+from qubot_fleet.contract.keys import Keys
 from qubot_fleet.mesh.session import MeshOptions, open_session
 from qubot_fleet.nodes.coop_worker import WorkerConfig
 from qubot_fleet.ops.lab import local_mesh
@@ -68,7 +69,7 @@ def run_size(
     ids = [f"w{i + 1}" for i in range(n)]
     reports: queue.Queue[bytes] = queue.Queue()
     sub = session.declare_subscriber(
-        f"qf/{fleet}/qcomm/*/{COORDINATOR}/coop.report", lambda s: reports.put(bytes(s.payload.to_bytes()))
+        Keys(fleet).qcomm_into(COORDINATOR, "coop.report"), lambda s: reports.put(bytes(s.payload.to_bytes()))
     )
     specs = [
         worker_spec(setup, w, [x for x in ids if x != w], fleet, seed * 1000 + i, endpoint) for i, w in enumerate(ids)

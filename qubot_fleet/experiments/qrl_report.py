@@ -29,6 +29,7 @@ from qubot_fleet.experiments.qrl_hypotheses import (
 from qubot_fleet.experiments.qrl_measures import censored
 from qubot_fleet.experiments.qrl_plots import plot_study
 from qubot_fleet.experiments.qrl_study import StudyResult, run_study
+from qubot_fleet.learning.base import DEFAULT_HYPER
 from qubot_fleet.stats import bootstrap_ci, wilson
 from qubot_fleet.world.catalog import resolve_world
 from qubot_fleet.world.dynamics import slip_value_iteration
@@ -64,7 +65,7 @@ def _ci(block: dict, key: str = "median", ci: str = "ci") -> str:
 def slip_optimal_routes(cfg: StudyConfig) -> list[dict]:
     """Per world and slip: the slip MDP's optimal route length against the shortest route."""
     rows = []
-    gamma = 0.99
+    gamma = DEFAULT_HYPER["qrl"]["gamma"]  # the learners' discount, so "optimal" is what they aim at
     for name in cfg.worlds:
         w = resolve_world(name)
         s, g = w.index(w.start), w.index(w.goal)

@@ -7,7 +7,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from qubot_fleet.learning.base import EXPLORATIONS, Learner, _argmax_random_ties, _row_max, _row_sum, _sample, per_row
+from qubot_fleet.learning.base import (
+    DEFAULT_HYPER,
+    EXPLORATIONS,
+    Learner,
+    _argmax_random_ties,
+    _row_max,
+    _row_sum,
+    _sample,
+    per_row,
+)
 
 
 class _QTable(Learner):
@@ -19,10 +28,10 @@ class _QTable(Learner):
         n_actions: int,
         seeds: Sequence[int],
         alpha: float | Sequence[float],
-        gamma: float = 0.99,
+        gamma: float = DEFAULT_HYPER["q-learning"]["gamma"],
         exploration: str = "epsilon",
-        epsilon: float | Sequence[float] = 0.1,
-        tau: float | Sequence[float] = 2.0,
+        epsilon: float | Sequence[float] = DEFAULT_HYPER["q-learning"]["epsilon"],
+        tau: float | Sequence[float] = DEFAULT_HYPER["q-learning"]["tau"],
     ) -> None:
         super().__init__(n_states, n_actions, seeds, alpha, gamma)
         if exploration not in EXPLORATIONS:

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from qubot_fleet.learning.base import ValueLearner, _row_logaddexp, _sample, per_row
+from qubot_fleet.learning.base import DEFAULT_HYPER, ValueLearner, _row_logaddexp, _sample, per_row
 
 
 class QRL(ValueLearner):
@@ -21,8 +21,8 @@ class QRL(ValueLearner):
         n_actions: int,
         seeds: Sequence[int],
         alpha: float | Sequence[float],
-        gamma: float = 0.99,
-        lam: float | Sequence[float] = 1.0,
+        gamma: float = DEFAULT_HYPER["qrl"]["gamma"],
+        lam: float | Sequence[float] = DEFAULT_HYPER["qrl"]["lam"],
     ) -> None:
         super().__init__(n_states, n_actions, seeds, alpha, gamma)
         self.lam = per_row(lam, self.n_seeds, "lam")  # one per row: a lambda sweep is one batch

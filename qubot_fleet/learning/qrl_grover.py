@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from qubot_fleet.learning.base import ValueLearner, _sample, per_row
+from qubot_fleet.learning.base import DEFAULT_HYPER, ValueLearner, _sample, per_row
 from qubot_fleet.quantum.grover import amplify, grover_iterations_cap
 
 __all__ = ["QRLGrover", "QRLGroverAA", "amplify_about_self", "grover_once_uniform"]
@@ -64,8 +64,8 @@ class QRLGrover(ValueLearner):
         n_actions: int,
         seeds: Sequence[int],
         alpha: float | Sequence[float],
-        gamma: float = 0.99,
-        k: float | Sequence[float] = 0.05,
+        gamma: float = DEFAULT_HYPER["qrl-grover"]["gamma"],
+        k: float | Sequence[float] = DEFAULT_HYPER["qrl-grover"]["k"],
     ) -> None:
         super().__init__(n_states, n_actions, seeds, alpha, gamma)
         self.k = per_row(k, self.n_seeds, "k")  # one per row: a k sweep is one batch
@@ -137,8 +137,8 @@ class QRLGroverAA(QRLGrover):
         n_actions: int,
         seeds: Sequence[int],
         alpha: float | Sequence[float],
-        gamma: float = 0.99,
-        k: float | Sequence[float] = 0.25,
+        gamma: float = DEFAULT_HYPER["qrl-grover-aa"]["gamma"],
+        k: float | Sequence[float] = DEFAULT_HYPER["qrl-grover-aa"]["k"],
     ) -> None:
         super().__init__(n_states, n_actions, seeds, alpha, gamma, k)
         self.demote_cap = self.cap  # iterations_applied counts promotions + demotions

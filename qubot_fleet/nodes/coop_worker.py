@@ -5,7 +5,7 @@ boundaries, as qubots would do it.  Each worker runs `--sync-every` episodes of 
 learner (one seed), then sends every table the learner keeps (V and the amplitudes for
 QRL, Q for the classical rules) to every peer as a QcommMessage on
 `qcomm/<me>/<peer>/coop`, waits for all peers' tables of the same round, and adopts the
-merge (`merge_tables`: values averaged, amplitudes averaged as probabilities |C_a|^2 and
+merge (`learning.cooperation`: values averaged, amplitudes averaged as probabilities |C_a|^2 and
 renormalised).  Every worker computes the same merge, so they all hold the same shared
 table; each checks whether its greedy policy is optimal and reports to the coordinator
 on `qcomm/<me>/<coordinator>/coop.report`.  A worker republishes its last table while it
@@ -25,6 +25,7 @@ import numpy as np
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import DecodeError, decode
 from qubot_fleet.contract.keys import Keys
+from qubot_fleet.learning.cooperation import merge_tables, tables_of
 from qubot_fleet.learning.learners import Learner, make_learner
 from qubot_fleet.learning.train import DEFAULT_MAX_STEPS, greedy_lengths
 from qubot_fleet.mesh.rpc import publish
@@ -34,11 +35,6 @@ from qubot_fleet.world.grid import World, load_world
 from qubot_fleet.world.rewards import DEFAULT_REWARDS, Rewards
 
 log = logging.getLogger("qubot_fleet.coop")
-
-# the learner attributes that are tables, and how copies of one are merged
-_MEAN = ("V", "Q")
-_PROB_LOG = ("log_amp",)  # log|C_a|: merge |C_a|^2, back to log
-_PROB_AMP = ("amp",)  # C_a real: merge C_a^2, back to sqrt
 
 
 @dataclass
@@ -53,30 +49,6 @@ class WorkerConfig:
     seed: int
     sync_every: int
     max_episodes: int
-
-
-def tables_of(learner: Learner) -> dict[str, np.ndarray]:
-    """Every table the learner keeps, for its one seed (row 0)."""
-    return {
-        name: np.asarray(getattr(learner, name))[0]
-        for name in (*_MEAN, *_PROB_LOG, *_PROB_AMP)
-        if isinstance(getattr(learner, name, None), np.ndarray)
-    }
-
-
-def merge_tables(copies: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    """The shared table: values averaged; amplitudes averaged as probabilities."""
-    out: dict[str, np.ndarray] = {}
-    for name in copies[0]:
-        stack = np.stack([c[name] for c in copies])
-        if name in _MEAN:
-            out[name] = stack.mean(axis=0)
-        else:
-            probs = np.exp(2 * stack) if name in _PROB_LOG else stack**2
-            p = probs.mean(axis=0)
-            p /= p.sum(axis=-1, keepdims=True)
-            out[name] = 0.5 * np.log(np.clip(p, 1e-300, None)) if name in _PROB_LOG else np.sqrt(p)
-    return out
 
 
 def episode(

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from qubot_fleet.contract.keys import with_fleet
 from qubot_fleet.nodes.lifecycle import StopFlag
 from qubot_fleet.nodes.replay_board import restamp
 from qubot_fleet.recording.reader import ChannelInfo, Item, Recording, TopicFilter
@@ -43,14 +44,6 @@ class PlayResult:
     skipped: int = 0
     loops: int = 0
     seconds: float = 0.0
-
-
-def rewrite_fleet(key: str, fleet: str | None) -> str:
-    """`qf/<any>/rest` -> `qf/<fleet>/rest` (for --fleet); other keys unchanged."""
-    if not fleet or not key.startswith("qf/"):
-        return key
-    parts = key.split("/", 2)
-    return f"qf/{fleet}/{parts[2]}" if len(parts) == 3 else key
 
 
 class Player:
@@ -90,7 +83,7 @@ class Player:
         elif role == "foreign":
             key = ch.topic.strip("/")
         if key is not None:
-            key = rewrite_fleet(key, self._opts.fleet)
+            key = with_fleet(key, self._opts.fleet)
             try:
                 self._zenoh.KeyExpr(key)
                 if "*" in key or "$" in key:
@@ -108,7 +101,7 @@ class Player:
             or not isinstance(change.get("key"), str)
         ):
             return False
-        key = rewrite_fleet(change["key"], self._opts.fleet)
+        key = with_fleet(change["key"], self._opts.fleet)
         if change["kind"] == "put" and key not in self._tokens:
             self._tokens[key] = self._session.liveliness().declare_token(key)
         elif change["kind"] == "delete" and key in self._tokens:

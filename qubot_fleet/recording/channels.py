@@ -39,7 +39,7 @@ from pydantic import BaseModel
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import KIND_MODELS
-from qubot_fleet.contract.keys import BadKey, parse_key
+from qubot_fleet.contract.keys import BadKey, fleet_key, parse_key
 from qubot_fleet.contract.schemas import schema_text
 from qubot_fleet.contract.wire import WIRE_MODELS
 
@@ -169,7 +169,7 @@ def sample_channel(key: str) -> ChannelSpec:
 
 
 def liveliness_topic(fleet: str) -> str:
-    return f"qf/{fleet}/liveliness"
+    return fleet_key(fleet, "liveliness")
 
 
 def liveliness_channel(fleet: str) -> ChannelSpec:
@@ -177,7 +177,7 @@ def liveliness_channel(fleet: str) -> ChannelSpec:
         liveliness_topic(fleet),
         JSON,
         model_schema(m.LivelinessChange),
-        {"role": "liveliness", "key": f"qf/{fleet}/**"},
+        {"role": "liveliness", "key": fleet_key(fleet, "**")},
         m.LivelinessChange,
     )
 
@@ -234,7 +234,7 @@ def envelope_schema(name: str, models: tuple[type[BaseModel], ...], exchange: bo
 
 
 def task_family(fleet: str) -> ChannelSpec:
-    topic = f"qf/{fleet}/task"
+    topic = fleet_key(fleet, "task")
     meta = {"role": "sample", "key": topic + "/<task_id>", "kind": "task", "layout": TASK_FAMILY}
     return ChannelSpec(topic, JSON, model_schema(m.TaskRecord), meta, m.TaskRecord)
 
@@ -246,7 +246,7 @@ def sample_family(fleet: str, kind: str | None) -> ChannelSpec:
     models = (model,) if model is not None else ()
     schema = envelope_schema(f"{SCHEMA_PREFIX}Envelope.{name}", models, False)
     meta = {"role": "sample" if model else "unknown", "kind": name, "layout": ENVELOPE}
-    return ChannelSpec(f"qf/{fleet}/samples/{name}", JSON, schema, meta)
+    return ChannelSpec(fleet_key(fleet, f"samples/{name}"), JSON, schema, meta)
 
 
 def route(fleet: str, key: str) -> ChannelSpec:
@@ -267,11 +267,11 @@ def exchange_family(fleet: str, part: str) -> ChannelSpec:
         models = tuple(dict.fromkeys([*REPLY_MODELS.values(), m.ErrorReply, PayloadDigest]))
     schema = envelope_schema(f"{SCHEMA_PREFIX}Exchange.{part}", models, True)
     meta = {"role": part, "layout": ENVELOPE}
-    return ChannelSpec(f"qf/{fleet}/exchange/{part}", JSON, schema, meta)
+    return ChannelSpec(fleet_key(fleet, f"exchange/{part}"), JSON, schema, meta)
 
 
 def undecodable_family(fleet: str) -> ChannelSpec:
-    return ChannelSpec(f"qf/{fleet}/undecodable", RAW, None, {"role": "undecodable", "layout": RAW_FRAME})
+    return ChannelSpec(fleet_key(fleet, "undecodable"), RAW, None, {"role": "undecodable", "layout": RAW_FRAME})
 
 
 def tasks_table_channel() -> ChannelSpec:

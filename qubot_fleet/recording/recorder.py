@@ -34,7 +34,7 @@ from pydantic import BaseModel
 from qubot_fleet import __version__
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import KIND_MODELS, DecodeError, decode, encode, to_bytes
-from qubot_fleet.contract.keys import check_id
+from qubot_fleet.contract.keys import below_fleet, check_id
 from qubot_fleet.recording import channels as ch
 from qubot_fleet.recording.foxglove import LOG_INFO, LOG_WARNING, SceneBuilder, dumps, log_record
 from qubot_fleet.recording.sdkfile import RecordingError, SdkFile, free_path, split_path
@@ -325,7 +325,7 @@ class Recorder:
             raise ValueError(f"liveliness kind must be 'put' or 'delete', got {kind!r}")
         change = m.LivelinessChange(key=str(key), kind=kind, stamp_ns=max(0, log_time_ns))
         self._write(ch.liveliness_channel(self.fleet), encode(change), log_time_ns, primary=True)
-        who = str(key).split("/", 2)[-1] if str(key).startswith("qf/") else str(key)
+        who = below_fleet(key)
         level = LOG_INFO if kind == "put" else LOG_WARNING
         self._log(log_time_ns, level, f"{who} {'joined' if kind == 'put' else 'left'}", "liveliness")
         if kind == "delete" and ch.key_kind(str(key)) == "qubot_token":

@@ -15,7 +15,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from qubot_fleet.contract.messages import FINAL_STATES
+from qubot_fleet.contract.messages import FINAL_STATES, HELD_STATES
 from qubot_fleet.recording.reader import ChannelInfo, Item
 
 _TYPES = {"TaskRecord", "TaskList", "TaskEvent", "Assignment", "Bid"}
@@ -247,9 +247,7 @@ def task_rows(book: TaskBook) -> list[list[str]]:
         took = ""
         if t.created_ns is not None and trans:
             took = f"{(trans[-1].stamp_ns - t.created_ns) / 1e9:.2f}"
-        life = " > ".join(
-            tr.state + (f"@{tr.qubot}" if tr.qubot and tr.state in ("assigned", "underway") else "") for tr in trans
-        )
+        life = " > ".join(tr.state + (f"@{tr.qubot}" if tr.qubot and tr.state in HELD_STATES else "") for tr in trans)
         rows.append(
             [
                 t.task_id,

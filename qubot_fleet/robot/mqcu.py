@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from qubot_fleet.learning.base import DEFAULT_HYPER
 from qubot_fleet.quantum.noise import NOISELESS, NoiseModel
 from qubot_fleet.robot.bus import QuantumBus, Transfer
 from qubot_fleet.robot.controller import Actuator, Move, QuantumController
@@ -99,7 +100,7 @@ class LearnedPolicy:
     values: np.ndarray  # (rows, cols)
     table: np.ndarray  # (rows, cols, A)
     amplitudes: np.ndarray | None  # (rows, cols, A) for the QRL rules
-    gamma: float = 0.99
+    gamma: float = DEFAULT_HYPER["qrl"]["gamma"]
 
 
 def planted_field(world: World, anomalies: int, seed: int) -> MagneticField:

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from qubot_fleet.learning.learners import DEFAULT_HYPER
+from qubot_fleet.learning.learners import DEFAULT_HYPER, parse_algorithm
 from qubot_fleet.learning.train import TrainResult, train
 from qubot_fleet.robot.mqcu import LearnedPolicy, Qubot
 from qubot_fleet.robot.tasks.base import Decline, Estimate, Executor, Step, TaskContext
@@ -166,7 +166,7 @@ class Learn(Executor[LearnParams]):
             if self._outcome is None:
                 return Step.fail("learning stopped before it finished")
             res, rollout, pairs = self._outcome
-            gamma = float(DEFAULT_HYPER.get(self.algorithm, {}).get("gamma", 0.99))  # train() uses the defaults
+            gamma = DEFAULT_HYPER[parse_algorithm(self.algorithm)[0]]["gamma"]  # train() uses the defaults
             self.ctx.robot.remember(
                 LearnedPolicy(res.algorithm, self._goal, res.values, res.table, res.amplitudes, gamma)
             )

@@ -15,6 +15,7 @@ _STUDY = ("preset", "worlds", "slip", "jobs", "summary_json", "cooperative", "wi
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from qubot_fleet.experiments.qrl_config import PRESETS, STUDY_ALGORITHMS
+    from qubot_fleet.learning.base import DEFAULT_HYPER
 
     a = parser.add_argument
     a("--map", default="rooms_with_corridor", help="Fig. 4: shipped world, map FILE or maze-RxC-SEED")
@@ -27,9 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--goal-reward", type=float, help="reward for entering the goal (default 100)")
     a("--step-reward", type=float, help="reward for an ordinary move (default 0)")
     a("--blocked-reward", type=float, help="reward for a blocked move (default -1)")
-    a("--lam", type=float, help="Fig. 4: qrl's lambda (default 1.0)")
-    a("--k", type=float, help="Fig. 4: qrl-grover's k (default 0.05)")
-    a("--k-aa", type=float, help="Fig. 4: qrl-grover-aa's k (default 0.25)")
+    a("--lam", type=float, help=f"Fig. 4: qrl's lambda (default {DEFAULT_HYPER['qrl']['lam']:g})")
+    a("--k", type=float, help=f"Fig. 4: qrl-grover's k (default {DEFAULT_HYPER['qrl-grover']['k']:g})")
+    a("--k-aa", type=float, help=f"Fig. 4: qrl-grover-aa's k (default {DEFAULT_HYPER['qrl-grover-aa']['k']:g})")
     a("--csv", metavar="FILE", help="Fig. 4: every episode; study: one row per configuration")
     a("--plot", metavar="PNG", help="draw the figure(s) (needs the plot extra)")
     a("--preset", choices=sorted(PRESETS), help="study: paper-study (the whole study) or quick")
