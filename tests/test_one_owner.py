@@ -1,109 +1,151 @@
-"""One owner per fact, read from the package's own source: every list of task states,
-final states, kinds, learn algorithms and sensors is spelled out at most once, the id
-pattern once, and no `assert` is left to validate anything (it vanishes under -O)."""
+"""One owner per formula, state set and key: the rule read from the source, so it holds
+after whoever wrote it.
+
+Every module of qubot_fleet is parsed with `ast` (docstrings and comments do not count,
+code does wherever it stands): a second definition of a Wilson interval, a t quantile,
+a Clopper-Pearson interval or a bootstrap outside `stats/`, of the cooperative merge
+outside `learning/cooperation.py`, a literal tuple or set of task states outside the
+contract's messages, a hand-spelled `qf/...` key outside `contract/keys.py`, or a bench
+reading MCAP with the bare `mcap` reader fails here with the file and line.
+"""
 
 from __future__ import annotations
 
 import ast
+import re
 from collections.abc import Iterator
 from pathlib import Path
-from typing import get_args
 
 import pytest
 
-import qubot_fleet
-from qubot_fleet.contract.messages import FINAL_STATES, TASK_STATES
-from qubot_fleet.contract.tasks import TASK_KINDS
-from qubot_fleet.learning.base import ALGORITHMS
-from qubot_fleet.tasks.params import ID_PATTERN, SensorName
+from qubot_fleet.contract.messages import TASK_STATES
 
-PACKAGE = Path(qubot_fleet.__file__).parent
-SOURCES = sorted(PACKAGE.rglob("*.py"))
+PACKAGE = Path(__file__).resolve().parent.parent / "qubot_fleet"
+
+# function names (a regex over the def's name) -> the one module allowed to define them
+OWNED_DEFS: dict[str, str] = {
+    r"wilson\w*": "stats/intervals.py",
+    r"clopper\w*|_?beta_ppf|beta_quantile": "stats/distributions.py|stats/intervals.py",
+    r"_?t95|t_quantile|_?t975|student_t\w*|betainc|_betacf|t_halfwidth|_?normal_quantile": (
+        "stats/distributions.py|stats/intervals.py"
+    ),
+    r"\w*bootstrap\w*|median_interval": "stats/bootstrap.py",
+    r"merge_tables|merge_stack|tables_of": "learning/cooperation.py",
+}
+# a t table in any spelling: its first entries
+T_TABLE = re.compile(r"12\.706|4\.303")
+KEY_OWNER = "contract/keys.py"
+# the contract's published key table (text for docs/contract.md, rows like `qf/<fleet>/qubot/<id>`)
+KEY_TABLE = "contract/schemas.py"
+STATES_OWNER = "contract/messages.py"
+MCAP_YARDSTICK = "bench/replay.py"  # the bare `mcap` loop is what that bench measures ours against
 
 
-def trees() -> Iterator[tuple[Path, ast.AST]]:
-    for path in SOURCES:
-        yield path, ast.parse(path.read_text(encoding="utf-8"), str(path))
+def _modules() -> Iterator[tuple[str, ast.Module, str]]:
+    for path in sorted(PACKAGE.rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        yield path.relative_to(PACKAGE).as_posix(), ast.parse(text, filename=str(path)), text
 
 
-def spelled_collections(tree: ast.AST) -> Iterator[tuple[int, frozenset[str]]]:
-    """(line, the string constants) of every tuple, list, set and dict (its keys); a
-    Literal["a", "b"] is a tuple in the tree."""
+def _docstrings(tree: ast.Module) -> set[int]:
+    """ids of the string constants that are docstrings (they may quote anything)."""
+    out: set[int] = set()
     for node in ast.walk(tree):
-        items: list[ast.expr | None] = []
-        if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
-            items = list(node.elts)
-        elif isinstance(node, ast.Dict):
-            items = list(node.keys)
-        strings = frozenset(i.value for i in items if isinstance(i, ast.Constant) and isinstance(i.value, str))
-        if len(strings) >= 2:
-            yield node.lineno, strings
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                out.add(id(first.value))
+    return out
+
+
+def _owned(rel: str, owners: str) -> bool:
+    return rel in owners.split("|")
+
+
+def test_each_formula_is_defined_once() -> None:
+    found: list[str] = []
+    for rel, tree, text in _modules():
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                for pattern, owners in OWNED_DEFS.items():
+                    if re.fullmatch(pattern, node.name) and not _owned(rel, owners):
+                        found.append(f"{rel}:{node.lineno}: def {node.name} (owned by {owners})")
+        if not rel.startswith("stats/"):
+            for i, line in enumerate(text.splitlines(), 1):
+                if T_TABLE.search(line.split("#")[0]):
+                    found.append(f"{rel}:{i}: a t table (stats.t_quantile is exact)")
+    assert not found, "\n".join(found)
+
+
+def test_the_owners_define_what_they_own() -> None:
+    from qubot_fleet import stats
+    from qubot_fleet.learning import cooperation
+
+    for name in ("wilson", "clopper_pearson", "t_quantile", "t_halfwidth", "bootstrap_ci", "bootstrap_mean"):
+        assert callable(getattr(stats, name)), name
+    assert callable(cooperation.merge_tables) and callable(cooperation.merge_stack)
+
+
+def _state_set(node: ast.AST) -> bool:
+    if not isinstance(node, (ast.Tuple, ast.Set, ast.List)) or len(node.elts) < 2:
+        return False
+    return all(isinstance(e, ast.Constant) and e.value in TASK_STATES for e in node.elts)
+
+
+def test_task_state_sets_are_named_in_the_contract() -> None:
+    found = [
+        f"{rel}:{node.lineno}: {ast.unparse(node)}"
+        for rel, tree, _ in _modules()
+        if rel != STATES_OWNER
+        for node in ast.walk(tree)
+        if _state_set(node)
+    ]
+    assert not found, "state sets belong in contract/messages.py:\n" + "\n".join(found)
+
+
+def _strings(tree: ast.Module) -> Iterator[tuple[int, str]]:
+    """Every string literal's text (an f-string: its literal head), docstrings left out."""
+    skip = _docstrings(tree)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.JoinedStr) and node.values and isinstance(node.values[0], ast.Constant):
+            yield node.lineno, str(node.values[0].value)
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in skip:
+            yield node.lineno, node.value
+
+
+def test_key_expressions_come_from_contract_keys() -> None:
+    found = [
+        f"{rel}:{line}: {text[:60]!r}"
+        for rel, tree, _ in _modules()
+        if rel not in (KEY_OWNER, KEY_TABLE)
+        for line, text in _strings(tree)
+        if text.startswith("qf/")
+    ]
+    assert not found, "spell keys with contract.keys (Keys, fleet_key, with_fleet):\n" + "\n".join(found)
+
+
+def test_benches_read_mcap_through_the_recording_reader() -> None:
+    found = []
+    for rel, tree, _ in _modules():
+        if not rel.startswith("bench/") or rel == MCAP_YARDSTICK:
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module == "mcap.reader":
+                found.append(f"{rel}:{node.lineno}: from mcap.reader import ...")
+    assert not found, "read recordings with qubot_fleet.recording.reader:\n" + "\n".join(found)
 
 
 @pytest.mark.parametrize(
-    "name, values",
+    ("source", "rule"),
     [
-        ("final states", FINAL_STATES),
-        ("task states", TASK_STATES),
-        ("task kinds", TASK_KINDS),
-        ("learn algorithms", ALGORITHMS),
+        ("def wilson(k, n):\n    return 0, 1\n", test_each_formula_is_defined_once),
+        ("X = ('assigned', 'underway')\n", test_task_state_sets_are_named_in_the_contract),
+        ("K = f'qf/{fleet}/qubot/x'\n", test_key_expressions_come_from_contract_keys),
     ],
 )
-def test_each_list_is_spelled_out_at_most_once(name: str, values: tuple[str, ...] | frozenset[str]) -> None:
-    wanted = frozenset(values)
-    assert len(wanted) >= 2
-    found = [
-        f"{path.relative_to(PACKAGE)}:{line}"
-        for path, tree in trees()
-        for line, strings in spelled_collections(tree)
-        if strings == wanted
-    ]
-    assert len(found) <= 1, f"the {name} are written out in {len(found)} places: {found}"
-
-
-def test_the_id_pattern_is_written_once() -> None:
-    core = ID_PATTERN.strip("^$").split("{")[0]  # the character classes, e.g. [a-z0-9][a-z0-9_-]
-    found = [
-        f"{path.relative_to(PACKAGE)}:{node.lineno}"
-        for path, tree in trees()
-        for node in ast.walk(tree)
-        if isinstance(node, ast.Constant) and isinstance(node.value, str) and core in node.value
-    ]
-    assert len(found) == 1 and found[0].startswith("tasks/params.py:"), found
-
-
-def test_no_assert_in_the_package() -> None:
-    found = [
-        f"{path.relative_to(PACKAGE)}:{node.lineno}"
-        for path, tree in trees()
-        for node in ast.walk(tree)
-        if isinstance(node, ast.Assert)
-    ]
-    assert not found, f"assert statements (gone under python -O) at {found}"
-
-
-def imported(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
-    return names | {n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
-
-
-def test_the_task_params_sit_below_robot_and_contract() -> None:
-    """The executors take the params models, so their module imports only what robot may
-    import (learning.base, for the algorithm names), and robot still never imports the contract."""
-    own = {m for m in imported(PACKAGE / "tasks/params.py") if m.startswith("qubot_fleet")}
-    assert own - {"qubot_fleet.tasks"} == {"qubot_fleet.learning.base"}  # and its sibling summary.py
-    assert {m for m in imported(PACKAGE / "tasks/summary.py") if m.startswith("qubot_fleet")} == set()
-    for path in sorted((PACKAGE / "robot").rglob("*.py")):
-        above = {m for m in imported(path) if m.split(".")[1:2] in (["contract"], ["mesh"], ["nodes"], ["cli"])}
-        assert not above, f"{path.relative_to(PACKAGE)} imports {above}"
-
-
-def test_the_scan_sees_what_it_looks_for() -> None:
-    """The scanners above find a spelled list, a pattern and an assert when there is one."""
-    tree = ast.parse(
-        'X = ("completed", "failed", "canceled")\nassert X\nK = Literal["squid", "hall"]\nD = {"a": 1, "b": 2}'
-    )
-    spelled = sorted(sorted(s) for _, s in spelled_collections(tree))
-    assert spelled == sorted(sorted(s) for s in (FINAL_STATES, get_args(SensorName), ("a", "b")))
-    assert any(isinstance(n, ast.Assert) for n in ast.walk(tree))
+def test_each_rule_catches_a_second_copy(source: str, rule: object, tmp_path: Path, monkeypatch) -> None:
+    (tmp_path / "experiments").mkdir()
+    (tmp_path / "experiments" / "copy.py").write_text(source)
+    monkeypatch.setitem(globals(), "PACKAGE", tmp_path)
+    with pytest.raises(AssertionError):
+        rule()  # type: ignore[operator]

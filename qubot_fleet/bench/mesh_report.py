@@ -10,7 +10,7 @@ import numpy as np
 
 from qubot_fleet.bench.measure import percentile
 from qubot_fleet.bench.mesh import MeshRun
-from qubot_fleet.stats import DEFAULT_BOOTSTRAP, bootstrap_ci
+from qubot_fleet.stats import bootstrap_ci
 
 
 def lines(r: MeshRun) -> list[str]:
@@ -44,20 +44,13 @@ def lines(r: MeshRun) -> list[str]:
 def _ms(values: list[float]) -> tuple[str, str, str, str]:
     if not values:
         return ("0", "-", "-", "-")
-    lo, hi = median_interval(values)
+    lo, hi = bootstrap_ci(values, statistic=np.median, seed=0)  # seeded: a run prints the same
     return (
         str(len(values)),
         f"{percentile(values, 50):,.0f} / {percentile(values, 99):,.0f}",
         f"{lo:,.0f} - {hi:,.0f}",
         f"{min(values):,.0f} / {max(values):,.0f}",
     )
-
-
-def median_interval(
-    values: list[float], level: float = 0.95, resamples: int = DEFAULT_BOOTSTRAP, seed: int = 0
-) -> tuple[float, float]:
-    """The package's bootstrap interval for the median (seeded: the same run prints the same)."""
-    return bootstrap_ci(values, statistic=np.median, resamples=resamples, level=level, seed=seed)
 
 
 def side_by_side(runs: list[MeshRun]) -> tuple[list[str], list[list[object]]]:
