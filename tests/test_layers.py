@@ -25,6 +25,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "qubot_fleet"
 _ALL = frozenset(
     {
         "stats",
+        "progress",
         "world",
         "quantum",
         "learning",
@@ -48,6 +49,9 @@ LAYERS: dict[str, frozenset[str]] = {
     # bottom row, since the robot's survey threshold needs the t quantile as much as the
     # experiments and benches need the intervals.
     "stats": frozenset(),
+    # The one progress-callback shape (a Protocol, standard library only): the learners,
+    # the experiments and the benches report through it, the CLI's bar implements it.
+    "progress": frozenset(),
     # The grid world, its dynamics, the magnetic field, the rewards: numpy only, the
     # ground the learners, the robot, the recorder's map and the manifests stand on.
     "world": frozenset(),
@@ -55,7 +59,7 @@ LAYERS: dict[str, frozenset[str]] = {
     # numpy only, so it can be tested, benchmarked and checked against the paper alone.
     "quantum": frozenset(),
     # Learners run on the world's dynamics; QRL-Grover amplifies with quantum's rotation.
-    "learning": frozenset({"quantum", "world"}),
+    "learning": frozenset({"progress", "quantum", "world"}),
     # The paper's hardware (Fig. 1) is made of quantum parts, acts in the world, and its
     # learn task runs the learners. It never talks to the wire: the node does that.
     # Task kinds and their parameter models (pydantic): below both robot (executors receive
@@ -112,7 +116,19 @@ LAYERS: dict[str, frozenset[str]] = {
 
 # Packages whose code is pure computation or data: none of it may open a zenoh session.
 NO_ZENOH = frozenset(
-    {"stats", "quantum", "world", "learning", "traffic", "robot", "contract", "ros2", "recording", "dispatch"}
+    {
+        "stats",
+        "progress",
+        "quantum",
+        "world",
+        "learning",
+        "traffic",
+        "robot",
+        "contract",
+        "ros2",
+        "recording",
+        "dispatch",
+    }
 )
 
 _ROOT_MODULES = {"qubot_fleet": frozenset(), "qubot_fleet.__main__": frozenset({"cli"})}

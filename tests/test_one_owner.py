@@ -149,3 +149,23 @@ def test_each_rule_catches_a_second_copy(source: str, rule: object, tmp_path: Pa
     monkeypatch.setitem(globals(), "PACKAGE", tmp_path)
     with pytest.raises(AssertionError):
         rule()  # type: ignore[operator]
+
+
+# the names the old progress shapes went by; every long-running core now takes `progress: Progress`
+OLD_PROGRESS_NAMES = frozenset({"on_progress", "on_status"})
+PROGRESS_USERS = ("learning/", "experiments/", "bench/")
+
+
+def test_long_work_reports_through_the_one_progress_protocol() -> None:
+    found = []
+    for rel, tree, _ in _modules():
+        if not rel.startswith(PROGRESS_USERS):
+            continue
+        for node in ast.walk(tree):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) or node.name.startswith("_"):
+                continue
+            for arg in [*node.args.args, *node.args.kwonlyargs]:
+                note = ast.unparse(arg.annotation) if arg.annotation is not None else ""
+                if arg.arg in OLD_PROGRESS_NAMES or (arg.arg == "progress" and "Progress" not in note):
+                    found.append(f"{rel}:{node.lineno}: {node.name}({arg.arg}: {note})")
+    assert not found, "take `progress: Progress | None` (qubot_fleet.progress):\n" + "\n".join(found)

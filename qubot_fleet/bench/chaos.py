@@ -25,7 +25,6 @@ import signal
 import subprocess
 import time
 from collections import Counter
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,6 +34,7 @@ import numpy as np
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.supervisor import free_port
+from qubot_fleet.progress import Progress, status_line
 
 ATTACKS = ("qubot-kill", "router-blip", "mainframe-kill", "disk-full")
 DISK_HOLD_S = 4.0
@@ -132,7 +132,7 @@ def run_chaos(
     n_qubots: int = 4,
     rate: float = 10.0,
     concurrency: int | None = None,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> ChaosResult:
     from qubot_fleet.contract import messages as m
     from qubot_fleet.contract.keys import Keys
@@ -140,7 +140,7 @@ def run_chaos(
     from qubot_fleet.mesh.session import MeshOptions, open_session
     from qubot_fleet.world.grid import load_world
 
-    say = progress or (lambda _t: None)
+    say = status_line(progress)
     result = ChaosResult(seed, minutes, n_qubots)
     disk = run_dir / "disk"
     mounted = _mount_tmpfs(disk)

@@ -21,7 +21,6 @@ from __future__ import annotations
 import os
 import queue
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,6 +33,7 @@ from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ops.supervisor import free_port
+from qubot_fleet.progress import Progress, status_line
 
 
 @dataclass
@@ -126,7 +126,7 @@ def run_dispatch(
     task_timeout: float = 60.0,
     echo_queries: int = 200,
     ready_timeout: float = 300.0,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     qubot_mode: str | None = None,
     auction: str = "batch",
 ) -> DispatchRun:
@@ -136,7 +136,7 @@ def run_dispatch(
     from qubot_fleet.mesh.session import MeshOptions, open_session
     from qubot_fleet.world.grid import load_world
 
-    say = progress or (lambda _t: None)
+    say = status_line(progress)
     world = load_world(world_name)
     fleet_name = f"dispatch{n_qubots}"
     keys = Keys(fleet_name)
@@ -343,7 +343,7 @@ def cost_comparison(
     concurrency: int | None,
     seed: int,
     rate: float,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     seeds: int = 5,
 ) -> list[str]:
     """The total cost of the assignments under both auctions on this run's task stream

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from qubot_fleet.contract.messages import Ack, Bid, TaskEvent, TaskRequest
@@ -29,6 +28,7 @@ from qubot_fleet.dispatch.auction import award
 from qubot_fleet.dispatch.config import AUCTIONS
 from qubot_fleet.dispatch.dispatcher import Dispatcher, DispatcherConfig
 from qubot_fleet.ops.fleet_plan import qubot_ids, spread_starts
+from qubot_fleet.progress import Progress
 from qubot_fleet.world.grid import Cell, World
 
 MS = 1_000_000
@@ -82,7 +82,7 @@ def replay_costs(
     concurrency: int,
     auction: str,
     rate: float = 10.0,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> CostRun:
     """Run `goals` through a Dispatcher with `auction` ("batch" or "single"); see the module."""
     ids = qubot_ids(n_qubots)
@@ -186,7 +186,7 @@ def replay_costs(
             if submitted < len(goals):
                 due(1, "submit")
             if progress is not None and submitted % 100 == 0:
-                progress(f"cost replay ({auction}): {submitted}/{len(goals)} tasks")
+                progress(text=f"cost replay ({auction}): {submitted}/{len(goals)} tasks")
     out.rounds = d.stats["rounds"]
     out.tasks_per_round = d.stats["round-tasks"] / out.rounds if out.rounds else 0.0
     out.seconds = (now - T0) / 1e9

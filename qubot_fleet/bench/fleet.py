@@ -22,6 +22,7 @@ from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes, router_spec
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ops.supervisor import free_port
+from qubot_fleet.progress import Progress, status_line
 
 _TICKS = re.compile(rb"qubot (\S+) stopped .* after (\d+) ticks")
 
@@ -121,13 +122,13 @@ def run_fleet(
     world_name: str = "rooms_with_corridor",
     seed: int = 0,
     ready_timeout: float = 300.0,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     qubot_mode: str | None = None,
     qubot_nice: int = 0,
 ) -> FleetRun:
     from qubot_fleet.world.grid import load_world
 
-    say = progress or (lambda _t: None)
+    say = status_line(progress)
     fleet_name = f"bench{n}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     plan = FleetPlan(fleet=fleet_name, qubots=n, world=world_name, rate=rate, endpoint=endpoint, qnet=False, seed=seed)

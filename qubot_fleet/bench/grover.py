@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from qubot_fleet.progress import Progress, status_line
 from qubot_fleet.quantum.circuits import grover_iterate, simulate
 from qubot_fleet.quantum.exact import DenseGrover, SubspaceGrover
 from qubot_fleet.quantum.state import StateVector
@@ -78,10 +79,10 @@ def _best(fn: Callable[[], object], repeats: int) -> float:
 
 
 def time_size(
-    n: int, repeats: int, gate_level_max: int, external: bool, on_status: Callable[[str], None] | None = None
+    n: int, repeats: int, gate_level_max: int, external: bool, progress: Progress | None = None
 ) -> GroverTiming:
     """Every path on an n-qubit register; the marked state is fixed, so runs compare."""
-    say = on_status or (lambda _text: None)
+    say = status_line(progress)
     dim = 1 << n
     marked = dim - 1 - 0b1010 if n >= 4 else 0
     reps = repeats if n <= 22 else max(2, repeats // 2)
@@ -122,11 +123,11 @@ def time_grover(
     repeats: int,
     gate_level_max: int,
     external: bool,
-    on_status: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> list[GroverTiming]:
     """`time_size` for each register size, one after the other (each frees its vectors
     before the next allocates)."""
-    return [time_size(n, repeats, gate_level_max, external, on_status) for n in qubits]
+    return [time_size(n, repeats, gate_level_max, external, progress) for n in qubits]
 
 
 def rows(timings: Sequence[GroverTiming]) -> list[list[str]]:

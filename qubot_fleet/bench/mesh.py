@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import queue
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +25,7 @@ from qubot_fleet.bench.mesh_fleet import Watch, mesh_fleet
 from qubot_fleet.bench.mesh_partition import Partition, cut_and_heal
 from qubot_fleet.contract.messages import FINAL_STATES
 from qubot_fleet.ops.shaping import Shaping
+from qubot_fleet.progress import Progress, status_line
 
 
 @dataclass
@@ -63,7 +63,7 @@ def run_mesh_series(
     run_dir: Path,
     shaping: Shaping | None = None,
     clean_too: bool = False,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     rate: float = 10.0,
     netem: str | None = None,
     partition: bool = True,
@@ -73,14 +73,15 @@ def run_mesh_series(
 ) -> list[MeshRun]:
     """One run (shaped when `shaping`), or a clean run then the same shaped (`clean_too`):
     each with its own namespaces, processes and files (`run_dir/clean`, `run_dir/shaped`)."""
-    say = progress or (lambda _t: None)
+    say = status_line(progress)
     plan: list[Shaping | None] = [None, shaping] if clean_too and shaping is not None else [shaping]
     runs = []
     for k, s in enumerate(plan):
         where = run_dir / ("shaped" if s is not None else "clean") if len(plan) > 1 else run_dir
 
-        def tell(text: str, k: int = k) -> None:
-            say(f"run {k + 1}/{len(plan)}: {text}" if len(plan) > 1 else text)
+        def tell(done: int | None = None, total: int | None = None, *, text: str | None = None, k: int = k) -> None:
+            if text is not None:
+                say(f"run {k + 1}/{len(plan)}: {text}" if len(plan) > 1 else text)
 
         runs.append(
             run_mesh(
@@ -112,7 +113,7 @@ def run_mesh(
     seed: int = 0,
     world_name: str = "rooms_with_corridor",
     ready_timeout: float = 300.0,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     concurrency: int | None = None,
     shaping: Shaping | None = None,
 ) -> MeshRun:
@@ -122,7 +123,7 @@ def run_mesh(
     from qubot_fleet.mesh.session import open_session
     from qubot_fleet.world.grid import load_world
 
-    say = progress or (lambda _t: None)
+    say = status_line(progress)
     world = load_world(world_name)
     n = hosts * qubots_per_host
     result = MeshRun(hosts, qubots_per_host, n_tasks, netem, concurrency=concurrency or n, shaping=shaping)

@@ -10,12 +10,13 @@ itself costs per step, and means the same on any machine.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from qubot_fleet.learning.train import train_batch
+from qubot_fleet.progress import Progress
 from qubot_fleet.world.grid import World
 
 
@@ -63,11 +64,11 @@ def learner_rate(
     episodes: int,
     alpha: float,
     max_steps: int,
-    on_progress: Callable[[int, int], None] | None = None,
+    progress: Progress | None = None,
 ) -> LearnerRate:
-    """One learner on all seeds at once; on_progress(episodes finished, total) as seeds finish."""
+    """One learner on all seeds at once; progress(episodes finished, total) as seeds finish."""
     t0 = time.perf_counter()
-    result = train_batch(world, algorithm, episodes, alpha, list(seeds), max_steps=max_steps, progress=on_progress)
+    result = train_batch(world, algorithm, episodes, alpha, list(seeds), max_steps=max_steps, progress=progress)
     dt = time.perf_counter() - t0
     return LearnerRate(
         algorithm=algorithm,

@@ -24,6 +24,7 @@ from qubot_fleet.contract.keys import Keys
 from qubot_fleet.ops.lab import local_router
 from qubot_fleet.ops.process import Ladder, ProcessSpec
 from qubot_fleet.ops.supervisor import Supervisor
+from qubot_fleet.progress import Progress, status_line
 
 PUBLISHER = "qubot_fleet.bench.publisher"
 SINK = "qubot_fleet.bench.sink"
@@ -301,10 +302,10 @@ def run_recorder_bench(
     refine: int,
     writer_messages: int,
     workdir: Path,
-    on_status: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> RecorderBench:
     """The two in-process yardsticks, then both sinks ramped on one router."""
-    say = on_status or (lambda _text: None)
+    say = status_line(progress)
 
     def on_step(mode: str, s: Step) -> None:
         say(

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from mcap.reader import make_reader
 
+from qubot_fleet.progress import Progress
 from qubot_fleet.recording.reader import Recording
 
 
@@ -77,7 +78,7 @@ CASES: list[tuple[str, Callable[[str], int]]] = [
 ]
 
 
-def measure(path: str, repeat: int = 3, progress: Callable[[str], None] | None = None) -> list[Run]:
+def measure(path: str, repeat: int = 3, progress: Progress | None = None) -> list[Run]:
     """Best of `repeat` per reader, the readers taking turns within each round, so a
     change in machine load hits all of them alike rather than one."""
     best = {name: float("inf") for name, _ in CASES}
@@ -85,7 +86,7 @@ def measure(path: str, repeat: int = 3, progress: Callable[[str], None] | None =
     for i in range(repeat):
         for name, fn in CASES:
             if progress:
-                progress(f"round {i + 1}/{repeat}: {name}")
+                progress(text=f"round {i + 1}/{repeat}: {name}")
             t0 = time.perf_counter()
             counts[name] = fn(path)
             best[name] = min(best[name], time.perf_counter() - t0)

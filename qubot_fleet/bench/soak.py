@@ -26,7 +26,6 @@ import os
 import queue
 import signal
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +37,7 @@ from qubot_fleet.contract.messages import FINAL_STATES, HELD_STATES
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.supervisor import free_port
+from qubot_fleet.progress import Progress, status_line
 
 
 @dataclass
@@ -145,7 +145,7 @@ def run_soak(
     sample_s: float = 5.0,
     ready_timeout: float = 300.0,
     max_attempts: int = 3,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> SoakResult:
     from qubot_fleet.contract import messages as m
     from qubot_fleet.contract.codec import DecodeError, decode
@@ -154,7 +154,7 @@ def run_soak(
     from qubot_fleet.mesh.session import MeshOptions, open_session
     from qubot_fleet.world.grid import load_world
 
-    say = progress or (lambda _t: None)
+    say = status_line(progress)
     world = load_world(world_name)
     fleet_name = f"soak{n_qubots}"
     keys = Keys(fleet_name)

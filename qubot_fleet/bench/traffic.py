@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from qubot_fleet.bench.traffic_fleet import FleetTrafficRun, run_fleet_traffic
 from qubot_fleet.experiments.planners import ALL_PLANNERS as STEP_PLANNERS
+from qubot_fleet.progress import Progress
 from qubot_fleet.traffic.floor import Floor
 from qubot_fleet.traffic.lifelong import TICK_S, TaskStream, TrafficMetrics, measure
 from qubot_fleet.world.grid import World
@@ -56,15 +57,15 @@ def run_reference(
     stream: TaskStream,
     planners: Sequence[str],
     seconds: float,
-    on_progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> list[TrafficMetrics]:
     """Each named reference planner on the stream: a lifelong run of ``seconds`` of ticks
     and a batch run (limit: as many ticks)."""
     ticks = ticks_for(seconds)
     out = []
     for name in planners:
-        if on_progress is not None:
-            on_progress(f"{name}: {ticks} ticks of {stream.agents} agents")
+        if progress is not None:
+            progress(text=f"{name}: {ticks} ticks of {stream.agents} agents")
         out.append(measure(stream.floor, name, STEP_PLANNERS[name], stream, ticks, time.perf_counter, ticks))
     return out
 
@@ -75,7 +76,7 @@ def run_fleet(
     run_dir: Path,
     *,
     kill_at: float | None = None,
-    on_progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> tuple[TrafficMetrics, FleetTrafficRun]:
     """The real fleet on the same stream: qubot processes on the mesh, the mainframe's
     traffic schedule granting cells, conflicts read from the recording (bench.traffic_fleet).
@@ -94,7 +95,7 @@ def run_fleet(
         batch_goals=stream.batch_goals(),
         batch_limit_s=seconds,
         kill_at=kill_at,
-        progress=on_progress,
+        progress=progress,
     )
     moving = stream.agents - len(stream.stopped) - (1 if run.killed else 0)
     goals = run.completed

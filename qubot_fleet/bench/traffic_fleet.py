@@ -24,6 +24,7 @@ import numpy as np
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes, qubot_ids
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.supervisor import free_port
+from qubot_fleet.progress import Progress, status_line
 from qubot_fleet.world.grid import Cell, World, load_world
 
 __all__ = ["FleetTrafficRun", "random_goals", "run_fleet_traffic", "seeded_starts"]
@@ -109,7 +110,7 @@ def run_fleet_traffic(
     kill_at: float | None = None,
     patience: float = 30.0,
     drain_s: float = 90.0,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> FleetTrafficRun:
     """The fleet on a lifelong stream for `seconds` (agent i is qubot i + 1, its k-th goal
     `next_goal(i, k, here)`), then, with `batch_goals`, one goal each until all arrive."""
@@ -117,7 +118,7 @@ def run_fleet_traffic(
     from qubot_fleet.recording.reader import Recording
     from qubot_fleet.recording.traffic_check import check_recording
 
-    say = progress or (lambda _t: None)
+    say = status_line(progress)
     world = load_world(world_name)
     goal_of = next_goal or random_goals(world, seed)
     tag = f"{os.getpid()}-{time.time_ns() // 1_000_000}"

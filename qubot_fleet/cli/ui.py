@@ -7,8 +7,8 @@ that parse the output and logs that keep it read the same. Which of the two is d
 per stream, at each call (`sys.stdout` may be redirected in between). Results go to
 stdout, progress and commentary to stderr.
 
-Core modules never import this: they take an `on_progress(done, total)` callback and
-return rows; the command renders them here.
+Core modules never import this: they take a `qubot_fleet.progress.Progress` (which the
+bar here is) and return rows; the command renders them here.
 """
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING, Any, Literal, TextIO
 
 if TYPE_CHECKING:
     from rich.console import Console
+
+    from qubot_fleet.progress import Progress
 
 __all__ = [
     "Column",
@@ -163,8 +165,8 @@ def clear_screen() -> None:
 
 
 class ProgressBar:
-    """The handle `progress()` yields. Call it as `bar(done, total)` (it fits every
-    core's `on_progress` callback), or `bar.update(done, text=...)`, `bar.advance()`."""
+    """The handle `progress()` yields: a `qubot_fleet.progress.Progress`, so it is what
+    every core's `progress` takes; also `bar.update(done, text=...)`, `bar.advance()`."""
 
     def __init__(self, total: int | None, description: str, every: float) -> None:
         self.total = total
@@ -178,16 +180,27 @@ class ProgressBar:
         self._rich: Any = None  # rich.progress.Progress on a terminal
         self._task: Any = None
 
-    def __call__(self, done: int, total: int | None = None) -> None:
+    def __call__(self, done: int | None = None, total: int | None = None, *, text: str | None = None) -> None:
         if total is not None:
             self.total = total
-        self.update(done)
+        self.update(done, text=text)
+
+    def forced(self) -> Progress:
+        """This bar as a Progress that writes every update (a bench's few phases, each
+        worth its own line in a log)."""
+
+        def each(done: int | None = None, total: int | None = None, *, text: str | None = None) -> None:
+            if total is not None:
+                self.total = total
+            self.update(done, text=text, force=True)
+
+        return each
 
     def advance(self, n: int = 1) -> None:
         self.update(self.done + n)
 
     def show(self, text: str) -> None:
-        """What runs now, in words (fits a core's `on_status(text)` callback)."""
+        """What runs now, in words (the same as `bar(text=...)`)."""
         self.update(text=text)
 
     def update(self, done: int | None = None, *, text: str | None = None, force: bool = False) -> None:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -20,14 +19,15 @@ import numpy as np
 from qubot_fleet.mesh.session import MeshOptions, open_session
 from qubot_fleet.nodes.qnet_client import QnetClient
 from qubot_fleet.ops.lab import local_mesh
+from qubot_fleet.progress import Progress
 from qubot_fleet.quantum.protocols import CHSH_ANGLES, bell_pair, chsh_estimate, chsh_exact
 
 BATCH = 2000  # pairs asked of qnet per query
 
 
-def measure(pairs: int, p: float, seed: int, on_progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+def measure(pairs: int, p: float, seed: int, progress: Progress | None = None) -> dict[str, Any]:
     """One CHSH run: a router and a qnet with depolarizing p, alice and bob measuring;
-    on_progress(pairs measured, pairs) after each batch."""
+    progress(pairs measured, pairs) after each batch."""
     a, a2, b, b2 = CHSH_ANGLES
     rng_a = np.random.default_rng([seed, 1])
     rng_b = np.random.default_rng([seed, 2])
@@ -51,8 +51,8 @@ def measure(pairs: int, p: float, seed: int, on_progress: Callable[[int, int], N
                 b_bits += bob.measure(theirs, angles=[b2 if y else b for y in ys])
                 a_set += xs
                 b_set += ys
-                if on_progress is not None:
-                    on_progress(done + n, pairs)
+                if progress is not None:
+                    progress(done + n, pairs)
     est = chsh_estimate(a_set, b_set, a_bits, b_bits)
     return {
         "s": est.s,

@@ -19,7 +19,6 @@ qubot reach the move budget.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +28,7 @@ from qubot_fleet.learning.base import SeedStreams
 from qubot_fleet.learning.cooperation import TABLES, merge_stack
 from qubot_fleet.learning.learners import Learner, make_learner
 from qubot_fleet.learning.train import ENV_SALT, greedy_lengths, run_episodes
+from qubot_fleet.progress import Progress
 from qubot_fleet.world.catalog import resolve_world
 from qubot_fleet.world.rewards import Rewards
 
@@ -95,7 +95,7 @@ def _merge_fleets(learner: Learner, blocks: list[tuple[int, int, int]], live: np
             table[lo:hi] = np.repeat(merged[:, None], size, axis=1).reshape(hi - lo, *table.shape[1:])
 
 
-def run_coop_job(job: CoopJob, progress: Callable[[int, int], None] | None = None) -> list[CoopOutcomes]:
+def run_coop_job(job: CoopJob, progress: Progress | None = None) -> list[CoopOutcomes]:
     world = resolve_world(job.world)
     s0, g0 = world.index(world.start), world.index(world.goal)
     optimum = world.optimal_moves()

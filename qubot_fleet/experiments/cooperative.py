@@ -25,6 +25,7 @@ from qubot_fleet.mesh.session import MeshOptions, open_session
 from qubot_fleet.nodes.coop_worker import WorkerConfig
 from qubot_fleet.ops.lab import local_mesh
 from qubot_fleet.ops.launcher import Fleet, ProcessSpec
+from qubot_fleet.progress import Progress, status_line
 
 COORDINATOR = "coord"  # the name the workers report to
 RUN_DEADLINE_S = 600.0  # one (size, seed) run at most
@@ -62,7 +63,7 @@ def worker_spec(setup: Setup, worker: str, peers: list[str], fleet: str, seed: i
 
 
 def run_size(
-    session: Any, endpoint: str, setup: Setup, n: int, seed: int, run_dir: Path, on_status: Callable[[str], None]
+    session: Any, endpoint: str, setup: Setup, n: int, seed: int, run_dir: Path, say: Callable[[str], None]
 ) -> dict[str, Any]:
     """N workers on their own fleet name; wait for the round whose shared policy is optimal."""
     fleet = f"coop-{n}-s{seed}"
@@ -88,7 +89,7 @@ def run_size(
                     break
                 continue
             rep = msg.body
-            on_status(
+            say(
                 f"{n} qubots, seed {seed}: round {rep['round']}, "
                 f"{rep['episodes']} episodes each, greedy {rep['greedy_length']}/{rep['optimum']}"
             )
@@ -110,10 +111,10 @@ def run_size(
 
 
 def run_study(
-    sizes: list[int], seeds: list[int], setup: Setup, on_status: Callable[[str], None] | None = None
+    sizes: list[int], seeds: list[int], setup: Setup, progress: Progress | None = None
 ) -> list[dict[str, Any]]:
-    """Every (size, seed) run on one throw-away mesh; on_status(text) at each report."""
-    say = on_status or (lambda _text: None)
+    """Every (size, seed) run on one throw-away mesh; progress(text=...) at each report."""
+    say = status_line(progress)
     results = []
     with (
         tempfile.TemporaryDirectory(prefix="qf-coop-") as tmp,

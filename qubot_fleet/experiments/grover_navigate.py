@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from qubot_fleet.progress import Progress
 from qubot_fleet.quantum.exact import DENSE_AUTO_MAX, register_size
 from qubot_fleet.quantum.search import durr_hoyer_budget, durr_hoyer_expected, grover_pays
 from qubot_fleet.robot.waypoints import WaypointPlanner, waypoint_route
@@ -74,7 +75,6 @@ PRESETS = {
     # under 30 s: radii up to 57 (N_a ~ 4500, past the budget crossover at 741) on a smaller map
     "quick": NavigatePreset(160, (2, 5, 10, 20, 28, 40, 57), 20, 96, (1, 4, 16, 32), 2),
 }
-Progress = Callable[[str], None]
 
 
 @dataclass(frozen=True)
@@ -159,7 +159,7 @@ def decision_sweep(
                 continue
             ds.append(planner.decide(cell, rng, method=method))  # type: ignore[arg-type]
             if progress and k % 10 == 0:
-                progress(f"decisions R={radius}: {k + 1}/{len(cells)}")
+                progress(text=f"decisions R={radius}: {k + 1}/{len(cells)}")
         n_a = np.array([d.n_actions for d in ds])
         q = np.array([d.oracle_queries for d in ds], dtype=float)
         found = sum(d.found_minimum for d in ds)
@@ -242,7 +242,7 @@ def route_sweep(
         world = generate_map(size, size, obstacles=obstacles, seed=seed)
         for radius in results:
             if progress:
-                progress(f"routes: seed {seed + 1}/{seeds}, R={radius}")
+                progress(text=f"routes: seed {seed + 1}/{seeds}, R={radius}")
             t0 = time.perf_counter()
             planner = WaypointPlanner(world, radius)
             rng = np.random.default_rng([seed, radius])

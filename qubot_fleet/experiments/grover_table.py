@@ -20,12 +20,13 @@ from __future__ import annotations
 import csv
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from qubot_fleet.progress import Progress
 from qubot_fleet.quantum.exact import DenseGrover, SubspaceGrover, register_size
 from qubot_fleet.quantum.grover import optimal_iterations
 
@@ -88,10 +89,10 @@ def grover_table_row(
     trials: int = 200,
     dense_max_qubits: int = 22,
     dense_budget: float = 2.0**30,
-    on_progress: Callable[[int, int], None] | None = None,
+    progress: Progress | None = None,
 ) -> TableRow:
     """One column of Table 1 for ``n_actions`` (one marked action per state);
-    on_progress(trials done, trials) as trials finish."""
+    progress(trials done, trials) as trials finish."""
     if n_actions < 2:
         raise ValueError(f"n_actions must be >= 2, got {n_actions}")
     if trials < 1:
@@ -126,8 +127,8 @@ def grover_table_row(
                         break
                 queries[t] = attempts * (j + 1)  # j oracle calls + 1 check per attempt
                 first_ok[t] = attempts == 1
-                if on_progress:
-                    on_progress(t + 1, trials)
+                if progress:
+                    progress(t + 1, trials)
             done += share
     else:
         evolutions = trials
@@ -143,8 +144,8 @@ def grover_table_row(
                     break
             queries[t] = path.oracle_queries + attempts  # iterations counted by the path, + checks
             first_ok[t] = attempts == 1
-            if on_progress:
-                on_progress(t + 1, trials)
+            if progress:
+                progress(t + 1, trials)
     per_state = float(np.mean(queries))
     # classical exhaustive search in a random order: the marked action sits at a uniform
     # position 1..N_a of the order, and every position up to it costs one oracle query

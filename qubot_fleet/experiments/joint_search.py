@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from qubot_fleet.progress import Progress
 from qubot_fleet.quantum.noise import parse_noise
 from qubot_fleet.robot.decision import DecisionQCU
 from qubot_fleet.robot.joint_search import choose_joint_move, joint_method
@@ -186,7 +187,7 @@ def joint_search_experiment(
     ks: Sequence[int],
     instances: int,
     seed: int = 0,
-    on_progress: Callable[[int, int, str], None] | None = None,
+    progress: Progress | None = None,
 ) -> JointReport:
     """Every (map, noise, k): ``instances`` seeded groups, one forced Durr-Hoyer decision each.
 
@@ -222,8 +223,8 @@ def joint_search_experiment(
                     minima += c.minima / instances
                     share += c.valid_moves / c.n_moves / instances
                     done += 1
-                    if on_progress:
-                        on_progress(done, total, f"{world.name} {spec} k={k}")
+                    if progress:
+                        progress(done, total, text=f"{world.name} {spec} k={k}")
                 mean, lo, hi = bootstrap_mean(queries, np.random.default_rng([seed, mi, k]))
                 flo, fhi = wilson(found, instances)
                 n = BASE**k

@@ -14,7 +14,7 @@ counted, as the grid's blind spot).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from qubot_fleet.experiments.planners import ALL_PLANNERS as STEP_PLANNERS
+from qubot_fleet.progress import Progress
 from qubot_fleet.stats import bootstrap_ci, wilson
 from qubot_fleet.traffic.cbs import solve_cbs
 from qubot_fleet.traffic.floor import Floor
@@ -108,7 +109,7 @@ def _solve(name: str, instance: Instance, config: OneShotConfig, seed: int) -> S
     return out
 
 
-def run_study(config: OneShotConfig, on_progress: Callable[[int, int], None] | None = None) -> list[Trial]:
+def run_study(config: OneShotConfig, progress: Progress | None = None) -> list[Trial]:
     """Every (size, agents, instance): CBS, then each planner."""
     cells = [(s, k, i) for s in config.sizes for k in config.agents for i in range(config.instances)]
     trials: list[Trial] = []
@@ -121,8 +122,8 @@ def run_study(config: OneShotConfig, on_progress: Callable[[int, int], None] | N
         for name in config.planners:
             out = _solve(name, instance, config, seed)
             trials.append(Trial(size, agents, i, name, out.status, out.cost, optimal))
-        if on_progress is not None:
-            on_progress(done + 1, len(cells))
+        if progress is not None:
+            progress(done + 1, len(cells))
     return trials
 
 

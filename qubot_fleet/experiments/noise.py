@@ -24,6 +24,7 @@ import numpy as np
 
 from qubot_fleet.experiments.noise_table import TABLE_ACTIONS, TABLE_EPS, NoisyRow, format_table, noisy_row
 from qubot_fleet.learning.train import train_batch
+from qubot_fleet.progress import Progress
 from qubot_fleet.quantum.noise import NoiseModel
 from qubot_fleet.robot.decision_model import predicted_differ_rate
 from qubot_fleet.robot.mqcu import Qubot
@@ -192,7 +193,7 @@ def route_experiment(
     levels: Sequence[float] = LEVELS,
     seeds: Sequence[int] = tuple(range(20)),
     arms: Sequence[str] = ARMS,
-    progress: Callable[[int, int, str], None] | None = None,
+    progress: Progress | None = None,
 ) -> list[RouteRun]:
     """Every (arm, level, seed); the policy is trained once per seed, noise-free (one batch)."""
     amplitudes: dict[int, np.ndarray] = {}
@@ -210,7 +211,7 @@ def route_experiment(
             for s in seeds:
                 runs.append(run_route(world, arm, eps, int(s), amplitudes.get(int(s)), predict))
                 if progress:
-                    progress(len(runs), total, f"{arm} eps={eps:g}")
+                    progress(len(runs), total, text=f"{arm} eps={eps:g}")
     return runs
 
 
@@ -302,7 +303,7 @@ def noise_experiment(
     arms: Sequence[str] = ARMS,
     table_eps: Sequence[float] = TABLE_EPS,
     trials: int = 200,
-    progress: Callable[[int, int, str], None] | None = None,
+    progress: Progress | None = None,
 ) -> NoiseReport:
     """Part A over ``arms`` x ``levels`` x ``seeds``, then part B (seed 0) over TABLE_ACTIONS x ``table_eps``."""
     if bad := [a for a in arms if a not in ARMS]:

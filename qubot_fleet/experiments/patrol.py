@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from qubot_fleet.progress import Progress
 from qubot_fleet.robot.background import fit_background, threshold_sigma
 from qubot_fleet.robot.sensors import make_sensor
 from qubot_fleet.robot.tasks.survey import SECONDS_PER_MOVE
@@ -184,8 +184,6 @@ def _m90(ms: list[float], curve: list[float], target: float) -> float | None:
 
 
 # -- the experiment --------------------------------------------------------------------
-OnProgress = Callable[[int, int], None]  # (done, total): fits cli.ui's progress bar
-OnStatus = Callable[[str], None]  # what runs now, in words
 
 
 def _plan(cfg: PatrolConfig) -> list[tuple[str, float, float]]:
@@ -194,9 +192,7 @@ def _plan(cfg: PatrolConfig) -> list[tuple[str, float, float]]:
     return runs + [(s, 1.0, t) for s in SENSORS for t in cfg.tilts_deg if t != DEFAULT_TILT_DEG]
 
 
-def run_patrol(
-    cfg: PatrolConfig, on_progress: OnProgress | None = None, on_status: OnStatus | None = None
-) -> PatrolResult:
+def run_patrol(cfg: PatrolConfig, progress: Progress | None = None) -> PatrolResult:
     """Run every point of ``cfg``; deterministic in ``cfg.seed``."""
     if cfg.sites < 1 or cfg.clean_sites < 1 or cfg.moments < 2 or cfg.side < 4:
         raise ValueError("need sites >= 1, clean_sites >= 1, moments >= 2 and side >= 4")
@@ -208,8 +204,8 @@ def run_patrol(
     done = 0
     clean_max: dict[tuple[str, float], np.ndarray] = {}
     for s_i, sensor in enumerate(SENSORS):
-        if on_status:
-            on_status(f"clean sites, {sensor}")
+        if progress:
+            progress(text=f"clean sites, {sensor}")
         for t_i, tilt in enumerate(tilts):
             n = cfg.clean_sites if tilt == DEFAULT_TILT_DEG else cfg.sweep_clean_sites
             rng = np.random.default_rng([cfg.seed, 1, s_i, t_i])
@@ -222,13 +218,13 @@ def run_patrol(
                 Clean(sensor, tilt, n, alarms, alarms / n, lo, hi, float(np.median(sig)), float(np.median(k)))
             )
             done += 1
-            if on_progress:
-                on_progress(done, total)
+            if progress:
+                progress(done, total)
     for sensor, depth, tilt in runs:
         s_i, d_i = SENSORS.index(sensor), cfg.depths_m.index(depth) if depth in cfg.depths_m else 99
         base = next(c for c in out.clean if (c.sensor, c.tilt_deg) == (sensor, tilt))
-        if on_status:
-            on_status(f"{sensor}, depth {depth:g} m, tilt {tilt:g} deg: {cfg.moments} moments x {cfg.sites} sites")
+        if progress:
+            progress(text=f"{sensor}, depth {depth:g} m, tilt {tilt:g} deg: {cfg.moments} moments x {cfg.sites} sites")
         # grid centre: the moment whose on-top field is (k + 1.3) learned sigma (1e-7 m / d^3)
         centre = (base.threshold + 1.3) * base.sigma_t * depth**3 / 1e-7
         grid = centre * 10.0 ** np.linspace(-cfg.decades / 2, cfg.decades / 2, cfg.moments)
@@ -253,8 +249,8 @@ def run_patrol(
             if depth == 1.0 and tilt == DEFAULT_TILT_DEG:
                 out.roc.setdefault(sensor, {})[f"{m:.4g}"] = local
             done += 1
-            if on_progress:
-                on_progress(done, total)
+            if progress:
+                progress(done, total)
         ms = [float(m) for m in grid]
         m90 = _m90(ms, pds, cfg.target_pd)
         out.m90s.append(

@@ -25,13 +25,14 @@ from __future__ import annotations
 import contextlib
 import math
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from qubot_fleet.progress import Progress
 from qubot_fleet.robot.tasks.qkd import auth, cascade, finite_key
 from qubot_fleet.robot.tasks.qkd.alice import SAMPLE_FRACTION, SCHEDULE
 from qubot_fleet.robot.tasks.qkd.keys import AUTH_BITS
@@ -67,7 +68,6 @@ __all__ = [
 # the task's own defaults (the qkd params model owns them), so the sweep models what a task does
 EPSILON_SEC: float = QkdParams.model_fields["epsilon_sec"].default
 EPSILON_COR: float = QkdParams.model_fields["epsilon_cor"].default
-Progress = Callable[[int, int], None]  # on_progress(done, total), as cli.ui's bar takes it
 
 
 def asymptotic_rate(qber: float) -> float:
@@ -156,7 +156,7 @@ def key_rate_sweep(
     seeds: int,
     eps_sec: float = EPSILON_SEC,
     eps_cor: float = EPSILON_COR,
-    on_progress: Progress | None = None,
+    progress: Progress | None = None,
 ) -> list[RatePoint]:
     """Every (QBER, sifted block) pair, `seeds` blocks each."""
     points = []
@@ -185,8 +185,8 @@ def key_rate_sweep(
                 )
             )
             done += 1
-            if on_progress is not None:
-                on_progress(done, total)
+            if progress is not None:
+                progress(done, total)
     return points
 
 
@@ -250,7 +250,7 @@ def run_qkd(
     runs: int,
     link: Link,
     params: dict[str, Any] | None = None,
-    on_progress: Progress | None = None,
+    progress: Progress | None = None,
 ) -> list[dict[str, Any]]:
     """`runs` qkd tasks from q01 to q02 over a qnet on `link`, the two qubot processes
     sharing a fresh pre-shared secret; each task's result (an aborted or failed run too,
@@ -272,8 +272,8 @@ def run_qkd(
             if ev.event != "completed":
                 result.update(aborted=True, reason=ev.error or result.get("reason"), final_length=0, key_length=0)
             results.append(result)
-            if on_progress is not None:
-                on_progress(i + 1, runs)
+            if progress is not None:
+                progress(i + 1, runs)
         runner.close()
     return results
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import csv
 import io
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +19,7 @@ import numpy as np
 
 from qubot_fleet.learning.learners import parse_algorithm
 from qubot_fleet.learning.train import BatchResult, train_sweep
+from qubot_fleet.progress import Progress
 from qubot_fleet.world.catalog import resolve_world
 from qubot_fleet.world.grid import World
 from qubot_fleet.world.rewards import DEFAULT_REWARDS, Rewards
@@ -94,13 +95,13 @@ def run_experiment(
     runs: Sequence[tuple[str, Sequence[float]]],
     seeds: Sequence[int],
     episodes: int,
-    progress: Callable[[int, int, str, int, int], None] | None = None,
+    progress: Progress | None = None,
     hyper: dict[str, dict[str, float]] | None = None,
     **train_kwargs,
 ) -> list[BatchResult]:
     """Train every run on the same seeds, all alphas of a run as one numpy batch.
 
-    progress(i, n, algorithm, episodes finished, episodes total) per run i of n;
+    progress(episodes finished, episodes total, text="[i/n] algorithm") per run i of n;
     hyper maps an algorithm name to extra hyperparameters for it.
     """
     results: list[BatchResult] = []
@@ -108,8 +109,10 @@ def run_experiment(
         cb = None
         if progress is not None:
 
-            def cb(done: int, total: int, _i=i, _alg=alg) -> None:
-                progress(_i + 1, len(runs), _alg, done, total)
+            def cb(
+                done: int | None = None, total: int | None = None, *, text: str | None = None, _i=i, _alg=alg
+            ) -> None:
+                progress(done, total, text=f"[{_i + 1}/{len(runs)}] {_alg}, episodes over all alphas x seeds")
 
         extra: dict[str, Any] = dict((hyper or {}).get(alg, {}))
         kwargs: dict[str, Any] = {**train_kwargs, **extra}
@@ -239,7 +242,7 @@ def fig4_main(
     hyper: dict[str, dict[str, float]] | None = None,
     csv_path: str | None = None,
     plot_path: str | None = None,
-    progress: Callable[[int, int, str], None] | None = None,
+    progress: Progress | None = None,
 ) -> Fig4Report:
     """The Fig. 4 run of ``experiment qrl`` without study options: train, tabulate, write.
 
@@ -269,12 +272,8 @@ def fig4_main(
         except ImportError:
             raise ValueError("--plot needs matplotlib: pip install 'qubot-fleet[plot]'") from None
 
-    def on_run(i: int, n: int, alg: str, done: int, total: int) -> None:
-        if progress is not None:
-            progress(done, total, f"[{i}/{n}] {alg}, episodes over all alphas x seeds")
-
     started = time.monotonic()
-    results = run_experiment(world, runs, list(range(seeds)), episodes, progress=on_run, hyper=hyper, **kwargs)
+    results = run_experiment(world, runs, list(range(seeds)), episodes, progress=progress, hyper=hyper, **kwargs)
     intro = (
         f"world {world.name} ({world.rows}x{world.cols}), start {world.start}, goal {world.goal}, "
         f"optimum {world.optimal_moves()} moves; {seeds} seeds x {episodes} episodes; rewards goal "

@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from qubot_fleet.experiments.qrl_measures import censored
 from qubot_fleet.experiments.qrl_plots import plot_study
 from qubot_fleet.experiments.qrl_study import StudyResult, run_study
 from qubot_fleet.learning.base import DEFAULT_HYPER
+from qubot_fleet.progress import Progress
 from qubot_fleet.stats import bootstrap_ci, wilson
 from qubot_fleet.world.catalog import resolve_world
 from qubot_fleet.world.dynamics import slip_value_iteration
@@ -298,7 +298,7 @@ def _grid_tables(res: StudyResult) -> list[str]:
 
 
 def run_and_report(
-    cfg: StudyConfig, outputs: StudyOutputs, jobs: int = 1, progress: Callable[[int, int, str], None] | None = None
+    cfg: StudyConfig, outputs: StudyOutputs, jobs: int = 1, progress: Progress | None = None
 ) -> list[str]:
     """Check the outputs, run the study, test, write the files; returns the lines to print."""
     cfg.check()

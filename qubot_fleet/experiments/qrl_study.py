@@ -32,6 +32,7 @@ from qubot_fleet.experiments.qrl_config import EXPLORATION, StudyConfig
 from qubot_fleet.experiments.qrl_measures import ConfigSummary, SeedOutcomes, outcomes_of, summarise_config
 from qubot_fleet.learning.base import DEFAULT_HYPER, parse_algorithm
 from qubot_fleet.learning.train import train_sweep
+from qubot_fleet.progress import Progress
 from qubot_fleet.world.catalog import resolve_world
 from qubot_fleet.world.rewards import Rewards
 
@@ -80,7 +81,7 @@ class Job:
         return f"{self.phase} {self.algorithm} {self.world} slip {','.join(f'{p:g}' for p in self.slips)}"
 
 
-def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> list[SeedOutcomes]:
+def run_job(job: Job, progress: Progress | None = None) -> list[SeedOutcomes]:
     """Train the job's batch and reduce it to per-seed outcomes (what crosses processes)."""
     world = resolve_world(job.world)
     hyper: dict[str, Any] = dict(job.hyper)
@@ -107,7 +108,7 @@ _SUMMARISED = ("tune", "study")  # the phases whose outcomes the report summaris
 Done = tuple[int, list[Any], list[ConfigSummary], float]  # key, outcomes, their summaries, CPU s
 
 
-def _run_task(task: Job | CoopJob, key: int, resamples: int, report: Callable[[int, int], None]) -> Done:
+def _run_task(task: Job | CoopJob, key: int, resamples: int, report: Progress) -> Done:
     """One job where it runs: the training and, for tuning and study jobs, each cell's
     summary (its bootstrap intervals are most of the reduction's cost), so the parent
     only files results and the summaries run in parallel with the workers."""
@@ -123,9 +124,9 @@ def _pool_task(task: Job | CoopJob, key: int, resamples: int, progress_queue: An
     """Runs in a worker process; reports progress at most twice a second."""
     last = [0.0]
 
-    def report(done: int, total: int) -> None:
+    def report(done: int | None = None, total: int | None = None, *, text: str | None = None) -> None:
         now = time.monotonic()
-        if done == total or now - last[0] > 0.5:
+        if done is not None and (done == total or now - last[0] > 0.5):
             last[0] = now
             progress_queue.put((key, done))
 
@@ -177,8 +178,9 @@ class _Inline:
     def submit(self, task: Job | CoopJob, key: int) -> Future:
         fut: Future = Future()
 
-        def report(done: int, total: int, _key: int = key) -> None:
-            self.on_progress(_key, done)
+        def report(done: int | None = None, total: int | None = None, *, text: str | None = None) -> None:
+            if done is not None:
+                self.on_progress(key, done)
 
         fut.set_result(_run_task(task, key, self.resamples, report))
         return fut
@@ -208,8 +210,8 @@ def _default_value(alg: str) -> float:
     return DEFAULT_HYPER[parse_algorithm(alg)[0]][param]
 
 
-def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str], None] | None = None) -> StudyResult:
-    """Run the study; progress(done, total, label of the job that reported last)."""
+def run_study(cfg: StudyConfig, jobs: int = 1, progress: Progress | None = None) -> StudyResult:
+    """Run the study; progress(done, total, text=the label of the job that reported last)."""
     cfg.check()
     result = StudyResult(config=cfg, jobs=jobs, load_before=os.getloadavg())
     started = time.monotonic()
@@ -233,7 +235,7 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
     def on_progress(key: int, done: int) -> None:
         done_units[key] = done
         if progress is not None:
-            progress(sum(done_units.values()), total, tasks[key].label)
+            progress(sum(done_units.values()), total, text=tasks[key].label)
 
     pool = None
     if jobs > 1:
@@ -368,7 +370,7 @@ def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str
             pool.shutdown(cancel_futures=True)
             manager.shutdown()
     if progress is not None:  # the check's planned units were an upper bound
-        progress(total, total, "done")
+        progress(total, total, text="done")
     order = {a: i for i, a in enumerate(cfg.algorithms)}
     result.summaries.sort(key=lambda s: (cfg.worlds.index(s.world), s.slip, order[s.algorithm], s.alpha))
     result.tuning.sort(key=lambda s: (order[s.algorithm], sorted(s.hyper.items()), s.alpha))

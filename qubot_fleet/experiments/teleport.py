@@ -7,18 +7,16 @@ which over a pair depolarized with p should be 1 - p/2.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from qubot_fleet.mesh.session import MeshOptions, open_session
 from qubot_fleet.ops.lab import TaskRunner, comms_specs, local_mesh
+from qubot_fleet.progress import Progress
 
 
-def run_teleport(
-    states: int, depolarize: float, seed: int, on_progress: Callable[[int, int], None] | None = None
-) -> dict[str, Any]:
+def run_teleport(states: int, depolarize: float, seed: int, progress: Progress | None = None) -> dict[str, Any]:
     """`states` random states (amplitudes normal, seeded) teleported; the fidelities' mean,
     min and max against 1 - p/2. RuntimeError if a task did not complete."""
     rng = np.random.default_rng(seed)
@@ -35,8 +33,8 @@ def run_teleport(
             if ev.event != "completed":
                 raise RuntimeError(f"teleport {i + 1} {ev.event}: {ev.error}")
             fids.append(float(ev.result["fidelity"]))
-            if on_progress is not None:
-                on_progress(i + 1, states)
+            if progress is not None:
+                progress(i + 1, states)
         runner.close()
     return {
         "states": states,

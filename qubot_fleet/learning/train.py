@@ -12,7 +12,7 @@ is the paper's Fig. 4 quantity; its optimum on the shipped map is 24 moves (the 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, cast
 
@@ -20,6 +20,7 @@ import numpy as np
 
 from qubot_fleet.learning.base import SeedStreams
 from qubot_fleet.learning.learners import Learner, make_learner
+from qubot_fleet.progress import Progress
 from qubot_fleet.world.dynamics import check_slip, executed_actions
 from qubot_fleet.world.grid import Cell, World
 from qubot_fleet.world.rewards import DEFAULT_REWARDS, Rewards
@@ -219,7 +220,7 @@ def run_episodes(
     goal: int,
     rewards: Rewards = DEFAULT_REWARDS,
     max_steps: int = DEFAULT_MAX_STEPS,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Progress | None = None,
     slip: np.ndarray | None = None,
     env: SeedStreams | None = None,
     window: int | None = None,
@@ -307,7 +308,7 @@ def train_sweep(
     rewards: Rewards = DEFAULT_REWARDS,
     max_steps: int = DEFAULT_MAX_STEPS,
     exploration: str | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Progress | None = None,
     slip: float | Sequence[float] = 0.0,
     window: int | None = None,
     max_moves: int | None = None,

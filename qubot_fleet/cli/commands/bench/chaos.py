@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     ui.line(machine_line())
     with work_dir(args.run_dir, "bench-chaos-") as run_dir, ui.progress(None, "bench chaos") as bar:
         try:
-            r = run_chaos(args.seed, args.minutes, run_dir, args.qubots, args.rate, args.concurrency, bar.show)
+            r = run_chaos(args.seed, args.minutes, run_dir, args.qubots, args.rate, args.concurrency, bar)
         except RuntimeError as exc:  # a process that would not start: its log says why
             raise CliError(str(exc).splitlines()[0]) from None
     ui.line(f"bench chaos --seed {args.seed} --minutes {args.minutes:g} --qubots {args.qubots}: {r.seconds:.0f} s")

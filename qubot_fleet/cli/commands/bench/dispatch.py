@@ -54,13 +54,11 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             task_timeout=args.task_timeout,
             echo_queries=args.echo_queries,
-            progress=bar.show,
+            progress=bar,
             qubot_mode=args.qubot_mode,
             auction=args.auction,
         )
-        costs = bench.cost_comparison(
-            args.map, args.qubots, args.tasks, args.concurrency, args.seed, args.rate, bar.show
-        )
+        costs = bench.cost_comparison(args.map, args.qubots, args.tasks, args.concurrency, args.seed, args.rate, bar)
     ui.line(bench.yardstick_line(r))
     ui.table(bench.SUMMARY_HEADERS, bench.summary_rows(r), markdown=True)
     for text in [*bench.summary_lines(r, args.rate), *costs]:

@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
                 run_dir,
                 args.map,
                 ready_timeout=args.ready_timeout,
-                progress=bar.show,
+                progress=bar,
                 qubot_mode=args.qubot_mode,
                 qubot_nice=args.qubot_nice,
             )

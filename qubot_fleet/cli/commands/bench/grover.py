@@ -40,9 +40,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--repeats must be >= 1, got {args.repeats}")
     external = not args.no_external
     with ui.progress(None, "bench grover") as bar:
-        timings = time_grover(
-            args.qubits, args.repeats, args.gate_level_max, external, lambda text: bar.update(text=text, force=True)
-        )
+        timings = time_grover(args.qubits, args.repeats, args.gate_level_max, external, bar.forced())
     ui.table(
         [ui.right(h) for h in HEADERS],
         rows(timings),

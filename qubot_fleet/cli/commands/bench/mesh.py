@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
                 run_dir,
                 shaping=shaping,
                 clean_too=args.shaped_also,
-                progress=bar.show,
+                progress=bar,
                 rate=args.rate,
                 netem=args.netem,
                 partition=not args.no_partition,

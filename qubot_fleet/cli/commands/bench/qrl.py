@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         # the yardstick right before each learner: on a shared machine the load moves
         walks.append(bench.random_walk_steps_per_s(world, args.seeds, args.walk_steps))
         with ui.progress(None, f"  {name} episodes (all seeds)") as bar:
-            r = bench.learner_rate(world, name, seeds, args.episodes, args.alpha, args.max_steps, on_progress=bar)
+            r = bench.learner_rate(world, name, seeds, args.episodes, args.alpha, args.max_steps, progress=bar)
             bar.update(text=f"{r.episodes_per_s:,.0f} episodes/s", force=True)
         rows.append(bench.row(r, walks[-1]))
     ui.line(

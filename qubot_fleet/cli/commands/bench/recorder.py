@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
             args.refine,
             args.writer_messages,
             workdir,
-            on_status=lambda text: bar.update(text=text, force=True),
+            progress=bar.forced(),
         )
     ui.table(bench.STEP_HEADERS, bench.step_rows(b), markdown=True)
     ui.line()

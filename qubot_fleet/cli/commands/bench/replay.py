@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
         if not complete:
             raise CliError(f"{args.file}: unfinished (no summary); run `qubot-fleet replay recover` first")
         with ui.progress(None, "bench replay") as bar:
-            runs = measure(args.file, args.repeat, bar.show)
+            runs = measure(args.file, args.repeat, bar)
     reader, messages, best, rate, mib, ratio = HEADERS
     ui.table(
         [reader, ui.right(messages, 9), ui.right(best, 8), ui.right(rate, 10), ui.right(mib, 7), ratio],

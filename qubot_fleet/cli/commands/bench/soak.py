@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
                 seed=args.seed,
                 sample_s=args.sample,
                 max_attempts=args.max_attempts,
-                progress=bar.show,
+                progress=bar,
             )
         except RuntimeError as exc:  # a process that would not start: its log says why
             raise CliError(str(exc).splitlines()[0]) from None

@@ -58,12 +58,10 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise CliError(str(exc)) from None
     with ui.progress(len(args.planners) + args.fleet, "bench traffic") as bar:
-        metrics = bench.run_reference(stream, args.planners, args.seconds, on_progress=bar.show)
+        metrics = bench.run_reference(stream, args.planners, args.seconds, progress=bar)
         bar.update(len(args.planners))
         if args.fleet:
-            row, run = bench.run_fleet(
-                stream, args.seconds, Path(args.run_dir), kill_at=args.kill_at, on_progress=bar.show
-            )
+            row, run = bench.run_fleet(stream, args.seconds, Path(args.run_dir), kill_at=args.kill_at, progress=bar)
             metrics.append(row)
             bar.show(f"fleet: recording {run.recording}, {run.unfinished} tasks unfinished, killed {run.killed}")
     if args.json:

@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         for p in args.depolarize:
             with ui.progress(args.pairs, f"chsh: p={p:g}: pairs measured") as bar:
-                results.append(measure(args.pairs, p, args.seed, on_progress=bar))
+                results.append(measure(args.pairs, p, args.seed, progress=bar))
     except (RequestError, NoReply) as exc:
         raise CliError(f"qnet refused or did not answer: {exc}") from None
     except RuntimeError as exc:

@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     setup = coop.Setup(args.map, args.algorithm, args.alpha, args.sync_every, args.max_episodes)
     try:
         with ui.progress(None, "cooperative") as bar:
-            results = coop.run_study(args.qubots, args.seeds, setup, on_status=bar.show)
+            results = coop.run_study(args.qubots, args.seeds, setup, progress=bar)
     except RuntimeError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
     summary = coop.summarize(args.qubots, results)

@@ -49,11 +49,7 @@ def run(args: argparse.Namespace) -> int:
     new_files(args.force, ("--plot", args.plot))
     needs("matplotlib", "plot", "--plot", args.plot)
     with ui.progress(None, "grover-navigate") as bar:
-
-        def say(text: str) -> None:
-            bar.update(text=text)
-
-        say(f"generating a {args.size} x {args.size} map")
+        bar(text=f"generating a {args.size} x {args.size} map")
         world = generate_map(args.size, args.size, obstacles=args.obstacles, seed=args.seed)
         rows = gn.decision_sweep(
             world,
@@ -61,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
             np.random.default_rng(args.seed),
             decisions=args.decisions,
             method=args.method,
-            progress=say,
+            progress=bar,
         )
         routes = (
             gn.route_sweep(
@@ -70,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
                 size=args.route_size,
                 obstacles=args.obstacles,
                 method=args.method,
-                progress=say,
+                progress=bar,
             )
             if args.seeds
             else []

@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
                 trials=args.trials,
                 dense_max_qubits=args.dense_max_qubits,
                 dense_budget=args.dense_budget,
-                on_progress=bar,
+                progress=bar,
             )
             bar.update(text=f"{row.path}, {row.qubits} qubits, {row.seconds:.1f} s")
         rows.append(row)

@@ -48,9 +48,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise CliError(str(exc)) from None
     with ui.progress(None, "joint-search") as bar:
-        report = ex.joint_search_experiment(
-            maps, noises, sorted(set(ks)), instances, args.seed, lambda d, t, s: bar.update(d, text=f"{d}/{t} {s}")
-        )
+        report = ex.joint_search_experiment(maps, noises, sorted(set(ks)), instances, args.seed, bar)
     if args.plot:
         from qubot_fleet.experiments.joint_search_plot import plot_joint_search
 

@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     )
     total = len(config.agents) * len(config.sizes) * config.instances
     with ui.progress(total, "mapf-oneshot: instances") as bar:
-        trials = study.run_study(config, on_progress=bar)
+        trials = study.run_study(config, progress=bar)
     summaries = study.summarize(trials, seed=args.seed)
     if args.by_size:
         summaries += study.summarize(trials, by_size=True, seed=args.seed)

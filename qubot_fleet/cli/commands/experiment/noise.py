@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
                 args.arms or preset.arms,
                 args.table_eps or preset.table_eps,
                 trials,
-                lambda done, total, label: bar.update(done, text=f"{done}/{total} {label}"),
+                bar,
             )
         except ValueError as exc:
             raise CliError(str(exc)) from None

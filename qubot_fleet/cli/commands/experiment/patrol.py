@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = with_overrides(args.preset, sites=args.sites, clean_sites=args.clean_sites, seed=args.seed)
     load, started = os.getloadavg()[0], time.monotonic()
     with ui.progress(None, "experiment patrol") as bar:
-        result = run_patrol(cfg, on_progress=bar, on_status=bar.show)
+        result = run_patrol(cfg, progress=bar)
     ui.line(header(result))
     for title, columns, rows in tables(result):
         ui.table(columns, rows, title=title)

@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         params = {"epsilon_sec": args.epsilon_sec, "epsilon_cor": args.epsilon_cor}
         try:
             with ui.progress(args.runs, "qkd: runs") as bar:
-                results = qkd.run_qkd(args.bits, args.runs, link, params, on_progress=bar)
+                results = qkd.run_qkd(args.bits, args.runs, link, params, progress=bar)
         except RuntimeError as exc:
             raise CliError(str(exc).splitlines()[0]) from None
         summary = qkd.summarize(args.bits, link, results)
@@ -83,8 +83,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     eps = (args.epsilon_sec, args.epsilon_cor)
     with ui.progress(None, "qkd: key rate points") as bar:
-        by_qber = qkd.key_rate_sweep(args.qbers, args.at_sizes, args.seeds, *eps, on_progress=bar)
-        by_size = qkd.key_rate_sweep(args.at_qbers, args.sizes, args.seeds, *eps, on_progress=bar)
+        by_qber = qkd.key_rate_sweep(args.qbers, args.at_sizes, args.seeds, *eps, progress=bar)
+        by_size = qkd.key_rate_sweep(args.at_qbers, args.sizes, args.seeds, *eps, progress=bar)
     if args.json:
         ui.line(json.dumps({"by_qber": [p.as_dict() for p in by_qber], "by_size": [p.as_dict() for p in by_size]}))
     else:

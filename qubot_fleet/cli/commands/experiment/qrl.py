@@ -51,10 +51,7 @@ def run(args: argparse.Namespace) -> int:
     rewards = rewards_from(args.goal_reward, args.step_reward, args.blocked_reward)
     try:
         with ui.progress(None, "experiment qrl: episodes") as bar:
-
-            def progress(done: int, total: int, label: str) -> None:
-                bar.total = total
-                bar.update(done, text=label)
+            progress = bar
 
             if any(getattr(args, f) is not None for f in _STUDY):
                 if args.lam is not None or args.k is not None or args.k_aa is not None or args.sweep_baselines:

@@ -29,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--depolarize must be a probability in [0, 1]")
     try:
         with ui.progress(args.states, "teleport: states") as bar:
-            out = run_teleport(args.states, args.depolarize, args.seed, on_progress=bar)
+            out = run_teleport(args.states, args.depolarize, args.seed, progress=bar)
     except RuntimeError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
     ui.line(json.dumps(out) if args.json else summary_line(out))
