@@ -21,20 +21,19 @@ from __future__ import annotations
 import os
 import queue
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from qubot_fleet.bench.measure import CpuMeter, percentile
-from qubot_fleet.contract.messages import FINAL_STATES, TASK_STATES
+from qubot_fleet.contract.keys import Keys
+from qubot_fleet.contract.messages import AWARDED_STATES, FINAL_STATES
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ops.supervisor import free_port
-
-ASSIGNED = frozenset(TASK_STATES) - {"queued"}  # every state a task reaches once awarded
+from qubot_fleet.progress import Progress, status_line
 
 
 @dataclass
@@ -145,7 +144,7 @@ def echo_round_trips(session, fleet: str, n: int) -> list[float]:
     """Milliseconds per query to the echo queryable (first answer), `n` in a row."""
     import zenoh
 
-    key = f"qf/{fleet}/bench/echo"
+    key = Keys(fleet).bench_echo
     out = []
     for i in range(n + 5):
         t0 = time.perf_counter()
@@ -167,7 +166,7 @@ def run_dispatch(
     task_timeout: float = 60.0,
     echo_queries: int = 200,
     ready_timeout: float = 300.0,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     qubot_mode: str | None = None,
     auction: str = "batch",
 ) -> DispatchRun:
@@ -177,7 +176,7 @@ def run_dispatch(
     from qubot_fleet.mesh.session import MeshOptions, open_session
     from qubot_fleet.world.grid import load_world
 
-    say = progress or (lambda _t: None)
+    say = status_line(progress)
     world = load_world(world_name)
     fleet_name = f"dispatch{n_qubots}"
     keys = Keys(fleet_name)
@@ -241,7 +240,7 @@ def run_dispatch(
 
                 def note(task_id: str, ns: int, state: str) -> None:
                     t = tasks[task_id]
-                    if t.assigned_ns is None and state in ASSIGNED:
+                    if t.assigned_ns is None and state in AWARDED_STATES:
                         t.assigned_ns = ns
                     if t.final_ns is None and state in FINAL_STATES:
                         t.final_ns, t.state = ns, state
@@ -384,7 +383,7 @@ def cost_comparison(
     concurrency: int | None,
     seed: int,
     rate: float,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     seeds: int = 5,
 ) -> list[str]:
     """The total cost of the assignments under both auctions on this run's task stream

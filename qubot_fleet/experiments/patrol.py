@@ -12,14 +12,15 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from qubot_fleet.robot.background import betainc, fit_background, threshold_sigma
+from qubot_fleet.progress import Progress
+from qubot_fleet.robot.background import fit_background, threshold_sigma
 from qubot_fleet.robot.sensors import make_sensor
 from qubot_fleet.robot.tasks.survey import SECONDS_PER_MOVE
+from qubot_fleet.stats import clopper_pearson, wilson
 from qubot_fleet.tasks.params import SurveyParams
 from qubot_fleet.world.field import EARTH_FIELD_T, dipole_field
 
@@ -32,14 +33,11 @@ __all__ = [
     "PatrolConfig",
     "PatrolResult",
     "Point",
-    "clopper_pearson",
     "run_patrol",
-    "wilson",
     "with_overrides",
 ]
 
 SENSORS = ("squid", "hall")
-Z95 = 1.959963984540054  # two-sided 95%
 
 
 @dataclass(frozen=True)
@@ -120,36 +118,6 @@ class PatrolResult:
         return next(m for m in self.m90s if (m.sensor, m.depth_m, m.tilt_deg) == (sensor, depth_m, tilt_deg))
 
 
-# -- intervals -------------------------------------------------------------------------
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval for a binomial proportion (Wilson, JASA 22, 209 (1927))."""
-    if n <= 0:
-        return 0.0, 1.0
-    p = k / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half))  # contains p despite rounding
-
-
-def _beta_ppf(q: float, a: float, b: float) -> float:
-    lo, hi = 0.0, 1.0
-    for _ in range(100):
-        mid = 0.5 * (lo + hi)
-        if betainc(a, b, mid) < q:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
-def clopper_pearson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
-    """Exact binomial interval (Clopper & Pearson, Biometrika 26, 404 (1934))."""
-    lo = 0.0 if k == 0 else _beta_ppf(alpha / 2, k, n - k + 1)
-    hi = 1.0 if k == n else _beta_ppf(1 - alpha / 2, k + 1, n - k)
-    return lo, hi
-
-
 # -- one batch of surveyed sites ------------------------------------------------------------
 def _lane(side: int) -> np.ndarray:
     """(n, 2) x, y in metres of the boustrophedon over a side x side square of 1 m cells."""
@@ -216,8 +184,6 @@ def _m90(ms: list[float], curve: list[float], target: float) -> float | None:
 
 
 # -- the experiment --------------------------------------------------------------------
-OnProgress = Callable[[int, int], None]  # (done, total): fits cli.ui's progress bar
-OnStatus = Callable[[str], None]  # what runs now, in words
 
 
 def _plan(cfg: PatrolConfig) -> list[tuple[str, float, float]]:
@@ -226,9 +192,7 @@ def _plan(cfg: PatrolConfig) -> list[tuple[str, float, float]]:
     return runs + [(s, 1.0, t) for s in SENSORS for t in cfg.tilts_deg if t != DEFAULT_TILT_DEG]
 
 
-def run_patrol(
-    cfg: PatrolConfig, on_progress: OnProgress | None = None, on_status: OnStatus | None = None
-) -> PatrolResult:
+def run_patrol(cfg: PatrolConfig, progress: Progress | None = None) -> PatrolResult:
     """Run every point of ``cfg``; deterministic in ``cfg.seed``."""
     if cfg.sites < 1 or cfg.clean_sites < 1 or cfg.moments < 2 or cfg.side < 4:
         raise ValueError("need sites >= 1, clean_sites >= 1, moments >= 2 and side >= 4")
@@ -240,8 +204,8 @@ def run_patrol(
     done = 0
     clean_max: dict[tuple[str, float], np.ndarray] = {}
     for s_i, sensor in enumerate(SENSORS):
-        if on_status:
-            on_status(f"clean sites, {sensor}")
+        if progress:
+            progress(text=f"clean sites, {sensor}")
         for t_i, tilt in enumerate(tilts):
             n = cfg.clean_sites if tilt == DEFAULT_TILT_DEG else cfg.sweep_clean_sites
             rng = np.random.default_rng([cfg.seed, 1, s_i, t_i])
@@ -254,13 +218,13 @@ def run_patrol(
                 Clean(sensor, tilt, n, alarms, alarms / n, lo, hi, float(np.median(sig)), float(np.median(k)))
             )
             done += 1
-            if on_progress:
-                on_progress(done, total)
+            if progress:
+                progress(done, total)
     for sensor, depth, tilt in runs:
         s_i, d_i = SENSORS.index(sensor), cfg.depths_m.index(depth) if depth in cfg.depths_m else 99
         base = next(c for c in out.clean if (c.sensor, c.tilt_deg) == (sensor, tilt))
-        if on_status:
-            on_status(f"{sensor}, depth {depth:g} m, tilt {tilt:g} deg: {cfg.moments} moments x {cfg.sites} sites")
+        if progress:
+            progress(text=f"{sensor}, depth {depth:g} m, tilt {tilt:g} deg: {cfg.moments} moments x {cfg.sites} sites")
         # grid centre: the moment whose on-top field is (k + 1.3) learned sigma (1e-7 m / d^3)
         centre = (base.threshold + 1.3) * base.sigma_t * depth**3 / 1e-7
         grid = centre * 10.0 ** np.linspace(-cfg.decades / 2, cfg.decades / 2, cfg.moments)
@@ -285,8 +249,8 @@ def run_patrol(
             if depth == 1.0 and tilt == DEFAULT_TILT_DEG:
                 out.roc.setdefault(sensor, {})[f"{m:.4g}"] = local
             done += 1
-            if on_progress:
-                on_progress(done, total)
+            if progress:
+                progress(done, total)
         ms = [float(m) for m in grid]
         m90 = _m90(ms, pds, cfg.target_pd)
         out.m90s.append(

@@ -25,16 +25,18 @@ from __future__ import annotations
 import contextlib
 import math
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from qubot_fleet.progress import Progress
 from qubot_fleet.robot.tasks.qkd import auth, cascade, finite_key
 from qubot_fleet.robot.tasks.qkd.alice import SAMPLE_FRACTION, SCHEDULE
 from qubot_fleet.robot.tasks.qkd.keys import AUTH_BITS
+from qubot_fleet.stats import t_halfwidth
 from qubot_fleet.tasks.params import QkdParams
 
 __all__ = [
@@ -66,12 +68,6 @@ __all__ = [
 # the task's own defaults (the qkd params model owns them), so the sweep models what a task does
 EPSILON_SEC: float = QkdParams.model_fields["epsilon_sec"].default
 EPSILON_COR: float = QkdParams.model_fields["epsilon_cor"].default
-T95_BY_DOF = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
-Progress = Callable[[int, int], None]  # on_progress(done, total), as cli.ui's bar takes it
-
-
-def _t95(dof: int) -> float:
-    return T95_BY_DOF.get(dof, 1.96 + 2.4 / max(dof, 1))  # within 0.01 of Student's t beyond 9
 
 
 def asymptotic_rate(qber: float) -> float:
@@ -160,7 +156,7 @@ def key_rate_sweep(
     seeds: int,
     eps_sec: float = EPSILON_SEC,
     eps_cor: float = EPSILON_COR,
-    on_progress: Progress | None = None,
+    progress: Progress | None = None,
 ) -> list[RatePoint]:
     """Every (QBER, sifted block) pair, `seeds` blocks each."""
     points = []
@@ -170,7 +166,7 @@ def key_rate_sweep(
             runs = [one_block(q, size, s, eps_sec, eps_cor) for s in range(seeds)]
             rates = np.array([r["rate"] for r in runs])
             effs = [r["efficiency"] for r in runs if math.isfinite(r["efficiency"])]
-            half = _t95(seeds - 1) * float(np.std(rates, ddof=1)) / math.sqrt(seeds) if seeds > 1 else 0.0
+            half = t_halfwidth(rates) if seeds > 1 else 0.0
             points.append(
                 RatePoint(
                     qber=q,
@@ -189,8 +185,8 @@ def key_rate_sweep(
                 )
             )
             done += 1
-            if on_progress is not None:
-                on_progress(done, total)
+            if progress is not None:
+                progress(done, total)
     return points
 
 
@@ -254,7 +250,7 @@ def run_qkd(
     runs: int,
     link: Link,
     params: dict[str, Any] | None = None,
-    on_progress: Progress | None = None,
+    progress: Progress | None = None,
 ) -> list[dict[str, Any]]:
     """`runs` qkd tasks from q01 to q02 over a qnet on `link`, the two qubot processes
     sharing a fresh pre-shared secret; each task's result (an aborted or failed run too,
@@ -276,8 +272,8 @@ def run_qkd(
             if ev.event != "completed":
                 result.update(aborted=True, reason=ev.error or result.get("reason"), final_length=0, key_length=0)
             results.append(result)
-            if on_progress is not None:
-                on_progress(i + 1, runs)
+            if progress is not None:
+                progress(i + 1, runs)
         runner.close()
     return results
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -29,7 +28,9 @@ from qubot_fleet.experiments.qrl_hypotheses import (
 from qubot_fleet.experiments.qrl_measures import censored
 from qubot_fleet.experiments.qrl_plots import plot_study
 from qubot_fleet.experiments.qrl_study import StudyResult, run_study
-from qubot_fleet.experiments.stats import bootstrap_ci, wilson_interval
+from qubot_fleet.learning.base import DEFAULT_HYPER
+from qubot_fleet.progress import Progress
+from qubot_fleet.stats import bootstrap_ci, wilson
 from qubot_fleet.world.catalog import resolve_world
 from qubot_fleet.world.dynamics import slip_value_iteration
 
@@ -64,7 +65,7 @@ def _ci(block: dict, key: str = "median", ci: str = "ci") -> str:
 def slip_optimal_routes(cfg: StudyConfig) -> list[dict]:
     """Per world and slip: the slip MDP's optimal route length against the shortest route."""
     rows = []
-    gamma = 0.99
+    gamma = DEFAULT_HYPER["qrl"]["gamma"]  # the learners' discount, so "optimal" is what they aim at
     for name in cfg.worlds:
         w = resolve_world(name)
         s, g = w.index(w.start), w.index(w.goal)
@@ -107,7 +108,7 @@ def coop_summary(c: CoopOutcomes, resamples: int) -> dict:
         "qubots": c.fleet,
         "seeds": n,
         "converged": k,
-        "converged_ci": list(wilson_interval(k, n)),
+        "converged_ci": list(wilson(k, n)),
         "episodes_per_qubot": block(c.converged),
         "fleet_episodes": block(c.converged * c.fleet),
         "moves_per_qubot": block(c.moves_per_qubot),
@@ -297,7 +298,7 @@ def _grid_tables(res: StudyResult) -> list[str]:
 
 
 def run_and_report(
-    cfg: StudyConfig, outputs: StudyOutputs, jobs: int = 1, progress: Callable[[int, int, str], None] | None = None
+    cfg: StudyConfig, outputs: StudyOutputs, jobs: int = 1, progress: Progress | None = None
 ) -> list[str]:
     """Check the outputs, run the study, test, write the files; returns the lines to print."""
     cfg.check()
