@@ -1,0 +1,345 @@
+"""The mainframe's own limit: one real mainframe under G load generators standing in for N qubots.
+
+Why stand-ins: real qubot processes cost ~30 MB and a share of two cores each, so on
+this machine the OS runs out before the mainframe does (docs/scaling.md). A load
+generator (`bench/loadgen.py`) plays hundreds of qubots on one session, per the wire
+contract, so what breaks first is the mainframe.
+
+Per fleet size: a real router and a real mainframe as `launch` starts them (ledger and
+MCAP recording; FleetPlan + plan_processes with no qubots), then G generators. Once the
+mainframe sees every stand-in alive, the yardsticks are measured in the same run (a
+bare subscriber process's states/s, the echo query round trip of `bench.sink`), then
+the window: a steady seeded Poisson stream of `navigate` tasks submitted by this
+process as a client (bench dispatch's submit, clock and percentiles), CPU of the
+mainframe, the router and the generators apart. After it the generators stop (each
+says how many states it sent per stand-in), then the mainframe finishes its file, which
+is read back through `qubot_fleet.recording`: sent vs recorded, per stand-in.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from qubot_fleet.bench.dispatch import ASSIGNED, Task, echo_round_trips, submit_retrying, task_goals
+from qubot_fleet.bench.measure import CpuMeter, percentile, rss_bytes, uss_bytes
+from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
+from qubot_fleet.ops.launcher import Fleet
+from qubot_fleet.ops.process import ProcessSpec
+from qubot_fleet.ops.supervisor import free_port
+
+GOAL_P99_MS = 250.0  # the scale goal at 256 qubots, kept as the bar for every size
+LOADGEN = "qubot_fleet.bench.loadgen"
+SINK = "qubot_fleet.bench.sink"
+
+
+@dataclass
+class SizeRun:
+    qubots: int
+    generators: int
+    seconds: float = 0.0
+    start_s: float = 0.0  # generators started to every stand-in alive at the mainframe
+    sent: int = 0
+    recorded: int = 0
+    window_missing: int = 0  # seqs missing among states stamped inside the window
+    window_states: int = 0  # recorded states stamped inside the window
+    bare_rate: float = float("nan")  # states/s a bare subscriber process received (yardstick)
+    echo_ms: list[float] = field(default_factory=list)
+    mainframe_cpu: float = 0.0  # cores, in the window
+    router_cpu: float = 0.0
+    generators_cpu: float = 0.0
+    mainframe_uss0: int = 0  # before any stand-in
+    mainframe_uss: int = 0
+    mainframe_rss: int = 0
+    submitted: int = 0
+    assigned_ms: list[float] = field(default_factory=list)
+    states: dict[str, int] = field(default_factory=dict)
+    submit_retries: int = 0
+    unreported: int = 0  # generators that gave no final count
+
+    @property
+    def lost(self) -> int:
+        return max(0, self.sent - self.recorded)
+
+    @property
+    def state_rate(self) -> float:
+        return self.window_states / self.seconds if self.seconds > 0 else float("nan")
+
+    def cpu_per_kstates(self, cores: float) -> float:
+        """Cores per 1,000 states/s (ms of CPU per second per 1,000 states/s)."""
+        return cores / (self.state_rate / 1000.0) if self.state_rate > 0 else float("nan")
+
+    @property
+    def uss_per_qubot(self) -> float:
+        return (self.mainframe_uss - self.mainframe_uss0) / self.qubots if self.qubots else float("nan")
+
+    def p(self, q: float) -> float:
+        return percentile(self.assigned_ms, q)
+
+    @property
+    def broken(self) -> bool:
+        return self.lost > 0 or self.window_missing > 0 or not self.p(99) < GOAL_P99_MS
+
+
+def read_recorded(path: Path, fleet: str, window_ns: tuple[int, int]) -> tuple[dict[str, set[int]], int, int]:
+    """Per stand-in the seqs recorded; and inside the window, the states and the seqs missing
+    between each stand-in's first and last state stamped there."""
+    from qubot_fleet.recording.reader import Recording
+
+    prefix, seqs = f"qf/{fleet}/qubot/", {}
+    inside: dict[str, list[int]] = {}
+    with Recording(str(path)) as rec:
+        for item in rec.messages(lambda c: c.key.startswith(prefix) and c.key.endswith("/state"), ordered=False):
+            state = item.decoded()
+            if not isinstance(state, dict) or "seq" not in state:
+                continue
+            qid = item.channel.key[len(prefix) : -len("/state")]
+            seqs.setdefault(qid, set()).add(int(state["seq"]))
+            if window_ns[0] <= int(state.get("stamp_ns", 0)) < window_ns[1]:
+                inside.setdefault(qid, []).append(int(state["seq"]))
+    states = sum(len(v) for v in inside.values())
+    missing = sum(max(v) - min(v) + 1 - len(set(v)) for v in inside.values())
+    return seqs, states, missing
+
+
+def run_size(
+    n: int,
+    seconds: float,
+    task_rate: float,
+    generators: int,
+    run_dir: Path,
+    world_name: str = "rooms_with_corridor",
+    seed: int = 0,
+    ready_timeout: float = 180.0,
+    progress: Callable[[str], None] | None = None,
+) -> SizeRun:
+    from qubot_fleet.contract import messages as m
+    from qubot_fleet.contract.codec import DecodeError, decode
+    from qubot_fleet.contract.keys import Keys
+    from qubot_fleet.mesh.session import MeshOptions, open_session
+    from qubot_fleet.world.grid import load_world
+
+    say = progress or (lambda _t: None)
+    world = load_world(world_name)
+    g = max(1, min(generators, n))
+    fleet = f"mf{n}"
+    keys = Keys(fleet)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    tag = f"{os.getpid()}-{time.time_ns() // 1_000_000}"
+    record = run_dir / f"mainframe-{n}-{tag}.mcap"
+    plan = FleetPlan(fleet=fleet, qubots=0, world=world_name, endpoint=endpoint, db=run_dir / f"mf-{n}-{tag}.db")
+    plan.record, plan.qnet, plan.seed = record, False, seed
+    specs = plan_processes(plan, world)
+    shares = [n // g + (1 if i < n % g else 0) for i in range(g)]
+    gens = []
+    for i, count in enumerate(shares):
+        first = 1 + sum(shares[:i])
+        args = ["--fleet", fleet, "-e", endpoint, "--qubots", str(count), "--first", str(first), "--total", str(n)]
+        args += ["--map", world_name, "--seed", str(seed)]
+        specs.append(ProcessSpec(f"loadgen{i}", args, module=LOADGEN, ready="loadgen ready"))
+        gens.append(f"loadgen{i}")
+    r = SizeRun(qubots=n, generators=g)
+    with Fleet(specs, run_dir / f"logs-{n}", restart="never", grace=20.0) as fl:
+        fl.start(["router", "mainframe"])
+        mf = fl.child("mainframe").pid or 0
+        r.mainframe_uss0 = uss_bytes(mf)
+        t0 = time.monotonic()
+        say(f"{n} stand-ins: starting {g} generators")
+        fl.start_all_then_wait(gens, ready_timeout=ready_timeout)
+        with open_session(MeshOptions(mode="client", connect=[endpoint])) as session:
+            live: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+            sub_state = session.declare_subscriber(keys.mainframe_state, lambda s: live.put(s.payload.to_bytes()))
+            deadline, seen = time.monotonic() + ready_timeout, 0
+            while time.monotonic() < deadline and seen < n:
+                try:
+                    seen = len(decode(live.get(timeout=1.0), m.MainframeState).qubots)
+                except (queue.Empty, DecodeError):
+                    continue
+                say(f"{n} stand-ins: the mainframe sees {seen}")
+            sub_state.undeclare()
+            r.start_s = time.monotonic() - t0
+            say("yardsticks: a bare subscriber, echo round trips")
+            r.bare_rate = _bare_rate(fl, fleet, endpoint)
+            echo = fl.spawn(ProcessSpec("echo", ["--mode", "echo", "--fleet", fleet, "-e", endpoint], module=SINK, ready="sink ready"), 30)
+            r.echo_ms = echo_round_trips(session, fleet, 100)
+            fl.remove(echo)
+            arrivals: queue.SimpleQueue[tuple[int, bytes]] = queue.SimpleQueue()
+            sub = session.declare_subscriber(keys.all_tasks, lambda s: arrivals.put((time.time_ns(), s.payload.to_bytes())))
+            meters = {name: CpuMeter(fl.child(name).pid or 0) for name in ["mainframe", "router", *gens]}
+            for meter in meters.values():
+                meter.start()
+            rng = np.random.default_rng(seed)
+            goals = task_goals(world, max(1, int(task_rate * seconds * 2) + 10), seed)
+            tasks: dict[str, Task] = {}
+            early: dict[str, int] = {}
+            w0_ns, start = time.time_ns(), time.monotonic()
+            due = start + float(rng.exponential(1.0 / task_rate)) if task_rate > 0 else float("inf")
+            last_say = 0.0
+            while (now := time.monotonic()) < start + seconds:
+                if now >= due and r.submitted < len(goals):
+                    goal = goals[r.submitted]
+                    req = m.TaskRequest(request_id=f"mf-{tag}-{r.submitted}", kind="navigate", params={"goal": list(goal)})
+                    ns = time.time_ns()
+                    rec, retries = submit_retrying(session, keys.mainframe_submit, req)
+                    r.submit_retries += retries
+                    r.submitted += 1
+                    tasks[rec.task_id] = Task(submitted_ns=ns, task_id=rec.task_id, state=rec.state)
+                    if rec.task_id in early:
+                        tasks[rec.task_id].assigned_ns = early.pop(rec.task_id)
+                    due += float(rng.exponential(1.0 / task_rate))
+                _take(arrivals, tasks, early, decode, m.TaskRecord, DecodeError, timeout=min(0.02, max(0.0, due - now)))
+                if now - last_say > 0.5:
+                    last_say = now
+                    done = sum(1 for t in tasks.values() if t.state == "completed")
+                    say(f"{n} stand-ins: {now - start:4.1f}/{seconds:g} s, {r.submitted} submitted, {done} completed")
+            r.seconds = time.monotonic() - start
+            w1_ns = time.time_ns()
+            r.mainframe_cpu = meters["mainframe"].stop()
+            r.router_cpu = meters["router"].stop()
+            r.generators_cpu = sum(meters[name].stop() for name in gens)
+            r.mainframe_uss, r.mainframe_rss = uss_bytes(mf), rss_bytes(mf)
+            drain = time.monotonic() + 5.0  # let the last tasks be assigned and finish
+            while time.monotonic() < drain and any(t.state not in ("completed", "failed", "canceled") for t in tasks.values()):
+                _take(arrivals, tasks, early, decode, m.TaskRecord, DecodeError, timeout=0.05)
+            sub.undeclare()
+        say(f"{n} stand-ins: stopping the generators")
+        fl.stop(order=gens)
+        for name in gens:
+            final = fl.child(name).last_json("loadgen-report ")
+            if final is None or "sent" not in final:
+                r.unreported += 1
+                continue
+            r.sent += sum(int(v) for v in final["sent"].values())
+        fl.stop(order=["mainframe", "router"])
+    say(f"{n} stand-ins: reading the recording back")
+    seqs, r.window_states, r.window_missing = read_recorded(record, fleet, (w0_ns, w1_ns))
+    r.recorded = sum(len(v) for v in seqs.values())
+    for t in tasks.values():
+        r.states[t.state] = r.states.get(t.state, 0) + 1
+        if t.assigned_ns is not None:
+            r.assigned_ms.append((t.assigned_ns - t.submitted_ns) / 1e6)
+    return r
+
+
+def _take(arrivals, tasks, early, decode, model, error, timeout: float) -> None:  # type: ignore[no-untyped-def]
+    """Task records as they arrive: the first assigned-or-later stamp of each task, its latest state."""
+    try:
+        ns, raw = arrivals.get(timeout=timeout)
+    except queue.Empty:
+        return
+    try:
+        rec = decode(raw, model)
+    except error:
+        return
+    t = tasks.get(rec.task_id)
+    if t is None:
+        if rec.state in ASSIGNED:
+            early.setdefault(rec.task_id, ns)
+        return
+    if t.assigned_ns is None and rec.state in ASSIGNED:
+        t.assigned_ns = ns
+    t.state = rec.state
+
+
+def _bare_rate(fl: Fleet, fleet: str, endpoint: str, seconds: float = 2.0) -> float:
+    """States/s a bare subscriber process takes in from this fleet right now (a counting callback)."""
+    bare = fl.spawn(ProcessSpec("bare", ["--mode", "bare", "--fleet", fleet, "-e", endpoint, "--every", "0.2"], module=SINK, ready="sink ready"), 30)
+    try:
+        first = bare.wait_json("sink-report ", timeout=10)
+        time.sleep(seconds)
+        last = bare.last_json("sink-report ") or first
+        dt = float(last["t"]) - float(first["t"])
+        return (int(last["received"]) - int(first["received"])) / dt if dt > 0 else float("nan")
+    finally:
+        fl.remove(bare)
+
+
+def run_mainframe_bench(
+    sizes: list[int],
+    seconds: float,
+    task_rate: float,
+    generators: int,
+    run_dir: Path,
+    world_name: str = "rooms_with_corridor",
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> list[SizeRun]:
+    return [run_size(n, seconds, task_rate, generators, run_dir, world_name, seed, progress=progress) for n in sizes]
+
+
+HEADERS = (
+    "stand-ins",
+    "states/s recorded",
+    "x bare sub",
+    "sent",
+    "recorded",
+    "lost",
+    "window missing",
+    "mainframe cores",
+    "per 1k states/s",
+    "router cores",
+    "generators cores",
+    "assigned p50 ms",
+    "p99 ms",
+    "p99 x echo",
+    "tasks",
+    "USS/qubot kB",
+)
+
+
+def rows(runs: list[SizeRun]) -> list[list[object]]:
+    out: list[list[object]] = []
+    for r in runs:
+        echo99 = percentile(r.echo_ms, 99)
+        out.append(
+            [
+                r.qubots,
+                r.state_rate,
+                r.state_rate / r.bare_rate if r.bare_rate > 0 else float("nan"),
+                r.sent,
+                r.recorded,
+                r.lost,
+                r.window_missing,
+                r.mainframe_cpu,
+                r.cpu_per_kstates(r.mainframe_cpu),
+                r.router_cpu,
+                r.generators_cpu,
+                r.p(50),
+                r.p(99),
+                r.p(99) / echo99 if echo99 > 0 else float("nan"),
+                ", ".join(f"{k} {v}" for k, v in sorted(r.states.items())),
+                r.uss_per_qubot / 1024,
+            ]
+        )
+    return out
+
+
+def lines(runs: list[SizeRun], task_rate: float) -> list[str]:
+    out = []
+    for r in runs:
+        out.append(
+            f"{r.qubots} stand-ins on {r.generators} generators: alive at the mainframe {r.start_s:.1f} s after start; "
+            f"{r.submitted} tasks at {task_rate:g}/s over {r.seconds:.1f} s ({r.submit_retries} submits retried); "
+            f"yardsticks: bare subscriber {r.bare_rate:.0f} states/s, echo p50 {percentile(r.echo_ms, 50):.2f} ms "
+            f"p99 {percentile(r.echo_ms, 99):.2f} ms; mainframe USS {r.mainframe_uss0 / 2**20:.1f} -> "
+            f"{r.mainframe_uss / 2**20:.1f} MB, RSS {r.mainframe_rss / 2**20:.1f} MB"
+            + (f"; {r.unreported} generator(s) gave no count" if r.unreported else "")
+        )
+    broken = next((r for r in runs if r.broken), None)
+    goal = f"0 lost and submit -> assigned p99 < {GOAL_P99_MS:g} ms"
+    if broken is None:
+        out.append(f"goal ({goal}): met at every size measured, up to {max(r.qubots for r in runs)} stand-ins")
+    else:
+        why = []
+        if broken.lost or broken.window_missing:
+            why.append(f"{broken.lost} states lost ({broken.window_missing} inside the window)")
+        if not broken.p(99) < GOAL_P99_MS:
+            why.append(f"p99 {broken.p(99):.0f} ms")
+        out.append(f"goal ({goal}): breaks at {broken.qubots} stand-ins: {', '.join(why)}")
+    return out
