@@ -24,6 +24,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -55,7 +56,9 @@ class SizeRun:
     router_cpu: float = 0.0
     generators_cpu: float = 0.0
     mainframe_uss0: int = 0  # before any stand-in
+    mainframe_uss_w0: int = 0  # at the window's start: a loop that falls behind grows through it
     mainframe_uss: int = 0
+    warmup_ms: float = float("nan")  # submit -> assigned of the one task before the window
     mainframe_rss: int = 0
     submitted: int = 0
     assigned_ms: list[float] = field(default_factory=list)
@@ -92,7 +95,7 @@ def read_recorded(path: Path, fleet: str, window_ns: tuple[int, int]) -> tuple[d
     between each stand-in's first and last state stamped there."""
     from qubot_fleet.recording.reader import Recording
 
-    prefix, seqs = f"qf/{fleet}/qubot/", {}
+    prefix, seqs = f"qf/{fleet}/qubot/", dict[str, set[int]]()
     inside: dict[str, list[int]] = {}
     with Recording(str(path)) as rec:
         for item in rec.messages(lambda c: c.key.startswith(prefix) and c.key.endswith("/state"), ordered=False):
@@ -166,11 +169,28 @@ def run_size(
             r.start_s = time.monotonic() - t0
             say("yardsticks: a bare subscriber, echo round trips")
             r.bare_rate = _bare_rate(fl, fleet, endpoint)
-            echo = fl.spawn(ProcessSpec("echo", ["--mode", "echo", "--fleet", fleet, "-e", endpoint], module=SINK, ready="sink ready"), 30)
+            echo = fl.spawn(
+                ProcessSpec(
+                    "echo", ["--mode", "echo", "--fleet", fleet, "-e", endpoint], module=SINK, ready="sink ready"
+                ),
+                30,
+            )
             r.echo_ms = echo_round_trips(session, fleet, 100)
             fl.remove(echo)
             arrivals: queue.SimpleQueue[tuple[int, bytes]] = queue.SimpleQueue()
-            sub = session.declare_subscriber(keys.all_tasks, lambda s: arrivals.put((time.time_ns(), s.payload.to_bytes())))
+            sub = session.declare_subscriber(
+                keys.all_tasks, lambda s: arrivals.put((time.time_ns(), s.payload.to_bytes()))
+            )
+            say(f"{n} stand-ins: a warm-up task (the first round sets up zenoh's routes to every bidder)")
+            warm: dict[str, Task] = {}
+            req = m.TaskRequest(request_id=f"mf-{tag}-warm", kind="navigate", params={"goal": list(world.goal)})
+            rec, _ = submit_retrying(session, keys.mainframe_submit, req)
+            warm[rec.task_id] = Task(submitted_ns=time.time_ns(), task_id=rec.task_id, state=rec.state)
+            until = time.monotonic() + 10.0
+            while time.monotonic() < until and warm[rec.task_id].assigned_ns is None:
+                _take(arrivals, warm, {}, decode, m.TaskRecord, DecodeError, timeout=0.05)
+            r.warmup_ms = ((warm[rec.task_id].assigned_ns or time.time_ns()) - warm[rec.task_id].submitted_ns) / 1e6
+            r.mainframe_uss_w0 = uss_bytes(mf)
             meters = {name: CpuMeter(fl.child(name).pid or 0) for name in ["mainframe", "router", *gens]}
             for meter in meters.values():
                 meter.start()
@@ -184,7 +204,9 @@ def run_size(
             while (now := time.monotonic()) < start + seconds:
                 if now >= due and r.submitted < len(goals):
                     goal = goals[r.submitted]
-                    req = m.TaskRequest(request_id=f"mf-{tag}-{r.submitted}", kind="navigate", params={"goal": list(goal)})
+                    req = m.TaskRequest(
+                        request_id=f"mf-{tag}-{r.submitted}", kind="navigate", params={"goal": list(goal)}
+                    )
                     ns = time.time_ns()
                     rec, retries = submit_retrying(session, keys.mainframe_submit, req)
                     r.submit_retries += retries
@@ -205,7 +227,9 @@ def run_size(
             r.generators_cpu = sum(meters[name].stop() for name in gens)
             r.mainframe_uss, r.mainframe_rss = uss_bytes(mf), rss_bytes(mf)
             drain = time.monotonic() + 5.0  # let the last tasks be assigned and finish
-            while time.monotonic() < drain and any(t.state not in ("completed", "failed", "canceled") for t in tasks.values()):
+            while time.monotonic() < drain and any(
+                t.state not in ("completed", "failed", "canceled") for t in tasks.values()
+            ):
                 _take(arrivals, tasks, early, decode, m.TaskRecord, DecodeError, timeout=0.05)
             sub.undeclare()
         say(f"{n} stand-ins: stopping the generators")
@@ -227,7 +251,15 @@ def run_size(
     return r
 
 
-def _take(arrivals, tasks, early, decode, model, error, timeout: float) -> None:  # type: ignore[no-untyped-def]
+def _take(
+    arrivals: queue.SimpleQueue[tuple[int, bytes]],
+    tasks: dict[str, Task],
+    early: dict[str, int],
+    decode: Callable[..., Any],
+    model: type[Any],
+    error: type[Exception],
+    timeout: float,
+) -> None:
     """Task records as they arrive: the first assigned-or-later stamp of each task, its latest state."""
     try:
         ns, raw = arrivals.get(timeout=timeout)
@@ -249,7 +281,15 @@ def _take(arrivals, tasks, early, decode, model, error, timeout: float) -> None:
 
 def _bare_rate(fl: Fleet, fleet: str, endpoint: str, seconds: float = 2.0) -> float:
     """States/s a bare subscriber process takes in from this fleet right now (a counting callback)."""
-    bare = fl.spawn(ProcessSpec("bare", ["--mode", "bare", "--fleet", fleet, "-e", endpoint, "--every", "0.2"], module=SINK, ready="sink ready"), 30)
+    bare = fl.spawn(
+        ProcessSpec(
+            "bare",
+            ["--mode", "bare", "--fleet", fleet, "-e", endpoint, "--every", "0.2"],
+            module=SINK,
+            ready="sink ready",
+        ),
+        30,
+    )
     try:
         first = bare.wait_json("sink-report ", timeout=10)
         time.sleep(seconds)
@@ -328,7 +368,8 @@ def lines(runs: list[SizeRun], task_rate: float) -> list[str]:
             f"{r.submitted} tasks at {task_rate:g}/s over {r.seconds:.1f} s ({r.submit_retries} submits retried); "
             f"yardsticks: bare subscriber {r.bare_rate:.0f} states/s, echo p50 {percentile(r.echo_ms, 50):.2f} ms "
             f"p99 {percentile(r.echo_ms, 99):.2f} ms; mainframe USS {r.mainframe_uss0 / 2**20:.1f} -> "
-            f"{r.mainframe_uss / 2**20:.1f} MB, RSS {r.mainframe_rss / 2**20:.1f} MB"
+            f"{r.mainframe_uss / 2**20:.1f} MB ({(r.mainframe_uss - r.mainframe_uss_w0) / 2**20:+.1f} MB in the window), "
+            f"RSS {r.mainframe_rss / 2**20:.1f} MB; warm-up task assigned in {r.warmup_ms:.0f} ms"
             + (f"; {r.unreported} generator(s) gave no count" if r.unreported else "")
         )
     broken = next((r for r in runs if r.broken), None)

@@ -13,6 +13,7 @@ answered.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import logging
 import queue
 import time
@@ -78,6 +79,13 @@ class MainframeOptions:
 
 
 LIST_LIMIT = 500
+
+
+@functools.lru_cache(maxsize=16384)
+def _sender(key: str) -> str | None:
+    """The qubot a state or event key names: parsed once per key, not once per sample
+    (every qubot sends 10 states a second on the same key); BadKey is not cached."""
+    return parse_key(key).qubot
 
 
 def fit_listing(listing: m.TaskList) -> m.TaskList:
@@ -409,14 +417,13 @@ class Mainframe:
     def _decode(self, key: str, raw: bytes, model: type[Any], reason: str) -> Any:
         try:
             msg = decode(raw, model)
-            sender = parse_key(key).qubot
+            sender = _sender(key)
         except (DecodeError, BadKey) as exc:
             self.rejections.add(reason, key, str(exc))
             return None
-        if getattr(msg, "qubot", getattr(msg, "id", None)) != sender:
-            self.rejections.add(
-                reason, key, f"names qubot {getattr(msg, 'qubot', getattr(msg, 'id', None))!r} on {sender!r}'s key"
-            )
+        named = msg.id if isinstance(msg, m.QubotState) else getattr(msg, "qubot", None)  # no pydantic miss per state
+        if named != sender:
+            self.rejections.add(reason, key, f"names qubot {named!r} on {sender!r}'s key")
             return None
         return msg
 
