@@ -227,9 +227,7 @@ def run_size(
             r.generators_cpu = sum(meters[name].stop() for name in gens)
             r.mainframe_uss, r.mainframe_rss = uss_bytes(mf), rss_bytes(mf)
             drain = time.monotonic() + 5.0  # let the last tasks be assigned and finish
-            while time.monotonic() < drain and any(
-                t.state not in ("completed", "failed", "canceled") for t in tasks.values()
-            ):
+            while time.monotonic() < drain and any(t.state not in m.FINAL_STATES for t in tasks.values()):
                 _take(arrivals, tasks, early, decode, m.TaskRecord, DecodeError, timeout=0.05)
             sub.undeclare()
         say(f"{n} stand-ins: stopping the generators")
