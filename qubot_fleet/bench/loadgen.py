@@ -60,6 +60,7 @@ class _Shell:
         self.queries: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self.records: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self.answered = 0
+        self._last: tuple[str, bytes, Any] = ("", b"", None)  # the latest query payload decoded (worker thread)
         self.events_sent = 0
         self._decls: list[Any] = []
         self.pubs: dict[str, Any] = {}
@@ -94,8 +95,13 @@ class _Shell:
 
     def _answer(self, kind: str, qubot: str, query: Any) -> None:
         key = {"bid": self.keys.qubot_bid, "bids": self.keys.qubot_bids, "assign": self.keys.qubot_assign}[kind](qubot)
+        raw = to_bytes(query.payload)
         try:
-            body = decode(to_bytes(query.payload), _MODELS[kind])
+            if self._last[0] == kind and self._last[1] == raw:
+                body = self._last[2]  # a round asks every stand-in the same bytes: validated once
+            else:
+                body = decode(raw, _MODELS[kind])
+                self._last = (kind, raw, body)
         except DecodeError as exc:
             self.rejections.add(exc.reason, key, exc.detail)
             query.reply_err(encode(m.ErrorReply(error=exc.reason, detail=exc.detail)), encoding=ENCODING)
