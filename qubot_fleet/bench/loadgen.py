@@ -160,6 +160,7 @@ class _Shell:
         now_ns = m.now_ns()
         for q in ids:  # the last state says offline, as a qubot's does
             self.pubs[q].put(self.core.state(q, now_ns, "offline"), encoding=ENCODING)
+        time.sleep(0.5)  # the last puts leave before the session closes (else the final ones are lost)
 
     def close(self) -> None:
         self.queries.put(None)

@@ -52,6 +52,7 @@ class SizeRun:
     window_states: int = 0  # recorded states stamped inside the window
     bare_rate: float = float("nan")  # states/s a bare subscriber process received (yardstick)
     echo_ms: list[float] = field(default_factory=list)
+    lag_ms: list[float] = field(default_factory=list)  # publish -> recorded, states of the window
     mainframe_cpu: float = 0.0  # cores, in the window
     router_cpu: float = 0.0
     generators_cpu: float = 0.0
@@ -87,12 +88,16 @@ class SizeRun:
 
     @property
     def broken(self) -> bool:
-        return self.lost > 0 or self.window_missing > 0 or not self.p(99) < GOAL_P99_MS
+        slow = bool(self.assigned_ms) and not self.p(99) < GOAL_P99_MS
+        return self.lost > 0 or self.window_missing > 0 or slow or len(self.assigned_ms) < self.submitted
 
 
-def read_recorded(path: Path, fleet: str, window_ns: tuple[int, int]) -> tuple[dict[str, set[int]], int, int]:
+def read_recorded(
+    path: Path, fleet: str, window_ns: tuple[int, int], lags_ms: list[float] | None = None
+) -> tuple[dict[str, set[int]], int, int]:
     """Per stand-in the seqs recorded; and inside the window, the states and the seqs missing
-    between each stand-in's first and last state stamped there."""
+    between each stand-in's first and last state stamped there (and into `lags_ms`, each
+    one's publish-to-record time: a mainframe falling behind shows here first)."""
     from qubot_fleet.recording.reader import Recording
 
     prefix, seqs = f"qf/{fleet}/qubot/", dict[str, set[int]]()
@@ -106,6 +111,8 @@ def read_recorded(path: Path, fleet: str, window_ns: tuple[int, int]) -> tuple[d
             seqs.setdefault(qid, set()).add(int(state["seq"]))
             if window_ns[0] <= int(state.get("stamp_ns", 0)) < window_ns[1]:
                 inside.setdefault(qid, []).append(int(state["seq"]))
+                if lags_ms is not None:
+                    lags_ms.append((item.log_time - int(state["stamp_ns"])) / 1e6)
     states = sum(len(v) for v in inside.values())
     missing = sum(max(v) - min(v) + 1 - len(set(v)) for v in inside.values())
     return seqs, states, missing
@@ -240,7 +247,7 @@ def run_size(
             r.sent += sum(int(v) for v in final["sent"].values())
         fl.stop(order=["mainframe", "router"])
     say(f"{n} stand-ins: reading the recording back")
-    seqs, r.window_states, r.window_missing = read_recorded(record, fleet, (w0_ns, w1_ns))
+    seqs, r.window_states, r.window_missing = read_recorded(record, fleet, (w0_ns, w1_ns), r.lag_ms)
     r.recorded = sum(len(v) for v in seqs.values())
     for t in tasks.values():
         r.states[t.state] = r.states.get(t.state, 0) + 1
@@ -319,6 +326,7 @@ HEADERS = (
     "recorded",
     "lost",
     "window missing",
+    "record lag p99 ms",
     "mainframe cores",
     "per 1k states/s",
     "router cores",
@@ -344,6 +352,7 @@ def rows(runs: list[SizeRun]) -> list[list[object]]:
                 r.recorded,
                 r.lost,
                 r.window_missing,
+                percentile(r.lag_ms, 99),
                 r.mainframe_cpu,
                 r.cpu_per_kstates(r.mainframe_cpu),
                 r.router_cpu,
@@ -378,7 +387,9 @@ def lines(runs: list[SizeRun], task_rate: float) -> list[str]:
         why = []
         if broken.lost or broken.window_missing:
             why.append(f"{broken.lost} states lost ({broken.window_missing} inside the window)")
-        if not broken.p(99) < GOAL_P99_MS:
+        if broken.assigned_ms and not broken.p(99) < GOAL_P99_MS:
             why.append(f"p99 {broken.p(99):.0f} ms")
+        if len(broken.assigned_ms) < broken.submitted:
+            why.append(f"{broken.submitted - len(broken.assigned_ms)} of {broken.submitted} tasks never assigned")
         out.append(f"goal ({goal}): breaks at {broken.qubots} stand-ins: {', '.join(why)}")
     return out
