@@ -65,6 +65,7 @@ class SizeRun:
     assigned_ms: list[float] = field(default_factory=list)
     states: dict[str, int] = field(default_factory=dict)
     submit_retries: int = 0
+    submit_failed: int = 0  # submits never answered (every retry timed out)
     unreported: int = 0  # generators that gave no final count
 
     @property
@@ -191,12 +192,14 @@ def run_size(
             say(f"{n} stand-ins: a warm-up task (the first round sets up zenoh's routes to every bidder)")
             warm: dict[str, Task] = {}
             req = m.TaskRequest(request_id=f"mf-{tag}-warm", kind="navigate", params={"goal": list(world.goal)})
-            rec, _ = submit_retrying(session, keys.mainframe_submit, req)
-            warm[rec.task_id] = Task(submitted_ns=time.time_ns(), task_id=rec.task_id, state=rec.state)
-            until = time.monotonic() + 10.0
-            while time.monotonic() < until and warm[rec.task_id].assigned_ns is None:
-                _take(arrivals, warm, {}, decode, m.TaskRecord, DecodeError, timeout=0.05)
-            r.warmup_ms = ((warm[rec.task_id].assigned_ns or time.time_ns()) - warm[rec.task_id].submitted_ns) / 1e6
+            ns = time.time_ns()
+            got = _submit(session, keys.mainframe_submit, req, r)
+            if got is not None:
+                warm[got.task_id] = Task(submitted_ns=ns, task_id=got.task_id, state=got.state)
+                until = time.monotonic() + 10.0
+                while time.monotonic() < until and warm[got.task_id].assigned_ns is None:
+                    _take(arrivals, warm, {}, decode, m.TaskRecord, DecodeError, timeout=0.05)
+                r.warmup_ms = ((warm[got.task_id].assigned_ns or time.time_ns()) - ns) / 1e6
             r.mainframe_uss_w0 = uss_bytes(mf)
             meters = {name: CpuMeter(fl.child(name).pid or 0) for name in ["mainframe", "router", *gens]}
             for meter in meters.values():
@@ -215,12 +218,12 @@ def run_size(
                         request_id=f"mf-{tag}-{r.submitted}", kind="navigate", params={"goal": list(goal)}
                     )
                     ns = time.time_ns()
-                    rec, retries = submit_retrying(session, keys.mainframe_submit, req)
-                    r.submit_retries += retries
+                    rec = _submit(session, keys.mainframe_submit, req, r)
                     r.submitted += 1
-                    tasks[rec.task_id] = Task(submitted_ns=ns, task_id=rec.task_id, state=rec.state)
-                    if rec.task_id in early:
-                        tasks[rec.task_id].assigned_ns = early.pop(rec.task_id)
+                    if rec is not None:
+                        tasks[rec.task_id] = Task(submitted_ns=ns, task_id=rec.task_id, state=rec.state)
+                        if rec.task_id in early:
+                            tasks[rec.task_id].assigned_ns = early.pop(rec.task_id)
                     due += float(rng.exponential(1.0 / task_rate))
                 _take(arrivals, tasks, early, decode, m.TaskRecord, DecodeError, timeout=min(0.02, max(0.0, due - now)))
                 if now - last_say > 0.5:
@@ -254,6 +257,20 @@ def run_size(
         if t.assigned_ns is not None:
             r.assigned_ms.append((t.assigned_ns - t.submitted_ns) / 1e6)
     return r
+
+
+def _submit(session: Any, key: str, req: Any, r: SizeRun) -> Any:
+    """The TaskRecord of a submit, or None when the mainframe never answered it (counted:
+    a mainframe that cannot take a submit in 5 tries of 10 s is broken at this size)."""
+    from qubot_fleet.mesh import rpc
+
+    try:
+        rec, retries = submit_retrying(session, key, req)
+    except (rpc.NoReply, rpc.RequestError):
+        r.submit_failed += 1
+        return None
+    r.submit_retries += retries
+    return rec
 
 
 def _take(
@@ -372,7 +389,8 @@ def lines(runs: list[SizeRun], task_rate: float) -> list[str]:
     for r in runs:
         out.append(
             f"{r.qubots} stand-ins on {r.generators} generators: alive at the mainframe {r.start_s:.1f} s after start; "
-            f"{r.submitted} tasks at {task_rate:g}/s over {r.seconds:.1f} s ({r.submit_retries} submits retried); "
+            f"{r.submitted} tasks at {task_rate:g}/s over {r.seconds:.1f} s ({r.submit_retries} submits retried, "
+            f"{r.submit_failed} never answered); "
             f"yardsticks: bare subscriber {r.bare_rate:.0f} states/s, echo p50 {percentile(r.echo_ms, 50):.2f} ms "
             f"p99 {percentile(r.echo_ms, 99):.2f} ms; mainframe USS {r.mainframe_uss0 / 2**20:.1f} -> "
             f"{r.mainframe_uss / 2**20:.1f} MB ({(r.mainframe_uss - r.mainframe_uss_w0) / 2**20:+.1f} MB in the window), "
