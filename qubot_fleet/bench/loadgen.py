@@ -139,6 +139,9 @@ class _Shell:
         for pub in self.pubs.values():
             while not pub.matching_status.matching and time.monotonic() < deadline and not stop.is_set():
                 stop.wait(0.01)
+        # Matching is known before every route is: with hundreds of new publishers at once
+        # a seq 0 was lost about once in 20,000 states (a start-up race, not the mainframe's load).
+        stop.wait(0.5)
 
     def run(self, stop: Any, rate: float, report: Any) -> None:
         ids = list(self.core.stands)
