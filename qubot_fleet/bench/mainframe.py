@@ -28,12 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from qubot_fleet.bench.dispatch import ASSIGNED, Task, echo_round_trips, submit_retrying, task_goals
+from qubot_fleet.bench.dispatch import Task, echo_round_trips, submit_retrying, task_goals
 from qubot_fleet.bench.measure import CpuMeter, percentile, rss_bytes, uss_bytes
+from qubot_fleet.contract.keys import fleet_key
+from qubot_fleet.contract.messages import AWARDED_STATES
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ops.supervisor import free_port
+from qubot_fleet.progress import Progress, status_line
 
 GOAL_P99_MS = 250.0  # the scale goal at 256 qubots, kept as the bar for every size
 LOADGEN = "qubot_fleet.bench.loadgen"
@@ -101,7 +104,7 @@ def read_recorded(
     one's publish-to-record time: a mainframe falling behind shows here first)."""
     from qubot_fleet.recording.reader import Recording
 
-    prefix, seqs = f"qf/{fleet}/qubot/", dict[str, set[int]]()
+    prefix, seqs = fleet_key(fleet, "qubot/"), dict[str, set[int]]()
     inside: dict[str, list[int]] = {}
     with Recording(str(path)) as rec:
         for item in rec.messages(lambda c: c.key.startswith(prefix) and c.key.endswith("/state"), ordered=False):
@@ -128,7 +131,7 @@ def run_size(
     world_name: str = "rooms_with_corridor",
     seed: int = 0,
     ready_timeout: float = 180.0,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> SizeRun:
     from qubot_fleet.contract import messages as m
     from qubot_fleet.contract.codec import DecodeError, decode
@@ -136,7 +139,7 @@ def run_size(
     from qubot_fleet.mesh.session import MeshOptions, open_session
     from qubot_fleet.world.grid import load_world
 
-    say = progress or (lambda _t: None)
+    say = status_line(progress)
     world = load_world(world_name)
     g = max(1, min(generators, n))
     fleet = f"mf{n}"
@@ -293,10 +296,10 @@ def _take(
         return
     t = tasks.get(rec.task_id)
     if t is None:
-        if rec.state in ASSIGNED:
+        if rec.state in AWARDED_STATES:
             early.setdefault(rec.task_id, ns)
         return
-    if t.assigned_ns is None and rec.state in ASSIGNED:
+    if t.assigned_ns is None and rec.state in AWARDED_STATES:
         t.assigned_ns = ns
     t.state = rec.state
 
@@ -330,7 +333,7 @@ def run_mainframe_bench(
     run_dir: Path,
     world_name: str = "rooms_with_corridor",
     seed: int = 0,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> list[SizeRun]:
     return [run_size(n, seconds, task_rate, generators, run_dir, world_name, seed, progress=progress) for n in sizes]
 

@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
             run_dir,
             args.map,
             args.seed,
-            progress=bar.show,
+            progress=bar,
         )
     ui.table(bench.HEADERS, bench.rows(runs), markdown=True)
     for text in bench.lines(runs, args.task_rate):
