@@ -83,7 +83,12 @@ def test_plan_hands_noise_and_eavesdropper_to_qnet() -> None:
     world = load_world("rooms_with_corridor")
     plan = FleetPlan(qubots=2, qnet_args=["--depolarize", "0.1", "--eavesdrop", "q01,q02"])
     (qnet,) = [s for s in plan_processes(plan, world) if s.name == "qnet"]
-    assert qnet.args[:2] == ["qnet", "--fleet"] and "--depolarize" in qnet.args and "q01,q02" in qnet.args
+    assert (
+        qnet.module == "qubot_fleet.nodes.qnet"
+        and qnet.args[:1] == ["--fleet"]
+        and "--depolarize" in qnet.args
+        and "q01,q02" in qnet.args
+    )
 
 
 def test_launch_hands_one_noise_spec_to_every_qubot_and_refuses_a_bad_one() -> None:
@@ -93,7 +98,11 @@ def test_launch_hands_one_noise_spec_to_every_qubot_and_refuses_a_bad_one() -> N
 
     world = load_world("rooms_with_corridor")
     spec = parse_noise("depolarizing=0.01,t1=50e-6,t2=30e-6").spec()
-    qubots = [s for s in plan_processes(FleetPlan(qubots=3, qnet=False, noise=spec), world) if s.args[0] == "qubot"]
+    qubots = [
+        s
+        for s in plan_processes(FleetPlan(qubots=3, qnet=False, noise=spec), world)
+        if s.module == "qubot_fleet.nodes.qubot"
+    ]
     assert len(qubots) == 3
     for s in qubots:
         i = s.args.index("--noise")

@@ -10,7 +10,9 @@ adding a command never means editing a central list. A module declares
     def run(args: argparse.Namespace) -> int: ...
 
 and keeps heavy imports (zenoh, matplotlib) inside `run`, so `--help` stays fast.
-Bad arguments and `CliError` end in one line on stderr and exit code 2.
+Bad arguments and `CliError` (a `nodes.entry.UsageError`) end in one line on stderr and
+exit code 2. A node's command (`qubot`, `mainframe`, `qnet`, `router`, `record`) takes
+its flags and its run from the node module, which is also a program of its own.
 """
 
 from __future__ import annotations
@@ -24,11 +26,11 @@ import re
 import sys
 from collections.abc import Sequence
 from types import ModuleType
-from typing import Any
 
 from qubot_fleet import __version__
+from qubot_fleet.mesh.session import MeshConfigError
+from qubot_fleet.nodes.entry import LEVELS, OneLineParser, UsageError
 
-_LEVELS = ["debug", "info", "warning", "error"]
 _GROUPS = {
     "task": "submit, list, show, cancel and watch tasks (a client of the mainframe)",
     "replay": "read, analyse, export, plot, recover and play back MCAP recordings",
@@ -41,25 +43,11 @@ _GROUPS = {
 }
 
 
-class CliError(Exception):
+class CliError(UsageError):
     """A user-facing failure: printed as one line, exit code 2."""
 
 
-_NEGATIVE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?j?(,-?\d+)*$")
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports a bad argument as one line, exit code 2, and reads a value
-    that starts with a minus sign as a value, not an option: `--goal -1,-1` (a cell, then
-    refused as off the map in words) and `--state 0.6 -0.8j` (an amplitude) need no `=`."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self._negative_number_matcher = _NEGATIVE
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
-        raise SystemExit(2)
+_Parser = OneLineParser
 
 
 def _command_modules(only: str | None = None) -> list[ModuleType]:
@@ -102,7 +90,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     parser.add_argument(
         "--log-level",
         default="info",
-        choices=_LEVELS,
+        choices=LEVELS,
         help="stderr log level (one line per event)",
     )
     groups: dict[tuple[str, ...], argparse._SubParsersAction] = {}
@@ -117,7 +105,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
                 groups[prefix] = group.add_subparsers(dest=f"sub_{depth}", metavar="COMMAND", parser_class=_Parser)
                 group.set_defaults(_group=group)
         sub = groups[path[:-1]].add_parser(path[-1], help=module.HELP, description=module.HELP)
-        sub.add_argument("--log-level", default=argparse.SUPPRESS, choices=_LEVELS, help=argparse.SUPPRESS)
+        sub.add_argument("--log-level", default=argparse.SUPPRESS, choices=LEVELS, help=argparse.SUPPRESS)
         module.add_arguments(sub)
         sub.set_defaults(_run=module.run)
     return parser
@@ -138,14 +126,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(run(args) or 0)
-    except CliError as exc:
-        sys.stderr.write(f"qubot-fleet: error: {exc}\n")
-        return 2
-    except Exception as exc:
-        from qubot_fleet.mesh.session import MeshConfigError
-
-        if not isinstance(exc, MeshConfigError):  # a bug: let it show its traceback
-            raise
+    except (UsageError, MeshConfigError) as exc:  # anything else is a bug: its traceback shows
         sys.stderr.write(f"qubot-fleet: error: {exc}\n")
         return 2
     except KeyboardInterrupt:

@@ -1,4 +1,6 @@
-"""The qnet process: the zenoh shell around `quantum.network.QuantumNetwork``.
+"""The qnet process: the zenoh shell around `quantum.network.QuantumNetwork`.
+
+`python -m qubot_fleet.nodes.qnet` (or `qubot-fleet qnet`); its flags are at the bottom.
 
 Why a shell this thin: all the physics is in the pure core; here are only the wires.
 - Quantum channel: subscribes `qcomm/*/*/qtx`, carries each message's qubits through the
@@ -15,33 +17,55 @@ One lock serialises the two worker threads' use of the core.
 
 from __future__ import annotations
 
+import argparse
 import logging
 import queue
+import sys
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import ENCODING, DecodeError, decode, encode
-from qubot_fleet.contract.keys import QUANTUM_RX, BadKey, Keys, parse_key
+from qubot_fleet.contract.keys import QUANTUM_RX, BadKey, Keys, check_id, check_link, parse_key
 from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
-from qubot_fleet.mesh.session import MeshOptions, describe, open_when_reachable
+from qubot_fleet.mesh.session import MeshOptions, add_mesh_arguments, describe, open_when_reachable, options_from_args
+from qubot_fleet.nodes.entry import run_main, usage_error
+from qubot_fleet.nodes.flags import probability
 from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
 from qubot_fleet.quantum.network import QnetError, QuantumNetwork
 
 log = logging.getLogger("qubot_fleet.qnet")
 
 
-@dataclass
-class QnetConfig:
+class QnetConfig(BaseModel):
+    """qnet's options; each checks its own range, whoever starts qnet."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
     fleet: str = "default"
-    loss: float = 0.0
-    depolarize: float = 0.0
-    eavesdrop: tuple[str, str] | None = None
-    seed: int | None = None
+    loss: float = Field(0.0, ge=0.0, le=1.0)  # probability that a channel qubit is lost
+    depolarize: float = Field(0.0, ge=0.0, le=1.0)  # per channel qubit and per Bell pair
+    eavesdrop: tuple[str, str] | None = None  # the link an intercept-resend eavesdropper sits on
+    seed: int | None = Field(None, ge=0)
+
+    @field_validator("fleet")
+    @classmethod
+    def _fleet(cls, value: str) -> str:
+        return check_id(value, "fleet")
+
+    @field_validator("eavesdrop", mode="before")
+    @classmethod
+    def _link(cls, value: object) -> object:
+        """`FROM,TO` as the flag gives it, or a pair: two different qubot ids."""
+        if isinstance(value, str):
+            return check_link(value)
+        if isinstance(value, (tuple, list)):
+            return check_link(",".join(map(str, value)))
+        return value
 
 
 class QnetService:
@@ -164,8 +188,6 @@ class QnetService:
 
 
 def run_qnet(config: QnetConfig, mesh: MeshOptions, stop: StopFlag) -> int:
-    import zenoh
-
     init_zenoh_logging()
     service = QnetService(config)
     keys = service.keys
@@ -221,5 +243,53 @@ def run_qnet(config: QnetConfig, mesh: MeshOptions, stop: StopFlag) -> int:
             sub_ops.undeclare()
             server.close()
             token.undeclare()
-    _ = zenoh
     return 0
+
+
+# ---- the process: `python -m qubot_fleet.nodes.qnet` (or `qubot-fleet qnet`) ----------------
+
+FLAGS = {"loss": "--loss", "depolarize": "--depolarize", "eavesdrop": "--eavesdrop", "seed": "--seed"}
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        config = QnetConfig(
+            fleet=args.fleet, loss=args.loss, depolarize=args.depolarize, eavesdrop=args.eavesdrop, seed=args.seed
+        )
+    except ValidationError as exc:
+        raise usage_error(exc, FLAGS) from None
+    return run_qnet(config, options_from_args(args), StopFlag())
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--fleet", default="default", help="fleet name (default: default)")
+    parser.add_argument(
+        "--loss",
+        type=probability,
+        default=0.0,
+        metavar="P",
+        help="probability that a qubit in the quantum channel is lost (default 0)",
+    )
+    parser.add_argument(
+        "--depolarize",
+        type=probability,
+        default=0.0,
+        metavar="P",
+        help="depolarizing probability per channel qubit and per Bell pair (default 0)",
+    )
+    parser.add_argument(
+        "--eavesdrop",
+        default=None,
+        metavar="FROM,TO",
+        help="put an intercept-resend eavesdropper on the link between two qubots",
+    )
+    parser.add_argument("--seed", type=int, default=None, help="seed of qnet's random numbers")
+    add_mesh_arguments(parser)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_main("qnet", "the simulated quantum network: qubit relay, Bell-pair source", add_arguments, run, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

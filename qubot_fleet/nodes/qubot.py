@@ -1,438 +1,112 @@
-"""The qubot process: a `robot.QubotRuntime` on the mesh.
+"""The qubot process: `python -m qubot_fleet.nodes.qubot --id q01` (or `qubot-fleet qubot`).
 
-Why so thin: every rule of the task protocol is in `robot.runtime` (testable without a
-network); this module only moves messages.  One tick thread runs the robot at
-`--rate`: deliver qcomm messages, tick the runtime, publish its events, sensor
-readings and outgoing qcomm messages, then the QubotState.  `seq` of the state counts
-up from 0 with no gaps: it is assigned only here, once per tick, whatever happens on
-the query threads.  The `bid`, `bids` and `assign` queryables run on mesh.rpc.QueryServer
-worker threads; bad input there is refused with `reply_err`, logged and counted, and
-never touches the tick thread.
-
-Shutdown (SIGINT/SIGTERM): the current tick finishes, a last state with status
-`offline` goes out, the queryables and the liveliness token are undeclared, the
-session closes, exit code 0.
+One OS process per robot: its flags become a QubotConfig (which checks its own ranges),
+the config a QubotNode (nodes/qubot_node.py: the wires around a robot.QubotRuntime),
+and the node runs until SIGINT or SIGTERM. A bad option is one line and exit code 2.
 """
 
 from __future__ import annotations
 
-import logging
-import queue
-import time
-from dataclasses import dataclass
-from typing import Any
+import argparse
+import os
+import sys
 
-import numpy as np
+from pydantic import ValidationError
 
-from qubot_fleet.contract import messages as m
-from qubot_fleet.contract.codec import ENCODING, DecodeError, decode
-from qubot_fleet.contract.keys import BadKey, Keys, parse_key
-from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
-from qubot_fleet.mesh.session import MeshOptions, describe, open_when_reachable
+from qubot_fleet.mesh.session import add_mesh_arguments, options_from_args
+from qubot_fleet.nodes.entry import UsageError, run_main, usage_error
+from qubot_fleet.nodes.flags import cell, checked_ros2
 from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
-from qubot_fleet.nodes.qkd_files import KeyDump, load_preshared
-from qubot_fleet.nodes.qubot_outbox import FinalOutbox
-from qubot_fleet.nodes.qubot_position import PositionFile
-from qubot_fleet.nodes.qubot_state import StateEncoder
-from qubot_fleet.nodes.qubot_traffic import TrafficLink
-from qubot_fleet.nodes.ros2_bridge import open_ros2
-from qubot_fleet.quantum.noise import NOISELESS, NoiseModel
-from qubot_fleet.robot.decision import make_backend
-from qubot_fleet.robot.mqcu import Qubot, planted_field
-from qubot_fleet.robot.runtime import EventOut, QubotRuntime
-from qubot_fleet.robot.sensors import SensorSample
-from qubot_fleet.robot.tasks.base import Incoming, Outgoing
-from qubot_fleet.robot.tasks.qkd.keys import keystore
-from qubot_fleet.robot.traffic import TrafficClient, joint_solver
-from qubot_fleet.world.grid import Cell, load_world
+from qubot_fleet.nodes.qkd_files import SECRET_ENV
+from qubot_fleet.nodes.qubot_config import QubotConfig
+from qubot_fleet.nodes.qubot_node import QubotNode
+from qubot_fleet.robot.decision import BACKENDS
+from qubot_fleet.ros2.flags import add_ros2_arguments
+from qubot_fleet.tasks.params import ID_PATTERN
 
-log = logging.getLogger("qubot_fleet.qubot")
-
-__all__ = ["QubotConfig", "QubotNode", "run_qubot"]
-
-HEARTBEAT_S = 2.0
+# QubotConfig's field -> the flag that sets it, for the one line of a refused value
+FLAGS = {
+    "qubot_id": "--id",
+    "rate_hz": "--rate",
+    "seed": "--seed",
+    "anomalies": "--anomalies",
+    "depolarizing": "--depolarize",
+    "noise": "--noise",
+}
 
 
-@dataclass
-class QubotConfig:
-    qubot_id: str
-    fleet: str = "default"
-    world: str = "rooms_with_corridor"
-    start: Cell | None = None
-    rate_hz: float = 10.0
-    seed: int = 0
-    anomalies: int = 0
-    site_seed: int = 0  # the site's field is the same for every qubot on it, whatever its own seed
-    depolarizing: float = 0.0
-    noise: NoiseModel = NOISELESS  # per-QCU noise (quantum.noise); the bus's pairs keep `depolarizing`
-    backend: str = "numpy"  # where decision rounds run (robot.decision.BACKENDS)
-    qkd_secret: str | None = None  # the deployment's pre-shared QKD secrets (nodes.qkd_files)
-    traffic: bool = True  # every step granted by the mainframe's traffic schedule (docs/traffic.md)
-    position_file: str | None = None  # where the qubot keeps its cell, to resume there after a restart
-    ros2: Any = None  # a ros2.graph.Ros2Options: also publish to ROS 2 (nodes.ros2_bridge); None: off
-
-
-class QubotNode:
-    """The wires around one runtime; `run` blocks until the stop flag is set."""
-
-    def __init__(self, config: QubotConfig) -> None:
-        self.config = config
-        self.keys = Keys(config.fleet)
-        self.keys.qubot_token(config.qubot_id)  # validates the id
-        world = load_world(config.world)
-        self.boot_ns = m.now_ns()
-        self.position = PositionFile(config.position_file, world) if config.position_file else None
-        resumed = self.position.load() if self.position is not None else None
-        start = resumed or (world.start if config.start is None else config.start)
-        field = planted_field(world, config.anomalies, config.site_seed)
-        backend = make_backend(config.backend, np.random.default_rng([config.seed, 0xB4C]))
-        self.robot = Qubot(
-            world,
-            start,
-            seed=config.seed,
-            field=field,
-            depolarizing=config.depolarizing,
-            noise=config.noise,
-            backend=backend,
+def config_from_args(args: argparse.Namespace) -> QubotConfig:
+    """The flags as a QubotConfig; a value it refuses is a UsageError naming the flag."""
+    try:
+        return QubotConfig(
+            qubot_id=args.id,
+            fleet=args.fleet,
+            world=args.map,
+            start=args.start,
+            rate_hz=args.rate,
+            seed=args.seed,
+            anomalies=args.anomalies,
+            site_seed=args.site_seed,
+            depolarizing=args.depolarizing,
+            noise=args.noise,
+            backend=args.backend,
+            qkd_secret=args.qkd_secret or os.environ.get(SECRET_ENV) or None,
+            traffic=args.traffic == "on",
+            position_file=args.position_file,
+            ros2=checked_ros2(args),
         )
-        # a progress event at least every HEARTBEAT_S while a task runs (the mainframe's
-        # progress deadline is several times longer)
-        self.runtime = QubotRuntime(
-            config.qubot_id, self.robot, heartbeat_ticks=round(HEARTBEAT_S * config.rate_hz), tick_hz=config.rate_hz
-        )
-        self.moved_ns = self.boot_ns  # it entered its first cell when it started
-        self._session: Any = None  # run()'s session, for the state published on a move
-        self.rejections = Rejections(log)
-        self.link = TrafficLink(config.qubot_id, world.name, self.keys, self.rejections)
-        self.traffic: TrafficClient | None = None
-        if config.traffic:
-            self.traffic = TrafficClient(config.qubot_id, self.boot_ns, self.link.ask, time.monotonic_ns)
-            self.traffic.solver = joint_solver(self.robot)
-            self.robot.traffic = self.traffic
-        self.robot.on_move = self._on_move
-        if resumed is not None:
-            log.info("qubot %s resumes at %s (%s)", config.qubot_id, list(resumed), config.position_file)
-        if config.qkd_secret:
-            for peer, secret in load_preshared(config.qkd_secret, config.qubot_id).items():
-                keystore(self.robot).preshare(peer, secret)
-        self.state_seq = 0
-        self.event_seq = 0
-        self.reading_seq = 0
-        self.qcomm_seq = 0
-        self._inbox: queue.Queue[Any] = queue.Queue(maxsize=10_000)
-        self.key_dump = KeyDump.from_env(config.qubot_id)  # tests only (nodes.qkd_files)
-        self._outbox: FinalOutbox | None = None  # final events until acknowledged (run() opens it)
-        self._states = StateEncoder(config.qubot_id, self.robot.world.name, self.runtime.kinds)
-        self._state_pub: Any = None  # the state key's publisher while run() has a session
-        self.ros2: Any = None  # nodes.ros2_bridge.QubotRos2 while run() has a session and --ros2 is on
-
-    # -- traffic (the tick thread) ---------------------------------------------------------------
-    def _on_move(self, cell: Cell) -> None:
-        """The moment the cell changes: stamp it, keep it on disk, tell the mesh."""
-        self.moved_ns = m.now_ns()
-        if self.position is not None:
-            self.position.save(cell)
-        if self._session is not None:
-            self._publish_state(self._session)
-
-    def _offer(self, cell: Cell) -> None:
-        """A directive is obeyed only while idle: a running task has its own reply to follow."""
-        if self.traffic is not None and self.runtime.snapshot().task_id is None:
-            self.traffic.offer(cell)
-
-    # -- query handlers (QueryServer worker threads) -----------------------------------------
-    def handle_bid(self, req: Request[m.TaskRecord]) -> m.Bid:
-        record = req.body
-        if record is None:
-            raise RequestError("empty", "the bid query carries no TaskRecord")
-        answer = self.runtime.bid(record.task_id, record.params, record.pinned)
-        return m.Bid(
-            task_id=record.task_id,
-            qubot=self.config.qubot_id,
-            cost=answer.cost,
-            declined=answer.declined,
-            reason=answer.reason,
-        )
-
-    def handle_bids(self, req: Request[m.BidRequest]) -> m.Bids:
-        """A batch auction's round: a Bid (cost or decline) for every task asked, in order."""
-        batch = req.body
-        if batch is None:
-            raise RequestError("empty", "the bids query carries no BidRequest")
-        me = self.config.qubot_id
-        bids = []
-        for record in batch.tasks:
-            answer = self.runtime.bid(record.task_id, record.params, record.pinned)
-            bids.append(
-                m.Bid(
-                    task_id=record.task_id, qubot=me, cost=answer.cost, declined=answer.declined, reason=answer.reason
-                )
-            )
-        return m.Bids(auction=batch.auction, qubot=me, bids=bids)
-
-    def handle_assign(self, req: Request[m.Assignment]) -> m.Ack:
-        a = req.body
-        if a is None:
-            raise RequestError("empty", "the assign query carries no Assignment")
-        task = a.task
-        if a.op == "cancel":
-            ack = self.runtime.cancel(task.task_id, a.attempt)
-        else:  # the params were decoded with the Assignment: a typed object of the task's kind
-            ack = self.runtime.assign(task.task_id, task.params, a.attempt, task.pinned)
-        log.info(
-            "assign %s %s attempt %d: %s%s",
-            a.op,
-            task.task_id,
-            a.attempt,
-            "accepted" if ack.accepted else f"refused ({ack.reason})",
-            " (duplicate)" if ack.duplicate else "",
-        )
-        return m.Ack(
-            task_id=task.task_id,
-            qubot=self.config.qubot_id,
-            attempt=a.attempt,
-            accepted=ack.accepted,
-            duplicate=ack.duplicate,
-            reason=ack.reason,
-        )
-
-    def on_qcomm(self, sample: Any) -> None:
-        """Zenoh callback: only hand the sample over (never block or decode here)."""
-        try:
-            self._inbox.put_nowait((str(sample.key_expr), sample.payload.to_bytes()))
-        except queue.Full:
-            self.rejections.add("inbox-full", str(sample.key_expr), "qcomm inbox full; message dropped")
-
-    # -- the tick thread -------------------------------------------------------------------------
-    def _deliver_inbox(self) -> None:
-        while True:
-            try:
-                key, raw = self._inbox.get_nowait()
-            except queue.Empty:
-                return
-            try:
-                parsed = parse_key(key)
-                msg = decode(raw, m.QcommMessage)
-            except (BadKey, DecodeError) as exc:
-                self.rejections.add(getattr(exc, "reason", "bad-key"), key, str(exc))
-                continue
-            if msg.receiver != self.config.qubot_id or msg.sender != parsed.sender:
-                self.rejections.add(
-                    "qcomm-mismatch", key, f"sender/receiver {msg.sender}->{msg.receiver} disagree with the key"
-                )
-                continue
-            self.runtime.deliver(
-                Incoming(msg.sender, parsed.channel or msg.channel, msg.session, msg.seq, msg.body, msg.mac)
-            )
-
-    def _publish_event(self, session: Any, ev: EventOut) -> None:
-        message = m.TaskEvent(
-            task_id=ev.task_id,
-            qubot=self.config.qubot_id,
-            attempt=ev.attempt,
-            event=ev.event,
-            seq=self.event_seq,
-            stamp_ns=m.now_ns(),
-            cell=ev.cell,
-            detail=ev.detail,
-            result=ev.result,
-            error=ev.error,
-            progress=m.TaskProgress(**ev.progress) if ev.progress else None,
-        )
-        self.event_seq += 1
-
-        def put(event: m.TaskEvent) -> None:
-            publish(session, self.keys.qubot_event(self.config.qubot_id), event)
-
-        if ev.event in m.FINAL_STATES and self._outbox is not None:
-            self._outbox.send(message, put, time.monotonic())  # kept and put again until acknowledged
-        else:
-            put(message)
-        if ev.event in m.FINAL_STATES:
-            log.info("task %s attempt %d %s%s", ev.task_id, ev.attempt, ev.event, f": {ev.error}" if ev.error else "")
-
-    def _publish_reading(self, session: Any, s: SensorSample, task_id: str | None) -> None:
-        publish(
-            session,
-            self.keys.qubot_sensor(self.config.qubot_id, s.sensor),
-            m.SensorReading(
-                qubot=self.config.qubot_id,
-                sensor=s.sensor,
-                seq=self.reading_seq,
-                stamp_ns=m.now_ns(),
-                cell=s.cell,
-                value=s.value,
-                unit=s.unit,
-                field_t=s.field_t,
-                noise_t=s.noise_t,
-                task_id=task_id,
-            ),
-        )
-        if self.ros2 is not None:
-            self.ros2.on_sample(s)
-        self.reading_seq += 1
-
-    def _publish_outgoing(self, session: Any, o: Outgoing) -> None:
-        try:
-            key = self.keys.qcomm(self.config.qubot_id, o.to, o.channel)
-        except BadKey as exc:
-            log.warning("executor message not sent: %s", exc)
-            return
-        publish(
-            session,
-            key,
-            m.QcommMessage(
-                sender=self.config.qubot_id,
-                receiver=o.to,
-                channel=o.channel,
-                session=o.session,
-                seq=self.qcomm_seq,
-                stamp_ns=m.now_ns(),
-                body=o.body,
-                mac=getattr(o, "mac", None),
-            ),
-        )
-        self.qcomm_seq += 1
-
-    def _publish_state(self, session: Any, status: str | None = None) -> None:
-        """The tick's QubotState, through the state key's publisher (nodes.qubot_state: no model)."""
-        snap = self.runtime.snapshot()
-        payload = self._states.encode(
-            self.state_seq,
-            m.now_ns(),
-            snap.cell,
-            status or snap.status,
-            snap.task_id,
-            snap.goal,
-            self.rejections.snapshot(),
-            self.robot.mqcu.decision.stats(),
-            self.moved_ns,
-            self.boot_ns,
-            self.traffic.state_view() if self.traffic is not None else None,
-        )
-        if self._state_pub is not None:
-            self._state_pub.put(payload, encoding=ENCODING)
-        else:
-            session.put(self.keys.qubot_state(self.config.qubot_id), payload, encoding=ENCODING)
-        if self.ros2 is not None:
-            self.ros2.on_tick(self.state_seq, snap, status or snap.status, self.rejections.snapshot())
-        self.state_seq += 1
-
-    def tick(self, session: Any) -> None:
-        """One tick; whatever goes wrong in it, the state message still goes out."""
-        try:
-            self._deliver_inbox()
-            self.link.take(self._offer)
-            task_id = self.runtime.snapshot().task_id
-            out = self.runtime.tick()
-            for ev in self.runtime.drain_events():
-                self._publish_event(session, ev)
-            if self._outbox is not None:
-                self._outbox.tick(
-                    lambda e: publish(session, self.keys.qubot_event(self.config.qubot_id), e), time.monotonic()
-                )
-            for s in out.readings:
-                self._publish_reading(session, s, task_id)
-            for o in out.outbox:
-                self._publish_outgoing(session, o)
-            self.key_dump.update(keystore(self.robot))
-        except Exception:  # a bug here must not stop the robot or gap the state stream
-            log.exception("tick %d failed", self.state_seq)
-        self._publish_state(session)
-
-    def _await_listener(self, publisher: Any, stop: StopFlag, timeout: float = 1.0) -> None:
-        """Hold the first state until a subscriber for it is known (bounded), so a recorder
-        that is already up sees seq 0: a put made before the router has told this new
-        session about the subscriber would be lost, and the recording would start at seq 1."""
-        deadline = time.monotonic() + timeout
-        while not publisher.matching_status.matching and time.monotonic() < deadline and not stop.is_set():
-            stop.wait(0.01)
-
-    def run(self, mesh: MeshOptions, stop: StopFlag) -> int:
-        cfg = self.config
-        period = 1.0 / cfg.rate_hz
-        session = open_when_reachable(mesh, stop, log.warning)
-        if session is None:
-            return 0
-        with session:
-            token = session.liveliness().declare_token(self.keys.qubot_token(cfg.qubot_id))
-            servers = [
-                QueryServer(
-                    session,
-                    self.keys.qubot_bid(cfg.qubot_id),
-                    self.handle_bid,
-                    m.TaskRecord,
-                    self.rejections,
-                    name=f"{cfg.qubot_id} bid",
-                ),
-                QueryServer(
-                    session,
-                    self.keys.qubot_bids(cfg.qubot_id),
-                    self.handle_bids,
-                    m.BidRequest,
-                    self.rejections,
-                    name=f"{cfg.qubot_id} bids",
-                ),
-                QueryServer(
-                    session,
-                    self.keys.qubot_assign(cfg.qubot_id),
-                    self.handle_assign,
-                    m.Assignment,
-                    self.rejections,
-                    name=f"{cfg.qubot_id} assign",
-                ),
-            ]
-            sub = session.declare_subscriber(self.keys.qcomm_to(cfg.qubot_id), self.on_qcomm)
-            directives = session.declare_subscriber(self.keys.qubot_traffic(cfg.qubot_id), self.link.on_directive)
-            self._session = self.link.session = session
-            self._outbox = FinalOutbox(session, self.keys)
-            self.ros2 = open_ros2(session, cfg.fleet, cfg.qubot_id, cfg.ros2, self.robot.world.name)
-            log.info(
-                "qubot %s at cell %s on %s, %g Hz, seed %d (%s)",
-                cfg.qubot_id,
-                list(self.robot.cell),
-                self.robot.world.name,
-                cfg.rate_hz,
-                cfg.seed,
-                describe(mesh),
-            )
-            print(f"qubot {cfg.qubot_id} ready", flush=True)
-            self._state_pub = session.declare_publisher(self.keys.qubot_state(cfg.qubot_id))
-            self._await_listener(self._state_pub, stop)
-            next_t = time.monotonic()
-            try:
-                while not stop.is_set():
-                    self.tick(session)
-                    next_t = max(next_t + period, time.monotonic() - period)
-                    stop.wait(max(0.0, next_t - time.monotonic()))
-            finally:
-                self.runtime.shutdown()
-                for ev in self.runtime.drain_events():
-                    self._publish_event(session, ev)
-                self._publish_state(session, status="offline")
-                self._state_pub.undeclare()
-                self._state_pub = None
-                self._outbox.close()
-                for server in servers:
-                    server.close()
-                self._session = self.link.session = None
-                directives.undeclare()
-                sub.undeclare()
-                if self.ros2 is not None:
-                    self.ros2.close()
-                token.undeclare()
-        log.info(
-            "qubot %s stopped on %s after %d ticks; rejected %s; tasks %s",
-            cfg.qubot_id,
-            stop.signal_name or "request",
-            self.state_seq,
-            self.rejections.snapshot() or "none",
-            self.runtime.counts,
-        )
-        return 0
+    except ValidationError as exc:
+        raise usage_error(exc, FLAGS) from None
 
 
-def run_qubot(config: QubotConfig, mesh: MeshOptions, stop: StopFlag) -> int:
+def run(args: argparse.Namespace) -> int:
+    stop = StopFlag()  # first: a signal during start-up still ends cleanly
+    config = config_from_args(args)
+    try:
+        node = QubotNode(config)
+    except ValueError as exc:  # bad map, start cell off the map or blocked, too many anomalies, bad secrets
+        raise UsageError(str(exc)) from None
     init_zenoh_logging()
-    node = QubotNode(config)
-    return node.run(mesh, stop)
+    return node.run(options_from_args(args), stop)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add = parser.add_argument
+    add("--id", required=True, help=f"qubot id, e.g. q01 (matching {ID_PATTERN})")
+    add("--fleet", default="default", help="fleet name (default: default)")
+    add(
+        "--map",
+        default="rooms_with_corridor",
+        metavar="NAME|FILE",
+        help="world name or map file (default: %(default)s)",
+    )
+    add("--start", type=cell, metavar="ROW,COL", help="start cell (default: the map's S)")
+    add("--rate", type=float, default=10.0, help="ticks (moves and state messages) per second (default 10)")
+    add("--seed", type=int, default=0, help="seed of every random draw (measurements, noise; default 0)")
+    add("--anomalies", type=int, default=0, help="dipole anomalies planted in the site's field (seeded; default 0)")
+    add("--site-seed", type=int, default=0, help="seed of the site's anomalies, one per site (default 0)")
+    add(
+        "--depolarize",
+        "--depolarizing",
+        dest="depolarizing",
+        type=float,
+        default=0.0,
+        help="Werner p of the bus's Bell pairs (fidelity 1 - p/2; default 0); --depolarizing is the old name",
+    )
+    add("--noise", default="none", metavar="SPEC", help="per-QCU noise, e.g. depolarizing=0.01,t1=50e-6 (default none)")
+    add("--backend", default="numpy", choices=BACKENDS, help="decision rounds on the MQCU (numpy) or Qiskit's Sampler")
+    qkd_help = "pre-shared secrets for each peer's first qkd (default: $QUBOT_FLEET_QKD_SECRET)"
+    add("--qkd-secret", metavar="FILE", help=qkd_help)
+    traffic_help = "on: every step granted by the mainframe's traffic schedule (docs/traffic.md); off: alone"
+    add("--traffic", choices=("on", "off"), default="on", help=traffic_help)
+    add("--position-file", metavar="FILE", help="keep the qubot's cell here, to resume in it after a restart")
+    add_ros2_arguments(parser, "its pose, readings and diagnostics")
+    add_mesh_arguments(parser, mode_note="; `launch` runs its qubots as clients of its router")
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_main("qubot", str(__doc__).split("\n", 1)[0], add_arguments, run, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

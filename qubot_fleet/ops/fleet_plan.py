@@ -62,22 +62,33 @@ def qubot_ids(n: int) -> list[str]:
     return [f"q{i:0{width}d}" for i in range(1, n + 1)]
 
 
+# The node processes, each run as `python -m <module> <flags>` (nodes/<x>.py's own main):
+# booting one never goes through the command tree.
+NODE_MODULES = {
+    "router": "qubot_fleet.nodes.router",
+    "mainframe": "qubot_fleet.nodes.mainframe",
+    "qnet": "qubot_fleet.nodes.qnet",
+    "qubot": "qubot_fleet.nodes.qubot",
+}
+
+
 def router_spec(*listen: str, connect: tuple[str, ...] = ()) -> ProcessSpec:
     """A router listening on these endpoints (and linked to others): every process of a
     fleet connects to it, so it is critical and started first."""
-    args = ["router", *(a for ep in listen for a in ("-l", ep)), *(a for ep in connect for a in ("-e", ep))]
-    return ProcessSpec("router", args, ready="router ready", critical=True)
+    args = [*(a for ep in listen for a in ("-l", ep)), *(a for ep in connect for a in ("-e", ep))]
+    return ProcessSpec("router", args, ready="router ready", critical=True, module=NODE_MODULES["router"])
 
 
 def qnet_spec(fleet: str, qnet_args: list[str], endpoint: str) -> ProcessSpec:
     """The quantum-network process of a fleet (noise and eavesdropper flags in `qnet_args`)."""
-    return ProcessSpec("qnet", ["qnet", "--fleet", fleet, *qnet_args, "-e", endpoint], ready="qnet ready")
+    args = ["--fleet", fleet, *qnet_args, "-e", endpoint]
+    return ProcessSpec("qnet", args, ready="qnet ready", module=NODE_MODULES["qnet"])
 
 
 def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
     mesh = ["-e", plan.endpoint]
     specs = [router_spec(plan.endpoint)]
-    mainframe = ["mainframe", "--fleet", plan.fleet, *mesh]
+    mainframe = ["--fleet", plan.fleet, *mesh]
     if plan.db is not None:
         mainframe += ["--db", str(plan.db)]
     mainframe += ["--map", plan.world]  # drawn in the recording, and the traffic schedule's floor
@@ -87,7 +98,10 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
         mainframe += ["--foxglove", plan.foxglove]
     ros2 = ros2_arguments(plan.ros2)
     mainframe += ros2
-    specs.append(ProcessSpec("mainframe", mainframe + plan.extra_mainframe, ready="mainframe ready", critical=True))
+    mainframe += plan.extra_mainframe
+    specs.append(
+        ProcessSpec("mainframe", mainframe, ready="mainframe ready", critical=True, module=NODE_MODULES["mainframe"])
+    )
     if plan.qnet and has_command("qnet"):
         specs.append(qnet_spec(plan.fleet, plan.qnet_args, plan.endpoint))
     ids = plan.qubot_ids or qubot_ids(plan.qubots)
@@ -95,7 +109,6 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
     for i, qid in enumerate(ids):
         r, c = plan.starts.get(qid, default_starts[i])
         args = [
-            "qubot",
             "--id",
             qid,
             "--fleet",
@@ -123,5 +136,5 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
         if plan.db is not None:  # beside the ledger: a restarted qubot resumes where it stood
             args += ["--position-file", str(Path(plan.db).parent / f"{qid}.position.json")]
         args += ros2
-        specs.append(ProcessSpec(qid, args, ready=f"qubot {qid} ready"))
+        specs.append(ProcessSpec(qid, args, ready=f"qubot {qid} ready", module=NODE_MODULES["qubot"]))
     return specs

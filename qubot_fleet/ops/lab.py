@@ -9,13 +9,14 @@ however the run ends.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from qubot_fleet.ops.fleet_plan import qnet_spec, router_spec
+from qubot_fleet.ops.fleet_plan import NODE_MODULES, qnet_spec, router_spec
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ops.supervisor import Supervisor, free_port
@@ -48,7 +49,7 @@ def local_mesh(
         if qnet_args is not None:
             specs.append(qnet_spec(fleet, qnet_args, endpoint))
         for spec in extra or []:
-            specs.append(ProcessSpec(spec.name, [*spec.args, "-e", endpoint], ready=spec.ready))
+            specs.append(dataclasses.replace(spec, args=[*spec.args, "-e", endpoint]))
         lab = stack.enter_context(Fleet(specs, run_dir, restart="never", grace=3.0))
         lab.up()
         yield endpoint, lab
@@ -123,8 +124,9 @@ def comms_specs(fleet: str, qubots: list[str], rate: float = 50.0, qkd_secret: P
     return [
         ProcessSpec(
             q,
-            ["qubot", "--id", q, "--fleet", fleet, "--rate", f"{rate:g}", "--seed", str(10 + i), *secret],
+            ["--id", q, "--fleet", fleet, "--rate", f"{rate:g}", "--seed", str(10 + i), *secret],
             ready=f"qubot {q} ready",
+            module=NODE_MODULES["qubot"],
         )
         for i, q in enumerate(qubots)
     ]

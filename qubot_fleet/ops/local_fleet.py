@@ -10,7 +10,7 @@ import argparse
 import time
 from pathlib import Path
 
-from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
+from qubot_fleet.ops.fleet_plan import NODE_MODULES, FleetPlan, plan_processes
 from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ops.supervisor import free_port, port_in_use
@@ -208,7 +208,7 @@ def start(fleet: Fleet, specs: list[ProcessSpec]) -> None:
 
 
 def qubot_names(specs: list[ProcessSpec]) -> list[str]:
-    return [s.name for s in specs if s.args[0] == "qubot"]
+    return [s.name for s in specs if s.module == NODE_MODULES["qubot"]]
 
 
 class LogFollower:

@@ -17,7 +17,7 @@ import logging
 import queue
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 from qubot_fleet.contract import messages as m
@@ -27,9 +27,8 @@ from qubot_fleet.contract.traffic import TrafficRequest
 from qubot_fleet.dispatch import task_ids
 from qubot_fleet.dispatch.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
 from qubot_fleet.dispatch.admission import Refusal, refusal
-from qubot_fleet.dispatch.dispatcher import Dispatcher, DispatcherConfig, RequestConflict, UnknownTask
+from qubot_fleet.dispatch.dispatcher import Dispatcher, RequestConflict, UnknownTask
 from qubot_fleet.mesh import rpc
-from qubot_fleet.nodes.live_access import LiveAccess
 from qubot_fleet.nodes.mainframe.commits import Commits
 from qubot_fleet.nodes.mainframe.events import (
     AnyQuery,
@@ -48,6 +47,7 @@ from qubot_fleet.nodes.mainframe.events import (
 from qubot_fleet.nodes.mainframe.inbox import Inbox
 from qubot_fleet.nodes.mainframe.ledger import SCHEMA_VERSION, Ledger
 from qubot_fleet.nodes.mainframe.maps import Maps
+from qubot_fleet.nodes.mainframe.options import MainframeOptions
 from qubot_fleet.nodes.mainframe.outbound import Outbound
 from qubot_fleet.nodes.mainframe.traffic import TrafficDesk
 
@@ -55,26 +55,6 @@ log = logging.getLogger("qubot_fleet.mainframe")
 
 STATES = m.TASK_STATES
 _LEVELS = {"debug": logging.DEBUG, "info": logging.INFO, "warning": logging.WARNING, "error": logging.ERROR}
-
-
-@dataclass
-class MainframeOptions:
-    """Everything `qubot-fleet mainframe` takes besides the mesh flags."""
-
-    fleet: str = "default"
-    db: str = "fleet.db"
-    record: str | None = None
-    world: Any = None  # a learning World, drawn by the recorder
-    split_size: int | None = None
-    split_duration: float | None = None
-    overwrite: bool = False  # replace an existing --record file (else the next free FILE.N.mcap)
-    foxglove: tuple[str, int] | None = None  # serve the live view here (host, port)
-    live: LiveAccess = field(default_factory=LiveAccess)  # what the live view exposes (nodes/live_access.py)
-    dispatch: DispatcherConfig = field(default_factory=DispatcherConfig)
-    assign_timeout_s: float = 1.0
-    state_period_s: float = 1.0
-    reply_timeout_s: float = 5.0
-    ros2: Any = None  # a ros2.graph.Ros2Options: also publish the map and the fleet to ROS 2 (nodes.ros2_bridge)
 
 
 LIST_LIMIT = 500

@@ -1,18 +1,50 @@
 """The mainframe as a process: a session, the recorder when asked, the node, a clean stop.
 
-`qubot-fleet mainframe` calls `run_mainframe`; so can a program that wants a mainframe of
-its own (in its own process: never fork one that holds a zenoh session).
+`python -m qubot_fleet.nodes.mainframe` (or `qubot-fleet mainframe`) parses the flags at
+the bottom into MainframeOptions and calls `run_mainframe`; so can a program that wants a
+mainframe of its own (in its own process: never fork one that holds a zenoh session).
 """
 
 from __future__ import annotations
 
+import argparse
 import logging
 from collections.abc import Callable
 from typing import Any
 
+from pydantic import ValidationError
+
 from qubot_fleet import __version__
 from qubot_fleet.contract import messages as m
-from qubot_fleet.nodes.mainframe.node import Mainframe, MainframeOptions
+from qubot_fleet.dispatch.config import AUCTIONS, DispatcherConfig
+from qubot_fleet.mesh.session import (
+    MeshOptions,
+    add_mesh_arguments,
+    build_config,
+    open_when_reachable,
+    options_from_args,
+)
+from qubot_fleet.nodes.entry import UsageError, run_main, usage_error
+from qubot_fleet.nodes.flags import (
+    add_live_arguments,
+    address,
+    checked_ros2,
+    duration,
+    live_access,
+    output_folders,
+    size,
+    world,
+)
+from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
+from qubot_fleet.nodes.live_access import LiveAccessError, secure_mesh
+from qubot_fleet.nodes.mainframe.ledger import LedgerError
+from qubot_fleet.nodes.mainframe.live import LiveView
+from qubot_fleet.nodes.mainframe.node import Mainframe
+from qubot_fleet.nodes.mainframe.options import MainframeOptions
+from qubot_fleet.nodes.recorder import Recorder, RecordingSubscriber
+from qubot_fleet.nodes.ros2_bridge import FleetRos2
+from qubot_fleet.recording.sdkfile import RecordingError
+from qubot_fleet.ros2.flags import add_ros2_arguments
 
 log = logging.getLogger("qubot_fleet.mainframe")
 
@@ -33,10 +65,6 @@ def metadata(opts: MainframeOptions) -> dict[str, str]:
 def run_mainframe(opts: MainframeOptions, mesh: Any, stop: Any, ready: Callable[[], None] | None = None) -> int:
     """Open a session, serve until `stop` is set (SIGINT/SIGTERM with a StopFlag), finish
     the recording and the ledger. `mesh` is a MeshOptions (or argparse Namespace)."""
-    from qubot_fleet.mesh.session import MeshOptions, build_config, open_when_reachable, options_from_args
-    from qubot_fleet.nodes.lifecycle import init_zenoh_logging
-    from qubot_fleet.nodes.live_access import secure_mesh
-
     init_zenoh_logging()
     # A bad mesh configuration is refused before any file is made; then the recorder, before
     # the session: an unwritable path is one line (RecordingError), no mesh needed.
@@ -46,8 +74,6 @@ def run_mainframe(opts: MainframeOptions, mesh: Any, stop: Any, ready: Callable[
         opts.live.check(opts.foxglove[0], secure_mesh(mesh_opts.config_file))
     recorder = None
     if opts.record or opts.foxglove:  # the live view serves the recorder's channels
-        from qubot_fleet.nodes.recorder import Recorder
-
         recorder = Recorder(
             opts.record,
             opts.fleet,
@@ -84,19 +110,13 @@ def _serve(session: Any, opts: MainframeOptions, recorder: Any, stop: Any, ready
     node = Mainframe(session, opts, recorder)
     try:
         if opts.ros2 is not None:
-            from qubot_fleet.nodes.ros2_bridge import FleetRos2
-
             try:
                 ros2 = FleetRos2(session, opts.fleet, opts.ros2, opts.world)
             except Exception as exc:  # the ROS 2 view is a view: it never costs the fleet
                 log.error("ROS 2 view not started: %s", exc)
         if recorder is not None:
-            from qubot_fleet.nodes.recorder import RecordingSubscriber
-
             subscriber = RecordingSubscriber(session, recorder, opts.fleet)
         if opts.foxglove is not None and recorder is not None:
-            from qubot_fleet.nodes.mainframe.live import LiveView
-
             try:
                 live = LiveView(recorder, node, *opts.foxglove, access=opts.live)
             except Exception as exc:  # a taken port costs the live view, never the fleet
@@ -123,3 +143,81 @@ def _serve(session: Any, opts: MainframeOptions, recorder: Any, stop: Any, ready
         if subscriber is not None:
             subscriber.close()
     return int(node.commits.backlog)
+
+
+# ---- the process: `python -m qubot_fleet.nodes.mainframe` (or `qubot-fleet mainframe`) -------
+
+FLAGS = {
+    "split_size": "--split-size",
+    "split_duration": "--split-duration",
+    "assign_timeout_s": "--assign-timeout",
+}
+
+
+def options_from(args: argparse.Namespace) -> MainframeOptions:
+    """The flags as MainframeOptions; a value the models refuse is a UsageError. The
+    files' folders are checked here first, so the line names the flag."""
+    output_folders(("--db", args.db), ("--record", args.record))
+    try:
+        dispatch = DispatcherConfig(
+            max_attempts=args.max_attempts,
+            bid_window_s=args.bid_window,
+            progress_every_s=args.progress_deadline,
+            batch_max=AUCTIONS[args.auction],
+        )
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        return MainframeOptions(
+            fleet=args.fleet,
+            db=args.db,
+            record=args.record,
+            world=world(args.map) if args.map else None,
+            split_size=args.split_size,
+            split_duration=args.split_duration,
+            overwrite=args.overwrite,
+            foxglove=args.foxglove,
+            live=live_access(args),
+            dispatch=dispatch,
+            assign_timeout_s=args.assign_timeout,
+            ros2=checked_ros2(args),
+        )
+    except ValidationError as exc:
+        raise usage_error(exc, FLAGS) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    opts = options_from(args)
+    stop = StopFlag()
+    try:
+        return run_mainframe(opts, options_from_args(args), stop)
+    except (LedgerError, RecordingError, LiveAccessError) as exc:
+        raise UsageError(str(exc)) from None
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add = parser.add_argument
+    add("--fleet", default="default", help="fleet name (default: default)")
+    add("--db", default="fleet.db", metavar="FILE", help="SQLite task ledger (default: fleet.db)")
+    add("--record", metavar="FILE", help="record every sample on the mesh to this MCAP file")
+    add("--overwrite", action="store_true", help="replace an existing --record file (default: FILE.1.mcap, ...)")
+    add("--foxglove", type=address, metavar="[HOST:]PORT", help="serve the live view to Foxglove (e.g. 8765)")
+    add("--map", metavar="WORLD", help="world (shipped name or map file): drawn, and the traffic schedule's floor")
+    add("--split-size", type=size, metavar="SIZE", help="start a new MCAP file past this size (e.g. 500M)")
+    add("--split-duration", type=duration, metavar="DURATION", help="start a new MCAP file after this long (e.g. 15m)")
+    attempts = "attempts before a task whose qubot keeps vanishing fails (default: 3)"
+    add("--max-attempts", type=int, default=3, metavar="N", help=attempts)
+    add("--bid-window", type=float, default=0.2, metavar="S", help="auction window in seconds (default: 0.2)")
+    batch = f"batch (default): one round prices up to {AUCTIONS['batch']} tasks, min-cost matching; single: one task"
+    add("--auction", choices=sorted(AUCTIONS), default="batch", help=batch)
+    silent = "withdraw a task silent this long (default: 15)"
+    add("--progress-deadline", type=float, default=15.0, metavar="S", help=silent)
+    ack = "wait for each Ack this long before retrying (default: 1)"
+    add("--assign-timeout", type=float, default=1.0, metavar="S", help=ack)
+    add_ros2_arguments(parser, "the map (latched) and a marker per qubot")
+    add_live_arguments(parser, calls=True)
+    add_mesh_arguments(parser)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_main("mainframe", "the fleet's dispatcher, task ledger and recorder", add_arguments, run, argv)
