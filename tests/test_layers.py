@@ -35,6 +35,7 @@ _ALL = frozenset(
         "ros2",
         "recording",
         "nodes",
+        "deployment",
         "ops",
     }
     | {"dispatch", "experiments", "bench", "cli"}
@@ -74,6 +75,9 @@ LAYERS: dict[str, frozenset[str]] = {
     # pure state machine fed events with `now`, answering actions. The contract's records
     # and task models, and the world for what cannot run at submit; never the wire.
     "dispatch": frozenset({"contract", "tasks", "world"}),
+    # A multi-host fleet's files (manifest, security configs, certificates, units): ids
+    # checked by the contract, maps read by the world; files only, no process, no session.
+    "deployment": frozenset({"contract", "world"}),
     # The processes compose every layer below them. Not ops (ops starts nodes as
     # subprocesses by module name, never the other way) and nothing above.
     "nodes": frozenset(
@@ -91,11 +95,11 @@ LAYERS: dict[str, frozenset[str]] = {
             "dispatch",
         }
     ),
-    # The supervisor, fleet plans, manifests, security configs and certs: it starts nodes
-    # by module name (no import), reads world maps, checks ids with the contract, and the
-    # lab asks the mesh.
+    # The supervisor, fleet plans and the lab's clients: it starts nodes by module name (no
+    # import), reads world maps and manifests, checks ids with the contract, and the lab
+    # asks the mesh.
     # quantum: a launch checks --noise before start; ros2: and --ros2
-    "ops": frozenset({"contract", "mesh", "world", "quantum", "ros2"}),
+    "ops": frozenset({"contract", "mesh", "world", "quantum", "ros2", "deployment"}),
     # Studies may run anything a user could, but are not driven by the benches or the CLI.
     "experiments": _ALL - {"cli", "bench"},
     # Benchmarks measure every layer, experiments included; only the CLI sits above them.
@@ -105,7 +109,9 @@ LAYERS: dict[str, frozenset[str]] = {
 }
 
 # Packages whose code is pure computation or data: none of it may open a zenoh session.
-NO_ZENOH = frozenset({"quantum", "world", "learning", "traffic", "robot", "contract", "ros2", "recording", "dispatch"})
+NO_ZENOH = frozenset(
+    {"quantum", "world", "learning", "traffic", "robot", "contract", "ros2", "recording", "dispatch", "deployment"}
+)
 
 _ROOT_MODULES = {"qubot_fleet": frozenset(), "qubot_fleet.__main__": frozenset({"cli"})}
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 
-from qubot_fleet.ops.manifest import FleetManifest, ManifestError, load_manifest, parse_manifest
+from qubot_fleet.deployment.manifest import FleetManifest, ManifestError, load_manifest, parse_manifest
 
 EXAMPLE = ROOT / "deploy" / "fleet.example.toml"
 ONE_HOST = {"hosts": {"here": {"listen": ["tcp/127.0.0.1:7447"]}}, "qubots": [{"id": "q01", "start": [4, 4]}]}
@@ -95,8 +95,8 @@ def test_unreadable_files(tmp_path: Path) -> None:
 
 
 def test_apply_manifest_fills_the_launchers_plan_or_says_what_it_cannot() -> None:
+    from qubot_fleet.deployment.manifest import apply_manifest
     from qubot_fleet.ops.fleet_plan import FleetPlan
-    from qubot_fleet.ops.manifest import apply_manifest
 
     base = FleetPlan(db=Path("runs/x/fleet.db"), record=Path("runs/x/fleet.mcap"))
     plan = apply_manifest(base, ROOT / "deploy" / "fleet.local.toml")

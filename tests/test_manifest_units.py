@@ -6,7 +6,7 @@ from pathlib import Path
 
 from conftest import ROOT, run_cli
 
-from qubot_fleet.ops.manifest import load_manifest
+from qubot_fleet.deployment.manifest import load_manifest
 
 EXAMPLE = ROOT / "deploy" / "fleet.example.toml"
 

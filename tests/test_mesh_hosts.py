@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from qubot_fleet.ops.netns import unavailable
+from qubot_fleet.bench.faultlab.netns import unavailable
 
 WHY = unavailable()
 pytestmark = pytest.mark.skipif(WHY is not None, reason=f"network namespaces: {WHY}")

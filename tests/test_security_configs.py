@@ -11,7 +11,7 @@ from conftest import ROOT, run_cli
 zenoh = pytest.importorskip("zenoh")
 pytest.importorskip("cryptography")
 
-from qubot_fleet.ops import security as sec  # noqa: E402
+from qubot_fleet.deployment import security as sec  # noqa: E402
 
 
 @pytest.fixture(scope="module")

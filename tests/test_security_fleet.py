@@ -14,7 +14,7 @@ from conftest import Processes, free_port
 
 pytest.importorskip("cryptography")
 
-from qubot_fleet.ops import security as sec
+from qubot_fleet.deployment import security as sec
 
 FLEET = "secfleet"
 

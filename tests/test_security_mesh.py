@@ -1,6 +1,6 @@
 """Security against a real router (`qubot-fleet router -c FILE`): mTLS, passwords, access control.
 
-One router per module, with the configs rendered by `qubot_fleet.ops.security`; sessions
+One router per module, with the configs rendered by `qubot_fleet.deployment.security`; sessions
 are opened in this process and, for the intruder, in a real child process that reads its
 config file the way every fleet command does (`-c FILE`, mode taken from the file).
 Every "denied" check has a positive control on the same router, so a test cannot pass
@@ -27,7 +27,7 @@ from qubot_fleet.ops.process import ProcessSpec
 zenoh = pytest.importorskip("zenoh")
 pytest.importorskip("cryptography")
 
-from qubot_fleet.ops import security as sec  # noqa: E402
+from qubot_fleet.deployment import security as sec  # noqa: E402
 
 FLEET = "sec"
 F = f"qf/{FLEET}"

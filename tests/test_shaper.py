@@ -1,7 +1,7 @@
 """The user-space link shaper: the delay it is told, a byte stream intact and in order.
 
 Real sockets on 127.0.0.1 (free ports chosen at run time) and the shaper as its own
-process (`python -m qubot_fleet.ops.shaper`), an echo server on a thread behind it.
+process (`python -m qubot_fleet.bench.faultlab.shaper`), an echo server on a thread behind it.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from contextlib import contextmanager
 
 import pytest
 
-from qubot_fleet.ops.shaper import Route
-from qubot_fleet.ops.shaping import MSS, TCP_RTO_MIN_MS, LinkModel, Shaping
+from qubot_fleet.bench.faultlab.shaper import Route
+from qubot_fleet.bench.faultlab.shaping import MSS, TCP_RTO_MIN_MS, LinkModel, Shaping
 from qubot_fleet.ops.supervisor import free_port
 
 
@@ -54,7 +54,13 @@ def echo_server() -> Iterator[int]:
 def shaper(target: int, shaping: Shaping, seed: int = 7) -> Iterator[int]:
     """The shaper as a process relaying a free port to `target`; its port once it says ready."""
     port = free_port()
-    argv = [sys.executable, "-m", "qubot_fleet.ops.shaper", "--route", f"127.0.0.1:{port}=127.0.0.1:{target}"]
+    argv = [
+        sys.executable,
+        "-m",
+        "qubot_fleet.bench.faultlab.shaper",
+        "--route",
+        f"127.0.0.1:{port}=127.0.0.1:{target}",
+    ]
     proc = subprocess.Popen([*argv, *shaping.args(), "--seed", str(seed)], stdout=subprocess.PIPE, text=True)
     try:
         assert proc.stdout is not None
@@ -118,7 +124,7 @@ def test_bad_shaping_and_route_are_refused() -> None:
     with pytest.raises(ValueError, match="expected LISTEN_HOST:PORT"):
         Route.parse("127.0.0.1:1")
     out = subprocess.run(
-        [sys.executable, "-m", "qubot_fleet.ops.shaper", "--route", "x"], capture_output=True, text=True
+        [sys.executable, "-m", "qubot_fleet.bench.faultlab.shaper", "--route", "x"], capture_output=True, text=True
     )
     assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
 

@@ -20,12 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
+from qubot_fleet.bench.faultlab.shaping import Shaping
 from qubot_fleet.bench.fleet import read_states
 from qubot_fleet.bench.measure import CpuMeter
 from qubot_fleet.bench.mesh_fleet import Watch, mesh_fleet
 from qubot_fleet.bench.mesh_partition import Partition, cut_and_heal
 from qubot_fleet.contract.messages import FINAL_STATES
-from qubot_fleet.ops.shaping import Shaping
 
 
 @dataclass

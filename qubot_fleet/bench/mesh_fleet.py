@@ -1,6 +1,6 @@
 """The multi-host fleet `bench mesh` measures: hosts, routers, shapers, mainframe, qubots.
 
-Hosts are network namespaces on this machine (`ops.netns.Hosts`): each runs its own
+Hosts are network namespaces on this machine (`bench.faultlab.netns.Hosts`): each runs its own
 `qubot-fleet router` (listening on its loopback and its link address, dialling every
 lower-numbered host's router), and its qubots as clients of that router on loopback.
 The mainframe (ledger, recording) is on host 0. The bench process is a client of host
@@ -8,7 +8,7 @@ The mainframe (ledger, recording) is on host 0. The bench process is a client of
 on host 0 would be.
 
 Links are clean, or slowed by `tc netem` where the kernel has it, or shaped in user
-space (`ops.shaper`): then host i's router dials, for each j < i, a shaper on its own
+space (`bench.faultlab.shaper`): then host i's router dials, for each j < i, a shaper on its own
 loopback that relays to host j's router across the link, so every router-to-router
 byte is delayed in both directions while a partition (the switch port down) still cuts
 the real link under it.
@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from qubot_fleet.bench.faultlab.netns import Hosts
+from qubot_fleet.bench.faultlab.shaping import Shaping
 from qubot_fleet.contract.messages import TASK_STATES
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes, router_spec
-from qubot_fleet.ops.netns import Hosts
 from qubot_fleet.ops.process import ProcessSpec
-from qubot_fleet.ops.shaping import Shaping
 from qubot_fleet.ops.supervisor import Supervisor
 
 ASSIGNED = frozenset(TASK_STATES) - {"queued"}
@@ -104,7 +104,7 @@ def shaper_spec(net: Hosts, i: int, shaping: Shaping, seed: int) -> ProcessSpec:
     routes = [a for j in range(i) for a in ("--route", f"127.0.0.1:{SHAPER_PORT + j}={net.addr(j)}:{PORT}")]
     args = [*routes, *shaping.args(), "--seed", str(1000 * seed + i)]
     return ProcessSpec(
-        f"shaper-h{i}", args, ready="shaper ready", module="qubot_fleet.ops.shaper", prefix=net.prefix(i)
+        f"shaper-h{i}", args, ready="shaper ready", module="qubot_fleet.bench.faultlab.shaper", prefix=net.prefix(i)
     )
 
 

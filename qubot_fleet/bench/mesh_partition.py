@@ -12,8 +12,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from qubot_fleet.bench.faultlab.netns import Hosts
 from qubot_fleet.bench.mesh_fleet import Watch
-from qubot_fleet.ops.netns import Hosts
 
 
 @dataclass

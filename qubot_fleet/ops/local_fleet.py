@@ -152,7 +152,7 @@ def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpe
     if note:
         plan.notes.append(note)
     if args.manifest:
-        from qubot_fleet.ops.manifest import apply_manifest
+        from qubot_fleet.deployment.manifest import apply_manifest
 
         try:
             plan = apply_manifest(plan, args.manifest)

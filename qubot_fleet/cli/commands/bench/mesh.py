@@ -3,7 +3,7 @@
 Each host is a namespace with its own router, the routers linked to each other, the
 qubots clients of their host's router, the mainframe on host 0 (`bench.mesh`).
 Cross-host dispatch latency, recorded loss, router CPU, a partition of the last host;
-on links shaped in user space (`--delay-ms`, `ops.shaper`), and with `--shaped-also`
+on links shaped in user space (`--delay-ms`, `bench.faultlab.shaper`), and with `--shaped-also`
 a clean run first, the two side by side.
 """
 
@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import argparse
 
+from qubot_fleet.bench.faultlab.shaping import Shaping
 from qubot_fleet.cli import CliError
 from qubot_fleet.cli.commands.bench.common import check_map, work_dir
-from qubot_fleet.ops.shaping import Shaping
 
 COMMAND = ("bench", "mesh")
 HELP = "N hosts (namespaces) x M qubots on linked routers: cross-host dispatch, loss, router CPU, partition"
@@ -38,9 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.bench import mesh as bench
     from qubot_fleet.bench import mesh_report as report
+    from qubot_fleet.bench.faultlab.netns import NetnsError, unavailable
     from qubot_fleet.bench.measure import machine_line
     from qubot_fleet.cli import ui
-    from qubot_fleet.ops.netns import NetnsError, unavailable
 
     if min(args.hosts, args.qubots_per_host, args.concurrency or 1) < 1 or args.rate <= 0:
         raise CliError("--hosts, --qubots-per-host, --concurrency and --rate must be positive")

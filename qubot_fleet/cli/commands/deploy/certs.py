@@ -36,8 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError, ui
     from qubot_fleet.cli.flags import needs
-    from qubot_fleet.ops.deploy import cert_plan
-    from qubot_fleet.ops.security import make_certs
+    from qubot_fleet.deployment.deploy import cert_plan
+    from qubot_fleet.deployment.security import make_certs
 
     needs("cryptography", "deploy", "deploy certs")
 

@@ -52,7 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError, ui
-    from qubot_fleet.ops import deploy
+    from qubot_fleet.deployment import deploy
 
     flags = {"tls": not args.no_tls, "usrpwd": not args.no_passwords, "acl": not args.no_acl}
     try:

@@ -1,5 +1,5 @@
 """`qubot-fleet deploy units`: the systemd environment files of one host, from the manifest
-(`ops.deploy.write_units`): /etc/qubot-fleet/fleet.env and qubot-<id>.env."""
+(`deployment.deploy.write_units`): /etc/qubot-fleet/fleet.env and qubot-<id>.env."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import CliError, ui
-    from qubot_fleet.ops.deploy import write_units
+    from qubot_fleet.deployment.deploy import write_units
 
     try:
         written, units = write_units(args.manifest, args.host, Path(args.out), args.configs)

@@ -2,7 +2,7 @@
 
 Why separate from the configs: making keys needs `cryptography` (the `test` extra, or any
 admin machine), while rendering and running configs does not. The security model that
-uses these files is in `qubot_fleet.ops.security` and deploy/README.md.
+uses these files is in `qubot_fleet.deployment.security` and deploy/README.md.
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from qubot_fleet.contract.keys import DEFAULT_FLEET, ROOT, check_id
-from qubot_fleet.ops.certs import (  # noqa: F401  (re-exported: one import for users)
+from qubot_fleet.deployment.certs import (  # noqa: F401  (re-exported: one import for users)
     CA_CERT,
     CA_KEY,
     PASSWORDS_FILE,

@@ -1,10 +1,10 @@
 """What a shaped link adds (`Shaping`: delay, jitter, the TCP-loss model) and when each
 segment may leave (`LinkModel`): pure, no clock or sockets, no asyncio.
 
-Why apart from the relay (`ops.shaper`): the figures and their flags have one owner, used
+Why apart from the relay (`bench.faultlab.shaper`): the figures and their flags have one owner, used
 by the shaper's own command and by `bench mesh`, whose CLI must not import asyncio to
 build its flags; the model is tested without a socket. Why the loss is only a model:
-`ops.shaper`'s docstring.
+`bench.faultlab.shaper`'s docstring.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ class Shaping:
         return out + " each way"
 
     def args(self) -> list[str]:
-        """The flags (`add_arguments`) that give this shaping to `python -m qubot_fleet.ops.shaper`."""
+        """The flags (`add_arguments`) that give this shaping to `python -m qubot_fleet.bench.faultlab.shaper`."""
         out = ["--delay-ms", f"{self.delay_ms:g}", "--jitter-ms", f"{self.jitter_ms:g}"]
         out += ["--loss-model", f"{100 * self.hold:g}"]
         return out + (["--rto-ms", f"{self.rto_ms:g}"] if self.rto_ms is not None else [])

@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from qubot_fleet.ops import security as sec
-from qubot_fleet.ops.manifest import FleetManifest, load_manifest
+from qubot_fleet.deployment import security as sec
+from qubot_fleet.deployment.manifest import FleetManifest, load_manifest
 
 
 class DeployError(ValueError):

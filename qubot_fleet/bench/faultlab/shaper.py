@@ -16,9 +16,9 @@ models exactly that and is named as such: that fraction of segments is held one 
 (default the Linux minimum, 200 ms, plus the round trip the delay makes), with
 head-of-line blocking for what follows. It is a model of TCP's response, not loss.
 
-The model (`ops.shaping.LinkModel`) is pure (no clock, no sockets: `now` comes in,
+The model (`bench.faultlab.shaping.LinkModel`) is pure (no clock, no sockets: `now` comes in,
 release times go out); the relay here (`serve`) is plain asyncio. Run as a process:
-`python -m qubot_fleet.ops.shaper --route 127.0.0.1:7501=10.20.0.1:7447 --delay-ms 20`.
+`python -m qubot_fleet.bench.faultlab.shaper --route 127.0.0.1:7501=10.20.0.1:7447 --delay-ms 20`.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import sys
 from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
 
-from qubot_fleet.ops.shaping import LinkModel, Shaping
+from qubot_fleet.bench.faultlab.shaping import LinkModel, Shaping
 
 QUEUE_SEGMENTS = 4096  # per direction; a full queue stops reading (back-pressure, ~6 MB)
 CONNECT_TIMEOUT_S = 5.0  # a cut link never answers the SYN: give up and close the dialler
@@ -140,7 +140,9 @@ async def serve(routes: Sequence[Route], shaping: Shaping, stop: asyncio.Event, 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m qubot_fleet.ops.shaper", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m qubot_fleet.bench.faultlab.shaper", description=__doc__.split("\n")[0]
+    )
     add = parser.add_argument
     add("--route", action="append", default=[], required=True, help="LISTEN_HOST:PORT=TARGET_HOST:PORT (repeatable)")
     add("--seed", type=int, default=0)
