@@ -32,15 +32,16 @@ The rules, each enforced here:
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
+from qubot_fleet.traffic.groups import MAX_STATIC, occupied_near, waiting_group
+from qubot_fleet.traffic.holders import Directive, Group, Holder, HolderView, Wait, status_of
 from qubot_fleet.traffic.joint import refusal
 from qubot_fleet.traffic.protocol import (
     MAX_GROUP,
     STOPPED,
     Answer,
     Ask,
-    HolderStatus,
     Member,
     Problem,
     Proposal,
@@ -51,66 +52,6 @@ from qubot_fleet.world.grid import Cell, World
 __all__ = ["HolderView", "TrafficSchedule"]
 
 SECOND = 1_000_000_000
-MAX_STATIC = 256  # cells of stopped qubots named in one answer
-NEAR = 2  # a problem's `occupied` covers cells this close to a member
-
-
-@dataclass
-class _Wait:
-    cell: Cell
-    holder: str
-    since_ns: int
-
-
-@dataclass
-class _Directive:
-    cell: Cell
-    group: int
-    until_ns: int
-
-
-@dataclass
-class _Group:
-    group: int
-    leader: str
-    members: tuple[Member, ...]
-    deadlocked: bool
-    until_ns: int
-
-
-@dataclass
-class _Holder:
-    qubot: str
-    boot_ns: int
-    cell: Cell
-    report: int
-    granted: dict[Cell, int] = field(default_factory=dict)  # cell -> the report number it was granted at
-    status: str = "idle"
-    moving: bool = False
-    goal: Cell | None = None
-    alive: bool = True
-    confirmed: bool = True  # reported since this schedule started (a restored row is not)
-    wait: _Wait | None = None
-    directive: _Directive | None = None
-
-    def cells(self) -> set[Cell]:
-        return {self.cell, *self.granted}
-
-
-@dataclass(frozen=True)
-class HolderView:
-    """One row of the table, for status views, the ledger and tests."""
-
-    qubot: str
-    boot_ns: int
-    report: int
-    cell: Cell
-    granted: tuple[Cell, ...]
-    status: HolderStatus
-    waiting_for: str | None
-    wait_cell: Cell | None
-    directive: Cell | None
-    confirmed: bool
 
 
 class TrafficSchedule:
@@ -132,10 +73,10 @@ class TrafficSchedule:
         self.lead_timeout_ns = lead_timeout_ns
         self.directive_ttl_ns = directive_ttl_ns
         self.recovery_ns = recovery_ns
-        self._holders: dict[str, _Holder] = {}
+        self._holders: dict[str, Holder] = {}
         self._owner: dict[Cell, str] = {}  # every held cell -> its holder
         self._reserved: dict[Cell, str] = {}  # directive targets -> the member they are for
-        self._groups: dict[int, _Group] = {}
+        self._groups: dict[int, Group] = {}
         self._next_group = 1
         self._awaiting: set[str] = set()
         self._static_cache: dict[str, tuple[Cell, ...]] | None = None  # stopped qubots' cells
@@ -164,7 +105,7 @@ class TrafficSchedule:
         """Rows from the ledger, before any report: held until their qubots speak again."""
         alive = set(alive)
         for row in rows:
-            h = _Holder(row.qubot, row.boot_ns, row.cell, row.report, {c: row.report for c in row.granted})
+            h = Holder(row.qubot, row.boot_ns, row.cell, row.report, {c: row.report for c in row.granted})
             h.alive, h.confirmed = row.qubot in alive, False
             self._holders[row.qubot] = h
             self._index(h, set())
@@ -180,7 +121,7 @@ class TrafficSchedule:
         """A state (or the report half of an ask). False when it was stale."""
         h = self._holders.get(rep.qubot)
         if h is None:
-            h = _Holder(rep.qubot, rep.boot_ns, rep.cell, rep.report, {c: rep.report for c in rep.granted})
+            h = Holder(rep.qubot, rep.boot_ns, rep.cell, rep.report, {c: rep.report for c in rep.granted})
             self._holders[rep.qubot] = h
             self._index(h, set())
         elif rep.boot_ns != h.boot_ns and (rep.boot_ns > h.boot_ns or not h.confirmed):
@@ -227,8 +168,8 @@ class TrafficSchedule:
         h = self._holders.get(qubot)
         if h is None:
             return f"{qubot} holds no cells"
-        if self._status(h) not in STOPPED:
-            return f"{qubot} is alive and {self._status(h)}: only a stopped qubot's cells can be cleared"
+        if status_of(h) not in STOPPED:
+            return f"{qubot} is alive and {status_of(h)}: only a stopped qubot's cells can be cleared"
         self._index_remove(h)
         self._drop_directive(h)
         del self._holders[qubot]
@@ -265,7 +206,7 @@ class TrafficSchedule:
             answer,
             blocked=blocked[0],
             blocked_by=blocked[1],
-            blocker=self._status(other) if other is not None else None,
+            blocker=status_of(other) if other is not None else None,
             lead=lead,
         )
 
@@ -282,7 +223,7 @@ class TrafficSchedule:
         return self._owner.get(cell)
 
     # -- granting -----------------------------------------------------------------------
-    def _grant(self, h: _Holder, want: Iterable[Cell], now: int) -> tuple[Cell, str] | None:
+    def _grant(self, h: Holder, want: Iterable[Cell], now: int) -> tuple[Cell, str] | None:
         """Grant the longest free prefix of `want`; earlier replies' grants are void."""
         old = h.cells()
         h.granted = {}
@@ -305,7 +246,7 @@ class TrafficSchedule:
         else:
             self.counts["denied"] += 1
             same = h.wait is not None and h.wait.cell == blocked[0] and h.wait.holder == blocked[1]
-            h.wait = _Wait(blocked[0], blocked[1], h.wait.since_ns if same and h.wait else now)
+            h.wait = Wait(blocked[0], blocked[1], h.wait.since_ns if same and h.wait else now)
         return blocked
 
     def _other(self, cell: Cell, me: str) -> str | None:
@@ -316,23 +257,12 @@ class TrafficSchedule:
         return reserved if reserved is not None and reserved != me else None
 
     # -- groups and joint moves -----------------------------------------------------------
-    def _lead(self, h: _Holder, now: int) -> Problem | None:
+    def _lead(self, h: Holder, now: int) -> Problem | None:
         """The problem for `h` to search, if `h` leads a group that needs one now."""
-        chain, cur = [h], self._holders.get(h.wait.holder) if h.wait else None
-        while cur is not None and cur not in chain:
-            chain.append(cur)
-            cur = self._holders.get(cur.wait.holder) if cur.wait and cur.alive else None
-        if cur is not None:  # a cycle
-            members, deadlocked = chain[chain.index(cur) :], True
-            if h not in members:
-                return None
-        else:
-            end = chain[-1]
-            if end is h or self._status(end) != "idle" or h.wait is None:
-                return None
-            if now - h.wait.since_ns < self.yield_after_ns:
-                return None
-            members, deadlocked = chain[-MAX_GROUP:], False
+        found = waiting_group(h, self._holders, now, self.yield_after_ns)
+        if found is None:
+            return None
+        members, deadlocked = found
         members = members[:MAX_GROUP]
         waiting = [m.qubot for m in members if m.wait is not None]
         if not waiting or min(waiting) != h.qubot:
@@ -341,30 +271,20 @@ class TrafficSchedule:
         if any(g.until_ns > now and names & {x.qubot for x in g.members} for g in self._groups.values()):
             return None  # a problem for these qubots is out already
         ordered = sorted(members, key=lambda m: m.qubot)
-        group = _Group(
+        group = Group(
             self._next_group,
             h.qubot,
-            tuple(Member(m.qubot, m.cell, m.goal if self._status(m) != "idle" else None) for m in ordered),
+            tuple(Member(m.qubot, m.cell, m.goal if status_of(m) != "idle" else None) for m in ordered),
             deadlocked,
             now + self.lead_timeout_ns,
         )
         self._next_group += 1
         self._groups[group.group] = group
         self.counts["deadlocks" if deadlocked else "yields"] += 1
-        return Problem(group.group, group.members, self._occupied_near(names, group.members), deadlocked)
+        near = occupied_near(self._owner, self._reserved, names, group.members)
+        return Problem(group.group, group.members, near, deadlocked)
 
-    def _occupied_near(self, names: set[str], members: tuple[Member, ...]) -> tuple[Cell, ...]:
-        near: set[Cell] = set()
-        for m in members:
-            r0, c0 = m.cell
-            for r in range(r0 - NEAR, r0 + NEAR + 1):
-                for c in range(c0 - NEAR, c0 + NEAR + 1):
-                    owner = self._owner.get((r, c)) or self._reserved.get((r, c))
-                    if owner is not None and owner not in names:
-                        near.add((r, c))
-        return tuple(sorted(near))[:MAX_STATIC]
-
-    def _accept(self, h: _Holder, p: Proposal | None, now: int) -> str | None:
+    def _accept(self, h: Holder, p: Proposal | None, now: int) -> str | None:
         """Check a leader's joint move against the table now; directives if it holds."""
         if p is None:
             return None
@@ -378,13 +298,13 @@ class TrafficSchedule:
             m = self._holders[member.qubot]
             if target != m.cell:
                 self._drop_directive(m)
-                m.directive = _Directive(target, group.group, now + self.directive_ttl_ns)
+                m.directive = Directive(target, group.group, now + self.directive_ttl_ns)
                 self._reserved[target] = m.qubot
                 self.counts["directives"] += 1
         self.dirty = True
         return None
 
-    def _check(self, h: _Holder, p: Proposal, now: int) -> str | None:
+    def _check(self, h: Holder, p: Proposal, now: int) -> str | None:
         group = self._groups.get(p.group)
         if group is None or group.until_ns < now:
             return f"group {p.group} is not open"
@@ -411,13 +331,13 @@ class TrafficSchedule:
             if h is not None and h.directive is not None and h.directive.until_ns < now:
                 self._drop_directive(h)
 
-    def _drop_directive(self, h: _Holder) -> None:
+    def _drop_directive(self, h: Holder) -> None:
         if h.directive is not None:
             if self._reserved.get(h.directive.cell) == h.qubot:
                 del self._reserved[h.directive.cell]
             h.directive = None
 
-    def _index(self, h: _Holder, old: set[Cell]) -> None:
+    def _index(self, h: Holder, old: set[Cell]) -> None:
         new = h.cells()
         for cell in old - new:
             if self._owner.get(cell) == h.qubot:
@@ -428,40 +348,29 @@ class TrafficSchedule:
                 self.counts["claims-in-conflict"] += 1
         self.dirty = True
 
-    def _index_remove(self, h: _Holder) -> None:
+    def _index_remove(self, h: Holder) -> None:
         for cell in h.cells():
             if self._owner.get(cell) == h.qubot:
                 del self._owner[cell]
 
-    def _status(self, h: _Holder) -> HolderStatus:
-        if not h.alive:
-            return "gone"
-        if h.status == "offline":
-            return "offline"
-        if h.wait is not None:
-            return "waiting"
-        if h.moving:
-            return "moving"
-        return "busy" if h.status == "busy" else "idle"
+    def _stopped(self) -> Iterator[Holder]:
+        return (h for h in self._holders.values() if status_of(h) in STOPPED)
 
-    def _stopped(self) -> Iterator[_Holder]:
-        return (h for h in self._holders.values() if self._status(h) in STOPPED)
-
-    def _static(self, me: _Holder) -> tuple[Cell, ...]:
+    def _static(self, me: Holder) -> tuple[Cell, ...]:
         """Cells of stopped qubots (never `me`'s own), cached until a holder stops or starts."""
         if self._static_cache is None:
             self._static_cache = {h.qubot: tuple(sorted(h.cells())) for h in self._stopped()}
         cells = sorted({c for q, held in self._static_cache.items() if q != me.qubot for c in held})
         return tuple(cells[:MAX_STATIC])
 
-    def _view(self, h: _Holder) -> HolderView:
+    def _view(self, h: Holder) -> HolderView:
         return HolderView(
             h.qubot,
             h.boot_ns,
             h.report,
             h.cell,
             tuple(h.granted),
-            self._status(h),
+            status_of(h),
             h.wait.holder if h.wait else None,
             h.wait.cell if h.wait else None,
             h.directive.cell if h.directive else None,
