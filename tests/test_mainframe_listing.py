@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import MAX_PAYLOAD, encode
-from qubot_fleet.nodes.mainframe.node import fit_listing
+from qubot_fleet.nodes.mainframe.queries import fit_listing
 
 T0 = 1_700_000_000_000_000_000
 

@@ -9,6 +9,7 @@ import pytest
 from conftest import ROOT, Supervised, wait_until
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.contract import qnet as qm
 from qubot_fleet.contract import traffic as t_
 from qubot_fleet.contract.codec import ENCODING, encode
 from qubot_fleet.contract.wire import WIRE_MODELS
@@ -55,9 +56,9 @@ def examples() -> list[m.Message]:
         m.LivelinessChange(key="qf/a/qubot/q01", kind="put", stamp_ns=t),
         m.MainframeState(seq=0, stamp_ns=t, fleet="a"),
         m.QcommMessage(sender="q01", receiver="q02", channel="bb84", session="s1", seq=0, stamp_ns=t),
-        m.QnetRequest(holder="q01", ops=[m.QnetOp(op="pair", peer="q02", count=2)]),
-        m.QnetReply(holder="q01", results=[m.QnetOpResult(handles=["h1.0"], peer_handles=["h1.1"])]),
-        m.QnetState(seq=0, stamp_ns=t, fleet="a", loss=0.0, depolarize=0.1),
+        qm.QnetRequest(holder="q01", ops=[qm.QnetOp(op="pair", peer="q02", count=2)]),
+        qm.QnetReply(holder="q01", results=[qm.QnetOpResult(handles=["h1.0"], peer_handles=["h1.1"])]),
+        qm.QnetState(seq=0, stamp_ns=t, fleet="a", loss=0.0, depolarize=0.1),
         t_.TrafficRequest(qubot="q01", boot_ns=t, report=4, cell=(4, 4), want=[(4, 5)], moving=True),
         t_.TrafficReply(qubot="q01", report=4, granted=[(4, 5)]),
         t_.TrafficDirective(qubot="q02", cell=(3, 3), group=1),

@@ -9,6 +9,7 @@ import queue
 import pytest
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.contract import qnet as qm
 from qubot_fleet.contract.codec import decode, encode
 from qubot_fleet.contract.keys import Keys
 from qubot_fleet.mesh.matching import wait_matching
@@ -56,31 +57,31 @@ def test_relay_applies_eve_on_her_link_only_and_ops_check_the_holder(procs, rout
     sub.undeclare()
     sub3.undeclare()
 
-    req = m.QnetRequest(holder="q01", ops=[m.QnetOp(op="pair", peer="q02", count=2)])
-    reply = call(session, K.qnet_ops("q01"), m.QnetReply, req, timeout=5)
+    req = qm.QnetRequest(holder="q01", ops=[qm.QnetOp(op="pair", peer="q02", count=2)])
+    reply = call(session, K.qnet_ops("q01"), qm.QnetReply, req, timeout=5)
     mine, theirs = reply.results[0].handles, reply.results[0].peer_handles
     with pytest.raises(RequestError, match="not-holder"):  # q02 may not measure q01's halves
         call(
             session,
             K.qnet_ops("q02"),
-            m.QnetReply,
-            m.QnetRequest(holder="q02", ops=[m.QnetOp(op="measure", handles=mine)]),
+            qm.QnetReply,
+            qm.QnetRequest(holder="q02", ops=[qm.QnetOp(op="measure", handles=mine)]),
             timeout=5,
         )
     with pytest.raises(RequestError, match="holder-mismatch"):  # the key names the holder
-        call(session, K.qnet_ops("q02"), m.QnetReply, req, timeout=5)
+        call(session, K.qnet_ops("q02"), qm.QnetReply, req, timeout=5)
     a = call(
         session,
         K.qnet_ops("q01"),
-        m.QnetReply,
-        m.QnetRequest(holder="q01", ops=[m.QnetOp(op="measure", handles=mine, bases=["x"])]),
+        qm.QnetReply,
+        qm.QnetRequest(holder="q01", ops=[qm.QnetOp(op="measure", handles=mine, bases=["x"])]),
         timeout=5,
     )
     b = call(
         session,
         K.qnet_ops("q02"),
-        m.QnetReply,
-        m.QnetRequest(holder="q02", ops=[m.QnetOp(op="measure", handles=theirs, bases=["x"])]),
+        qm.QnetReply,
+        qm.QnetRequest(holder="q02", ops=[qm.QnetOp(op="measure", handles=theirs, bases=["x"])]),
         timeout=5,
     )
     assert a.results[0].bits == b.results[0].bits

@@ -20,7 +20,8 @@ class FleetView:
     """Everything status shows, kept current from three subscriptions."""
 
     def __init__(self, client: Any) -> None:
-        from qubot_fleet.contract.messages import MainframeState, QnetState, QubotState
+        from qubot_fleet.contract.messages import MainframeState, QubotState
+        from qubot_fleet.contract.qnet import QnetState
 
         self.client = client
         self.mainframe: MainframeState | None = None

@@ -12,6 +12,7 @@ from typing import Any, TypeVar
 from pydantic import BaseModel, ValidationError
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.contract import qnet as qm
 from qubot_fleet.contract import traffic as t
 
 ENCODING = "application/json"
@@ -33,8 +34,8 @@ KIND_MODELS: dict[str, type[BaseModel]] = {
     "mainframe_traffic": t.TrafficRequest,
     "task": m.TaskRecord,
     "qcomm": m.QcommMessage,
-    "qnet_state": m.QnetState,
-    "qnet_ops": m.QnetRequest,
+    "qnet_state": qm.QnetState,
+    "qnet_ops": qm.QnetRequest,
 }
 
 

@@ -4,6 +4,7 @@ recording embeds, and the wire tests walk."""
 from __future__ import annotations
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.contract import qnet as qm
 from qubot_fleet.contract import traffic as t
 
 __all__ = ["WIRE_MODELS"]
@@ -24,9 +25,9 @@ WIRE_MODELS: tuple[type[m.Message], ...] = (
     m.LivelinessChange,
     m.MainframeState,
     m.QcommMessage,
-    m.QnetRequest,
-    m.QnetReply,
-    m.QnetState,
+    qm.QnetRequest,
+    qm.QnetReply,
+    qm.QnetState,
     t.TrafficRequest,
     t.TrafficReply,
     t.TrafficDirective,

@@ -29,6 +29,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.contract import qnet as qm
 from qubot_fleet.contract.codec import ENCODING, DecodeError, decode, encode
 from qubot_fleet.contract.keys import QUANTUM_RX, BadKey, Keys, check_id, check_link, parse_key
 from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
@@ -81,7 +82,7 @@ class QnetService:
         # same answer instead of running twice (ops such as pair or measure are not idempotent)
         self.answered: OrderedDict[tuple[str, str, str], dict[str, Any]] = OrderedDict()
 
-    def handle_ops(self, req: Request[m.QnetRequest]) -> m.QnetReply:
+    def handle_ops(self, req: Request[qm.QnetRequest]) -> qm.QnetReply:
         body = req.body
         if body is None:
             raise RequestError("empty", "the query carries no QnetRequest")
@@ -94,8 +95,8 @@ class QnetService:
                 results = self.core.run_ops(body.holder, ops)
             except QnetError as exc:
                 raise RequestError(exc.reason, exc.detail) from None
-        return m.QnetReply(
-            holder=body.holder, session=body.session, results=[m.QnetOpResult.model_validate(r) for r in results]
+        return qm.QnetReply(
+            holder=body.holder, session=body.session, results=[qm.QnetOpResult.model_validate(r) for r in results]
         )
 
     def relay(self, key: str, payload: bytes) -> tuple[str, m.QcommMessage] | None:
@@ -133,7 +134,7 @@ class QnetService:
                 raise DecodeError("addr-mismatch", f"key says {parsed.sender}, message says {msg.sender}")
             reply_channel = str(msg.body.get("reply") or "qnet.reply")
             reply_key = self.keys.qcomm("qnet", msg.sender, reply_channel)
-            ops = [m.QnetOp.model_validate(op).model_dump(mode="json") for op in msg.body.get("ops") or []]
+            ops = [qm.QnetOp.model_validate(op).model_dump(mode="json") for op in msg.body.get("ops") or []]
             if not ops:
                 raise DecodeError("bad-ops", "body.ops must be a non-empty list of QnetOp")
         except (DecodeError, BadKey, ValueError) as exc:
@@ -149,7 +150,7 @@ class QnetService:
                 body = {"ref": ref}
                 try:
                     body["results"] = [
-                        m.QnetOpResult.model_validate(r).model_dump(mode="json")
+                        qm.QnetOpResult.model_validate(r).model_dump(mode="json")
                         for r in self.core.run_ops(msg.sender, ops)
                     ]
                 except QnetError as exc:
@@ -170,11 +171,11 @@ class QnetService:
         )
         return reply_key, out
 
-    def state(self, seq: int) -> m.QnetState:
+    def state(self, seq: int) -> qm.QnetState:
         with self.lock:
             live = self.core.live()
             counters = self.core.counters.as_dict()
-        return m.QnetState(
+        return qm.QnetState(
             seq=seq,
             stamp_ns=m.now_ns(),
             fleet=self.config.fleet,
@@ -218,7 +219,7 @@ def run_qnet(config: QnetConfig, mesh: MeshOptions, stop: StopFlag) -> int:
         worker.start()
         sub = session.declare_subscriber(keys.all_quantum_tx, on_sample)
         sub_ops = session.declare_subscriber(keys.qcomm_to("qnet"), on_sample)
-        server = QueryServer(session, keys.all_qnet_ops, service.handle_ops, m.QnetRequest, service.rejections)
+        server = QueryServer(session, keys.all_qnet_ops, service.handle_ops, qm.QnetRequest, service.rejections)
         token = session.liveliness().declare_token(keys.qnet_token)
         eve = ",".join(config.eavesdrop) if config.eavesdrop else "none"
         log.info(

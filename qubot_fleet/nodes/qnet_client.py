@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from qubot_fleet.contract import messages as m
+from qubot_fleet.contract import qnet as qm
 from qubot_fleet.contract.keys import Keys
 from qubot_fleet.mesh.rpc import call
 
@@ -26,13 +26,13 @@ class QnetClient:
         self.holder = holder
         self.timeout = timeout
 
-    def run(self, ops: Sequence[dict[str, Any] | m.QnetOp], session_id: str = "") -> list[m.QnetOpResult]:
-        req = m.QnetRequest(
+    def run(self, ops: Sequence[dict[str, Any] | qm.QnetOp], session_id: str = "") -> list[qm.QnetOpResult]:
+        req = qm.QnetRequest(
             holder=self.holder,
             session=session_id,
-            ops=[op if isinstance(op, m.QnetOp) else m.QnetOp.model_validate(op) for op in ops],
+            ops=[op if isinstance(op, qm.QnetOp) else qm.QnetOp.model_validate(op) for op in ops],
         )
-        reply = call(self.session, self.keys.qnet_ops(self.holder), m.QnetReply, req, timeout=self.timeout)
+        reply = call(self.session, self.keys.qnet_ops(self.holder), qm.QnetReply, req, timeout=self.timeout)
         return reply.results
 
     def pairs(self, peer: str, count: int) -> tuple[list[str], list[str]]:

@@ -26,13 +26,14 @@ import numpy as np
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import ENCODING, DecodeError, decode
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
-from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
+from qubot_fleet.mesh.rpc import QueryServer, Rejections, publish
 from qubot_fleet.mesh.session import MeshOptions, describe, open_when_reachable
 from qubot_fleet.nodes.lifecycle import StopFlag
 from qubot_fleet.nodes.qkd_files import KeyDump, load_preshared
 from qubot_fleet.nodes.qubot_config import QubotConfig
 from qubot_fleet.nodes.qubot_outbox import FinalOutbox
 from qubot_fleet.nodes.qubot_position import PositionFile
+from qubot_fleet.nodes.qubot_queries import QubotQueries
 from qubot_fleet.nodes.qubot_state import StateEncoder
 from qubot_fleet.nodes.qubot_traffic import TrafficLink
 from qubot_fleet.nodes.ros2_bridge import open_ros2
@@ -80,6 +81,7 @@ class QubotNode:
         self.runtime = QubotRuntime(
             config.qubot_id, self.robot, heartbeat_ticks=round(HEARTBEAT_S * config.rate_hz), tick_hz=config.rate_hz
         )
+        self.queries = QubotQueries(config.qubot_id, self.runtime)
         self.moved_ns = self.boot_ns  # it entered its first cell when it started
         self._session: Any = None  # run()'s session, for the state published on a move
         self.rejections = Rejections(log)
@@ -119,62 +121,6 @@ class QubotNode:
         """A directive is obeyed only while idle: a running task has its own reply to follow."""
         if self.traffic is not None and self.runtime.snapshot().task_id is None:
             self.traffic.offer(cell)
-
-    # -- query handlers (QueryServer worker threads) -----------------------------------------
-    def handle_bid(self, req: Request[m.TaskRecord]) -> m.Bid:
-        record = req.body
-        if record is None:
-            raise RequestError("empty", "the bid query carries no TaskRecord")
-        answer = self.runtime.bid(record.task_id, record.params, record.pinned)
-        return m.Bid(
-            task_id=record.task_id,
-            qubot=self.config.qubot_id,
-            cost=answer.cost,
-            declined=answer.declined,
-            reason=answer.reason,
-        )
-
-    def handle_bids(self, req: Request[m.BidRequest]) -> m.Bids:
-        """A batch auction's round: a Bid (cost or decline) for every task asked, in order."""
-        batch = req.body
-        if batch is None:
-            raise RequestError("empty", "the bids query carries no BidRequest")
-        me = self.config.qubot_id
-        bids = []
-        for record in batch.tasks:
-            answer = self.runtime.bid(record.task_id, record.params, record.pinned)
-            bids.append(
-                m.Bid(
-                    task_id=record.task_id, qubot=me, cost=answer.cost, declined=answer.declined, reason=answer.reason
-                )
-            )
-        return m.Bids(auction=batch.auction, qubot=me, bids=bids)
-
-    def handle_assign(self, req: Request[m.Assignment]) -> m.Ack:
-        a = req.body
-        if a is None:
-            raise RequestError("empty", "the assign query carries no Assignment")
-        task = a.task
-        if a.op == "cancel":
-            ack = self.runtime.cancel(task.task_id, a.attempt)
-        else:  # the params were decoded with the Assignment: a typed object of the task's kind
-            ack = self.runtime.assign(task.task_id, task.params, a.attempt, task.pinned)
-        log.info(
-            "assign %s %s attempt %d: %s%s",
-            a.op,
-            task.task_id,
-            a.attempt,
-            "accepted" if ack.accepted else f"refused ({ack.reason})",
-            " (duplicate)" if ack.duplicate else "",
-        )
-        return m.Ack(
-            task_id=task.task_id,
-            qubot=self.config.qubot_id,
-            attempt=a.attempt,
-            accepted=ack.accepted,
-            duplicate=ack.duplicate,
-            reason=ack.reason,
-        )
 
     def on_qcomm(self, sample: Any) -> None:
         """Zenoh callback: only hand the sample over (never block or decode here)."""
@@ -340,7 +286,7 @@ class QubotNode:
                 QueryServer(
                     session,
                     self.keys.qubot_bid(cfg.qubot_id),
-                    self.handle_bid,
+                    self.queries.bid,
                     m.TaskRecord,
                     self.rejections,
                     name=f"{cfg.qubot_id} bid",
@@ -348,7 +294,7 @@ class QubotNode:
                 QueryServer(
                     session,
                     self.keys.qubot_bids(cfg.qubot_id),
-                    self.handle_bids,
+                    self.queries.bids,
                     m.BidRequest,
                     self.rejections,
                     name=f"{cfg.qubot_id} bids",
@@ -356,7 +302,7 @@ class QubotNode:
                 QueryServer(
                     session,
                     self.keys.qubot_assign(cfg.qubot_id),
-                    self.handle_assign,
+                    self.queries.assign,
                     m.Assignment,
                     self.rejections,
                     name=f"{cfg.qubot_id} assign",

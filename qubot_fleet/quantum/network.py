@@ -41,6 +41,18 @@ from qubot_fleet.quantum.channel import (
     measure_bb84,
 )
 from qubot_fleet.quantum.density import DensityMatrix
+from qubot_fleet.quantum.held import (
+    DEFAULT_QUOTA,
+    LOCAL_GATES,
+    MAX_SYSTEM_QUBITS,
+    ONE_QUBIT,
+    ROTATIONS,
+    TWO_QUBIT,
+    Counters,
+    HeldQubit,
+    HeldSystem,
+    QnetError,
+)
 from qubot_fleet.quantum.protocols import bell_pair
 from qubot_fleet.quantum.state import fidelity
 
@@ -56,52 +68,6 @@ __all__ = [
     "measure_bb84",
 ]
 
-MAX_SYSTEM_QUBITS = 6  # a joint system above this is refused: protocols need 2-3 qubits
-DEFAULT_QUOTA = 200_000  # live qubits one holder may keep
-
-_ONE_QUBIT = {"h": g.H, "x": g.X, "y": g.Y, "z": g.Z, "s": g.S, "sdg": g.SDG, "t": g.T, "tdg": g.TDG, "id": g.I}
-_ROTATIONS = {"rx": g.RX, "ry": g.RY, "rz": g.RZ, "p": g.PHASE}
-_TWO_QUBIT = {"cx": g.CNOT, "cnot": g.CNOT, "cz": g.CZ, "swap": g.SWAP}
-LOCAL_GATES: tuple[str, ...] = tuple(sorted({*_ONE_QUBIT, *_ROTATIONS, *_TWO_QUBIT}))
-
-
-class QnetError(ValueError):
-    """A request qnet refuses; `reason` is a short tag for the error reply and counters."""
-
-    def __init__(self, reason: str, detail: str) -> None:
-        super().__init__(f"{reason}: {detail}")
-        self.reason = reason
-        self.detail = detail
-
-
-@dataclass
-class _System:
-    """A joint density matrix; `handles[q]` names qubit q of it."""
-
-    rho: DensityMatrix
-    handles: list[str]
-
-
-@dataclass
-class _Qubit:
-    owner: str
-    system: int
-
-
-@dataclass
-class Counters:
-    transmitted: int = 0
-    lost: int = 0
-    depolarized: int = 0
-    intercepted: int = 0
-    pairs: int = 0
-    measured: int = 0
-    gates: int = 0
-    refused: int = 0
-
-    def as_dict(self) -> dict[str, int]:
-        return dict(self.__dict__)
-
 
 @dataclass
 class QuantumNetwork:
@@ -113,8 +79,8 @@ class QuantumNetwork:
     eavesdrop: tuple[str, str] | None = None
     quota: int = DEFAULT_QUOTA
     counters: Counters = field(default_factory=Counters)
-    _qubits: dict[str, _Qubit] = field(default_factory=dict)
-    _systems: dict[int, _System] = field(default_factory=dict)
+    _qubits: dict[str, HeldQubit] = field(default_factory=dict)
+    _systems: dict[int, HeldSystem] = field(default_factory=dict)
     _references: dict[str, np.ndarray] = field(default_factory=dict)
     _ids: Any = field(default_factory=itertools.count)
 
@@ -163,9 +129,9 @@ class QuantumNetwork:
     def _new_system(self, rho: DensityMatrix, owners: Sequence[str]) -> list[str]:
         sid = next(self._ids)
         handles = [f"h{sid}.{i}" for i in range(len(owners))]
-        self._systems[sid] = _System(rho, handles)
+        self._systems[sid] = HeldSystem(rho, handles)
         for h, o in zip(handles, owners):
-            self._qubits[h] = _Qubit(o, sid)
+            self._qubits[h] = HeldQubit(o, sid)
         return handles
 
     def _check_quota(self, holder: str, extra: int) -> None:
@@ -199,7 +165,7 @@ class QuantumNetwork:
         self._references[h] = amps
         return h
 
-    def _own(self, holder: str, handle: str) -> _Qubit:
+    def _own(self, holder: str, handle: str) -> HeldQubit:
         q = self._qubits.get(handle)
         if q is None:
             raise QnetError("unknown-handle", f"no live qubit {handle!r}")
@@ -207,7 +173,7 @@ class QuantumNetwork:
             raise QnetError("not-holder", f"{holder} does not hold {handle!r}")
         return q
 
-    def _join(self, handles: Sequence[str]) -> tuple[_System, list[int]]:
+    def _join(self, handles: Sequence[str]) -> tuple[HeldSystem, list[int]]:
         """One system holding all `handles` (tensoring separate systems), and their indices."""
         sids = list(dict.fromkeys(self._qubits[h].system for h in handles))
         if len(sids) > 1:
@@ -220,7 +186,7 @@ class QuantumNetwork:
                 rho = sys_.rho.matrix if rho is None else np.kron(sys_.rho.matrix, rho)
                 names += sys_.handles
             sid = sids[0]
-            self._systems[sid] = _System(DensityMatrix(n, rho), names)
+            self._systems[sid] = HeldSystem(DensityMatrix(n, rho), names)
             for h in names:
                 self._qubits[h].system = sid
         system = self._systems[self._qubits[handles[0]].system]
@@ -229,17 +195,17 @@ class QuantumNetwork:
     def gate(self, holder: str, name: str, handles: Sequence[str], params: Sequence[float] = ()) -> None:
         """A local gate: every qubit it touches must be the caller's."""
         name = str(name).lower()
-        if name in _ONE_QUBIT:
-            gate = _ONE_QUBIT[name]
-        elif name in _ROTATIONS:
+        if name in ONE_QUBIT:
+            gate = ONE_QUBIT[name]
+        elif name in ROTATIONS:
             if len(params) != 1:
                 raise QnetError("bad-gate", f"{name} takes one angle, got {list(params)}")
             try:
-                gate = _ROTATIONS[name](float(params[0]))
+                gate = ROTATIONS[name](float(params[0]))
             except ValueError as exc:
                 raise QnetError("bad-gate", str(exc)) from None
-        elif name in _TWO_QUBIT:
-            gate = _TWO_QUBIT[name]
+        elif name in TWO_QUBIT:
+            gate = TWO_QUBIT[name]
         else:
             raise QnetError("bad-gate", f"unknown gate {name!r} (local gates: {', '.join(LOCAL_GATES)})")
         if len(handles) != gate.n_qubits or len(set(handles)) != len(handles):
@@ -341,8 +307,8 @@ class QuantumNetwork:
     def run_ops(self, holder: str, ops: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         """Apply a batch of ops for `holder` in order; the first refused op stops the batch.
 
-        Each op is a dict as `messages.QnetOp` dumps it; results are dicts for
-        `messages.QnetOpResult`.  On a refusal the ops before it stay applied (a real
+        Each op is a dict as `contract.qnet.QnetOp` dumps it; results are dicts for
+        `contract.qnet.QnetOpResult`.  On a refusal the ops before it stay applied (a real
         lab cannot un-measure) and QnetError names the op's index.
         """
         results = []

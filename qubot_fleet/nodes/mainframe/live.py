@@ -3,8 +3,8 @@
 Why on the recorder's context: the SDK's server is one more sink of the channels the
 MCAP file is written from, so Foxglove shows live exactly what the file will hold
 (scene, task table, log, every qubot's state and sensors). The services submit, cancel
-and retry tasks through the mainframe's own query handlers (`Mainframe._on_submit`,
-`_on_get`, `_on_cancel`, the functions the zenoh queryables call), so a task from
+and retry tasks through the mainframe's own query handlers (`Mainframe.queries.on_submit`,
+`on_get`, `on_cancel`, the functions the zenoh queryables call), so a task from
 Foxglove takes the dispatcher path a task from the CLI takes, is refused for the same
 reasons, and is recorded as an exchange the same way. The services exist only when the
 operator enabled calls with a token, and every call passes `live_access.guard` first
@@ -181,16 +181,16 @@ class LiveView:
             body = decode(payload, m.TaskRequest)
         except DecodeError as exc:
             raise Refused(_sentence(exc.detail)) from None
-        return self._call(self._keys.mainframe_submit, payload, self._node._on_submit, body)
+        return self._call(self._keys.mainframe_submit, payload, self._node.queries.on_submit, body)
 
     def _cancel(self, request: ServiceRequest) -> bytes:
         task_id = self._task_id(bytes(request.payload))
-        return self._call(self._keys.mainframe_cancel(task_id), b"", self._node._on_cancel, None)
+        return self._call(self._keys.mainframe_cancel(task_id), b"", self._node.queries.on_cancel, None)
 
     def _retry(self, request: ServiceRequest) -> bytes:
         """A new task with the old one's kind, parameters, priority and pin."""
         task_id = self._task_id(bytes(request.payload))
-        old = decode(self._call(self._keys.mainframe_task(task_id), b"", self._node._on_get, None), m.TaskRecord)
+        old = decode(self._call(self._keys.mainframe_task(task_id), b"", self._node.queries.on_get, None), m.TaskRecord)
         again = m.TaskRequest(
             request_id=fresh_request_id(f"retry-{task_id}"),
             kind=old.kind,
@@ -198,7 +198,7 @@ class LiveView:
             priority=old.priority,
             qubot=old.pinned,
         )
-        return self._call(self._keys.mainframe_submit, encode(again), self._node._on_submit, again)
+        return self._call(self._keys.mainframe_submit, encode(again), self._node.queries.on_submit, again)
 
     # ---- clicks in the 3-D panel (the SDK's listener; its own thread, never zenoh's) ----
 
@@ -219,7 +219,8 @@ class LiveView:
         request = m.TaskRequest(request_id=fresh_request_id("click"), kind="navigate", params={"goal": cell})
         try:
             record = decode(
-                self._call(self._keys.mainframe_submit, encode(request), self._node._on_submit, request), m.TaskRecord
+                self._call(self._keys.mainframe_submit, encode(request), self._node.queries.on_submit, request),
+                m.TaskRecord,
             )
         except Refused as exc:
             self._recorder.note(f"navigate to {cell} refused: {exc}", m.now_ns(), warning=True, name="foxglove")

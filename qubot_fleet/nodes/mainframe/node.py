@@ -12,7 +12,6 @@ answered.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import logging
 import queue
 import time
@@ -21,7 +20,7 @@ from dataclasses import replace
 from typing import Any
 
 from qubot_fleet.contract import messages as m
-from qubot_fleet.contract.codec import MAX_PAYLOAD, DecodeError, decode, encode, to_bytes
+from qubot_fleet.contract.codec import DecodeError, decode, to_bytes
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
 from qubot_fleet.contract.traffic import TrafficRequest
 from qubot_fleet.dispatch import task_ids
@@ -49,26 +48,13 @@ from qubot_fleet.nodes.mainframe.ledger import SCHEMA_VERSION, Ledger
 from qubot_fleet.nodes.mainframe.maps import Maps
 from qubot_fleet.nodes.mainframe.options import MainframeOptions
 from qubot_fleet.nodes.mainframe.outbound import Outbound
+from qubot_fleet.nodes.mainframe.queries import TaskQueries
 from qubot_fleet.nodes.mainframe.traffic import TrafficDesk
 
 log = logging.getLogger("qubot_fleet.mainframe")
 
 STATES = m.TASK_STATES
 _LEVELS = {"debug": logging.DEBUG, "info": logging.INFO, "warning": logging.WARNING, "error": logging.ERROR}
-
-
-LIST_LIMIT = 500
-
-
-def fit_listing(listing: m.TaskList) -> m.TaskList:
-    """Keep a TaskList under the contract's payload limit: drop histories first (`task show`
-    has them), then the oldest tasks."""
-    if len(encode(listing)) <= MAX_PAYLOAD:
-        return listing
-    tasks = [t.model_copy(update={"history": t.history[:1]}) for t in listing.tasks]
-    while tasks and len(encode(m.TaskList(tasks=tasks, stamp_ns=listing.stamp_ns))) > MAX_PAYLOAD:
-        tasks = tasks[len(tasks) // 4 or 1 :]
-    return m.TaskList(tasks=tasks, stamp_ns=listing.stamp_ns)
 
 
 class Mainframe:
@@ -106,6 +92,7 @@ class Mainframe:
         )
         self._seq = 0
         self._closed = False
+        self.queries = TaskQueries(self._events, opts.reply_timeout_s)
         self._servers: list[rpc.QueryServer] = []
         self._subs: list[Any] = []
         self._token: Any = None
@@ -122,10 +109,10 @@ class Mainframe:
         k, s = self.keys, self.session
         observe = self._observe if self.recorder is not None else None
         self._servers = [
-            rpc.QueryServer(s, k.mainframe_submit, self._on_submit, m.TaskRequest, self.rejections, observe),
-            rpc.QueryServer(s, k.mainframe_tasks, self._on_list, None, self.rejections, observe),
-            rpc.QueryServer(s, k.all_task_queries, self._on_get, None, self.rejections, observe),
-            rpc.QueryServer(s, k.all_cancels, self._on_cancel, None, self.rejections, observe),
+            rpc.QueryServer(s, k.mainframe_submit, self.queries.on_submit, m.TaskRequest, self.rejections, observe),
+            rpc.QueryServer(s, k.mainframe_tasks, self.queries.on_list, None, self.rejections, observe),
+            rpc.QueryServer(s, k.all_task_queries, self.queries.on_get, None, self.rejections, observe),
+            rpc.QueryServer(s, k.all_cancels, self.queries.on_cancel, None, self.rejections, observe),
             rpc.QueryServer(s, k.mainframe_traffic, self.traffic.on_request, TrafficRequest, self.rejections, observe),
             rpc.QueryServer(s, k.mainframe_traffic_table, self.traffic.on_table, None, self.rejections, observe),
         ]
@@ -170,7 +157,7 @@ class Mainframe:
         subscriptions, the mainframe's own queries, and last the ledger."""
         if self._closed:
             return
-        self._closed = True
+        self._closed = self.queries.closed = True
         if self._token is not None:
             self._token.undeclare()
         self._refuse_waiting()  # handlers blocked on the loop get an answer now
@@ -196,51 +183,6 @@ class Mainframe:
                 return
             if isinstance(event, Query) and not event.reply.done():
                 event.reply.set_exception(rpc.RequestError("shutting-down", "the mainframe is stopping"))
-
-    # ---- queries the mainframe answers (QueryServer threads) ----------------------------
-
-    def _ask(self, query: AnyQuery) -> Any:
-        """Hand a query to the loop and wait for its answer (this is a server thread)."""
-        if self._closed:
-            raise rpc.RequestError("shutting-down", "the mainframe is stopping")
-        self._events.put(query)
-        try:
-            return query.reply.result(timeout=self.opts.reply_timeout_s)
-        except cf.TimeoutError:
-            raise rpc.RequestError("timeout", "the mainframe did not answer in time") from None
-
-    def _on_submit(self, req: rpc.Request[m.TaskRequest]) -> m.TaskRecord:
-        if req.body is None:
-            raise rpc.RequestError("empty", "the submit query carries no TaskRequest")
-        return self._ask(Submit(request=req.body, reply=cf.Future()))
-
-    def _on_list(self, req: rpc.Request[Any]) -> m.TaskList:
-        """`tasks[?state=S][;limit=N]`: the latest N (default 500) tasks, oldest first."""
-        state = req.parameters.get("state")
-        unknown = sorted(set(req.parameters) - {"state", "limit"})
-        if unknown:
-            raise rpc.RequestError(
-                "bad-parameter", f"unknown selector parameter(s): {', '.join(unknown)} (known: state, limit)"
-            )
-        if state is not None and state not in STATES:
-            raise rpc.RequestError("bad-parameter", f"state={state!r} is not one of {', '.join(STATES)}")
-        text = req.parameters.get("limit", str(LIST_LIMIT))
-        if not text.isdigit() or not 1 <= int(text) <= 100_000:
-            raise rpc.RequestError("bad-parameter", f"limit={text!r} is not a whole number in 1..100000")
-        listing: m.TaskList = self._ask(ListTasks(state=state, limit=int(text), reply=cf.Future()))
-        return fit_listing(listing)
-
-    def _task_id(self, key: str) -> str:
-        parsed = parse_key(key)  # BadKey -> reply_err by the server
-        if parsed.task_id is None:
-            raise rpc.RequestError("bad-key", f"{key} names no task")
-        return parsed.task_id
-
-    def _on_get(self, req: rpc.Request[Any]) -> m.TaskRecord:
-        return self._ask(GetTask(task_id=self._task_id(req.key), reply=cf.Future()))
-
-    def _on_cancel(self, req: rpc.Request[Any]) -> m.TaskRecord:
-        return self._ask(CancelTask(task_id=self._task_id(req.key), reply=cf.Future()))
 
     def _observe(self, key: str, request: bytes, reply: bytes, ok: bool) -> None:
         try:
