@@ -14,15 +14,12 @@ from __future__ import annotations
 
 import heapq
 import io
-import json
 import os
 import re
 import struct
 from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
-from typing import Any, NamedTuple
 
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
@@ -30,103 +27,16 @@ from mcap.reader import SeekingReader
 from mcap.records import Attachment, Channel, Chunk, ChunkIndex, McapRecord, Message, Metadata, Schema
 from mcap.summary import Summary
 
-from qubot_fleet.contract.codec import KIND_MODELS
 from qubot_fleet.recording import bounds
-from qubot_fleet.recording.channels import (
-    ENVELOPE,
-    MODELS_BY_SCHEMA,
-    RAW_FRAME,
-    REPLY_MODELS,
-    REQUEST_MODELS,
-    SCHEMA_PREFIX,
-    TASK_FAMILY,
-    PayloadDigest,
-    key_kind,
-    unframe,
-)
+from qubot_fleet.recording.expand import Expander
+from qubot_fleet.recording.items import ChannelInfo, Item, channel_info
 from qubot_fleet.recording.scan import MAGIC, ChunkStart, ScanEnd, Scanner, chunk_records
-
-_loads: Callable[[bytes | str], Any]
-try:  # optional accelerator: several times faster JSON parsing when installed
-    from orjson import loads as _loads
-except ImportError:  # pragma: no cover - depends on the environment
-    _loads = json.loads
 
 REORDER_WINDOW = 50_000  # most messages held back to put a linear scan into log-time order
 
 
 class ReplayError(ValueError):
     """A recording that cannot be read; the text is one line for the user."""
-
-
-@dataclass(frozen=True)
-class ChannelInfo:
-    """A channel with what we know about it: its role in our layout (or `foreign`)."""
-
-    id: int
-    topic: str
-    message_encoding: str
-    schema_name: str
-    schema_encoding: str
-    metadata: dict[str, str]
-
-    @property
-    def role(self) -> str:
-        return self.metadata.get("role", "foreign")
-
-    @property
-    def key(self) -> str:
-        return self.metadata.get("key", self.topic)
-
-    @property
-    def type_name(self) -> str:
-        """Our message type (`QubotState`), or the foreign schema's name, or `raw`."""
-        if self.schema_name.startswith("qubot_fleet."):
-            return self.schema_name.split(".", 1)[1]
-        return self.schema_name or "raw"
-
-    @property
-    def json(self) -> bool:
-        return self.message_encoding == "json"
-
-    @property
-    def known(self) -> bool:
-        return self.schema_name in MODELS_BY_SCHEMA
-
-
-def _channel_info(channel: Channel, schema: Schema | None) -> ChannelInfo:
-    return ChannelInfo(
-        channel.id,
-        channel.topic,
-        channel.message_encoding,
-        schema.name if schema else "",
-        schema.encoding if schema else "",
-        dict(channel.metadata),
-    )
-
-
-class Item(NamedTuple):
-    """One message: its channel, times, sequence and bytes; `decoded()` parses JSON on demand.
-    (A tuple, not a dataclass: a file is millions of these, and a tuple is built fastest.)"""
-
-    channel: ChannelInfo
-    log_time: int
-    publish_time: int
-    sequence: int
-    data: bytes
-
-    def decoded(self) -> Any:
-        """The JSON value for JSON channels; None when the bytes are not JSON (shown raw)."""
-        if not self.channel.json or bounds.unreadable(self.data, True):
-            return None
-        try:
-            return _loads(self.data)
-        except (ValueError, UnicodeDecodeError):  # orjson's error is a ValueError too
-            pass
-        try:  # what orjson refuses and the stdlib reads: NaN, huge integers
-            return json.loads(self.data)
-        except (ValueError, UnicodeDecodeError, RecursionError):
-            return None
 
 
 TopicFilter = Callable[[ChannelInfo], bool]
@@ -225,7 +135,7 @@ class Recording:
         """All channels from the summary, or None when the file must be scanned to know."""
         if self.summary is None or not self.summary.channels:  # a summary may leave them out
             return None
-        return [_channel_info(ch, self.summary.schemas.get(ch.schema_id)) for ch in self.summary.channels.values()]
+        return [channel_info(ch, self.summary.schemas.get(ch.schema_id)) for ch in self.summary.channels.values()]
 
     def metadata(self) -> Iterator[tuple[str, dict[str, str]]]:
         if self._seeking is not None and self.summary is not None and self.summary.metadata_indexes:
@@ -406,7 +316,7 @@ class Recording:
             elif isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):
-                infos[record.id] = _channel_info(record, schemas.get(record.schema_id))
+                infos[record.id] = channel_info(record, schemas.get(record.schema_id))
         while heap:
             yield heapq.heappop(heap)[2]
 
@@ -426,67 +336,6 @@ class Recording:
         for item in self.messages(ordered=True):
             return item.log_time
         return None
-
-
-DIGEST_FIELDS = set(PayloadDigest.model_fields)
-
-
-class Expander:
-    """Family channels back into one channel per key (the layout of channels.py)."""
-
-    def __init__(self) -> None:
-        self._infos: dict[tuple[int, str, str], ChannelInfo] = {}
-
-    def _info(self, base: ChannelInfo, key: str, role: str, topic: str, type_name: str, encoding: str) -> ChannelInfo:
-        cache_key = (base.id, topic, role)
-        info = self._infos.get(cache_key)
-        if info is None:
-            meta = {"role": role, "key": key, "kind": key_kind(key) or "", "family": base.topic}
-            schema = SCHEMA_PREFIX + type_name if type_name else ""
-            info = ChannelInfo(base.id, topic, encoding, schema, "jsonschema" if schema else "", meta)
-            if len(self._infos) < 100_000:
-                self._infos[cache_key] = info
-        return info
-
-    def expand(self, item: Item) -> Item:
-        ch = item.channel
-        layout = ch.metadata.get("layout")
-        if layout == RAW_FRAME:
-            of, key, data = unframe(item.data)
-            info = self._info(ch, key, "undecodable", f"{key}/undecodable", "", "application/octet-stream")
-            info.metadata["of"] = of
-            return item._replace(channel=info, data=data)
-        value = item.decoded()
-        if layout == TASK_FAMILY:
-            task_id = value.get("task_id") if isinstance(value, dict) else None
-            if not isinstance(task_id, str):
-                return item
-            key = f"{ch.topic}/{task_id}"
-            return item._replace(channel=self._info(ch, key, "sample", key, "TaskRecord", "json"))
-        if layout != ENVELOPE or not isinstance(value, dict) or not isinstance(value.get("key"), str):
-            return item
-        key = value["key"]
-        plain = key.split("?", 1)[0]
-        kind = key_kind(plain) or ""
-        message = value.get("message")
-        data = b"" if message is None else json.dumps(message, separators=(",", ":")).encode()
-        role = ch.role
-        if role in ("query", "reply"):
-            if isinstance(message, dict) and set(message) == DIGEST_FIELDS:
-                model = "PayloadDigest"
-            elif role == "reply" and value.get("ok") is False:
-                role, model = "reply_err", "ErrorReply"
-            else:
-                found = (REQUEST_MODELS if role == "query" else REPLY_MODELS).get(kind)
-                model = found.__name__ if found else ""
-            info = self._info(
-                ch, plain, role, f"{plain}/{role}", model, "json" if model else "application/octet-stream"
-            )
-        else:
-            found = KIND_MODELS.get(kind)
-            role = "sample" if found else "unknown"
-            info = self._info(ch, plain, role, plain, found.__name__ if found else "", "json")
-        return item._replace(channel=info, data=data)
 
 
 def open_recording(path: str) -> Recording:

@@ -9,6 +9,8 @@ from __future__ import annotations
 import threading
 from typing import Any
 
+from qubot_fleet.world.grid import load_world, shipped_worlds
+
 __all__ = ["Maps"]
 
 
@@ -25,8 +27,6 @@ class Maps:
             return None
         with self._lock:
             if name not in self._maps:
-                from qubot_fleet.world.grid import load_world, shipped_worlds
-
                 if self._own is not None and getattr(self._own, "name", None) == name:
                     self._maps[name] = self._own
                 else:

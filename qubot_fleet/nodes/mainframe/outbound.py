@@ -15,6 +15,8 @@ import logging
 from collections.abc import Callable
 from typing import Any
 
+import zenoh
+
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import ENCODING, DecodeError, decode, decode_object, encode, to_bytes
 from qubot_fleet.contract.keys import Keys
@@ -70,8 +72,6 @@ class Outbound:
         """Ask every qubot of the round at once (all queries are in flight before any is
         read), each one BidRequest with its share of the tasks, so the round takes one
         window however many qubots and tasks there are."""
-        import zenoh
-
         records = {t.task_id: t for t in a.tasks}
         pending = []
         for qubot, task_ids in a.asks:
