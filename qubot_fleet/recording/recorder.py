@@ -17,26 +17,22 @@ shows live is exactly what is recorded. `path=None` records nothing and only ser
 from __future__ import annotations
 
 import logging
-import platform
-import re
-import socket
-import sys
 import threading
 import time
 from collections import deque
-from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any, Literal
 
 import foxglove
 from pydantic import BaseModel
 
-from qubot_fleet import __version__
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import KIND_MODELS, DecodeError, decode, encode, to_bytes
 from qubot_fleet.contract.keys import check_id
 from qubot_fleet.recording import channels as ch
 from qubot_fleet.recording.foxglove import LOG_INFO, LOG_WARNING, SceneBuilder, dumps, log_record
+from qubot_fleet.recording.provenance import file_metadata
+from qubot_fleet.recording.routes import MAX_ROUTES, Routes
 from qubot_fleet.recording.sdkfile import RecordingError, SdkFile, free_path, split_path
 from qubot_fleet.recording.views import TaskViews
 from qubot_fleet.world.grid import World
@@ -47,27 +43,9 @@ METADATA_NAME = "qubot-fleet"
 DEFAULT_CHUNK_SIZE = 1 << 20
 TICK_S = 0.1  # the timer: scenes at most 10 Hz per qubot
 TABLE_S = 1.0  # the task table (up to 200 rows) at most once a second
-MAX_ROUTES = 10_000  # keys remembered; bounded whatever keys a peer invents
 SIDE_QUEUE = 100_000  # task records and events waiting for the timer
 
 __all__ = ["Recorder", "RecordingError", "free_path", "split_path"]
-
-
-def _version(dist: str) -> str:
-    try:
-        return importlib_metadata.version(dist)
-    except importlib_metadata.PackageNotFoundError:
-        return "unknown"
-
-
-def _compile(patterns: list[str] | None, what: str) -> list[re.Pattern[str]]:
-    out = []
-    for p in patterns or []:
-        try:
-            out.append(re.compile(p))
-        except re.error as exc:
-            raise ValueError(f"invalid {what} pattern {p!r}: {exc}") from None
-    return out
 
 
 class Recorder:
@@ -103,8 +81,6 @@ class Recorder:
         if not 0 < flush_interval <= 1.0:
             raise ValueError(f"flush interval must be in (0, 1] s, got {flush_interval}")
         self.fleet = fleet
-        self._topics = _compile(topics, "--topics")
-        self._exclude = _compile(exclude, "--exclude")
         self._metadata = {str(k): str(v) for k, v in (metadata or {}).items()}
         self._world = world
         self._split_size = split_size
@@ -114,28 +90,18 @@ class Recorder:
         self._overwrite = overwrite
         self._flush_interval = flush_interval
         self.context = foxglove.Context()
+        self.routes = Routes(fleet, self.context, topics, exclude)
         self._lock = threading.RLock()  # a file switch against the writers
         self._scene = SceneBuilder(world)
         self._views = TaskViews()
-        self._channels: dict[str, Any] = {}  # topic -> the SDK channel
-        self._routes: dict[str, tuple[Any, str]] = {}  # key -> (channel or None, tap)
         self._latest: dict[str, tuple[str, bytes, int]] = {}  # key -> (kind, bytes, log ns): for the timer
         self._side: deque[tuple[str, bytes, int]] = deque(maxlen=SIDE_QUEUE)
         self._invalid_keys: set[str] = set()
         self._next_table = 0.0
         self._liveliness_seq = 0
         self._closed = False
-        self._counts = {
-            "messages": 0,
-            "bytes": 0,
-            "undecodable": 0,
-            "invalid": 0,
-            "unknown": 0,
-            "filtered": 0,
-            "digested": 0,
-            "derived": 0,
-            "errors": 0,
-        }
+        names = ("messages", "bytes", "undecodable", "invalid", "unknown", "filtered", "digested", "derived", "errors")
+        self._counts = dict.fromkeys(names, 0)
         self._write_error = ""
         self._lost = False
         self._paths: list[str] = []
@@ -152,41 +118,6 @@ class Recorder:
         self._timer = threading.Thread(target=self._tick_loop, name="recorder-timer", daemon=True)
         self._timer.start()
 
-    # ---- channels --------------------------------------------------------------------
-
-    def _channel(self, spec: ch.ChannelSpec) -> Any:
-        chan = self._channels.get(spec.topic)
-        if chan is None:
-            schema = None
-            if spec.schema is not None:
-                schema = foxglove.Schema(name=spec.schema.name, encoding=spec.schema.encoding, data=spec.schema.data)
-            chan = self.context._create_channel(
-                spec.topic, message_encoding=spec.message_encoding, schema=schema, metadata=dict(spec.metadata)
-            )
-            self._channels[spec.topic] = chan
-        return chan
-
-    def _wanted(self, key: str) -> bool:
-        if self._topics and not any(p.search(key) for p in self._topics):
-            return False
-        return not any(p.search(key) for p in self._exclude)
-
-    def _route(self, key: str) -> tuple[Any, str]:
-        """Where samples on `key` go and what the timer does with them (decided once per key)."""
-        if len(self._routes) > MAX_ROUTES:
-            self._routes.clear()
-        plain = ch.strip_parameters(key)
-        if not self._wanted(plain):
-            entry: tuple[Any, str] = (None, "")
-        else:
-            spec = ch.route(self.fleet, plain)
-            kind = spec.metadata.get("kind", "")
-            layout = spec.metadata.get("layout", "")
-            tap = "side" if kind in ("task", "qubot_event") else "latest"
-            entry = (self._channel(spec), ("envelope-" if layout == ch.ENVELOPE else "") + tap)
-        self._routes[key] = entry
-        return entry
-
     # ---- files ---------------------------------------------------------------------
 
     def _open(self, index: int, log_ns: int) -> SdkFile:
@@ -197,7 +128,19 @@ class Recorder:
         f = SdkFile(path, self.context, self._chunk_size, self._overwrite)
         self._paths.append(str(path))
         try:
-            f.add_metadata(METADATA_NAME, self._file_metadata(index))
+            f.add_metadata(
+                METADATA_NAME,
+                file_metadata(
+                    self.fleet,
+                    self._started_ns,
+                    index,
+                    self._split_size,
+                    self._split_ns,
+                    self._world,
+                    self.routes,
+                    self._metadata,
+                ),
+            )
             if self._world is not None and self._world.text:
                 name = self._world.name
                 f.add_attachment(f"world/{name}.txt", "text/plain", self._world.text.encode("utf-8"), log_ns)
@@ -209,28 +152,6 @@ class Recorder:
             raise RecordingError(f"cannot record to {path}: {exc}") from None
         self._scene.reset()
         return f
-
-    def _file_metadata(self, index: int) -> dict[str, str]:
-        data = {
-            "fleet": self.fleet,
-            "contract_version": str(m.CONTRACT_VERSION),
-            "qubot_fleet_version": __version__,
-            "python_version": sys.version.split()[0],
-            "zenoh_version": _version("eclipse-zenoh"),
-            "foxglove_sdk_version": _version("foxglove-sdk"),
-            "pydantic_version": _version("pydantic"),
-            "platform": platform.platform(),
-            "hostname": socket.gethostname(),
-            "started_ns": str(self._started_ns),
-            "file_index": str(index),
-            "split_size": str(self._split_size or ""),
-            "split_duration_s": str(self._split_ns / 1e9 if self._split_ns else ""),
-            "world": self._world.name if self._world is not None else "",
-            "topics": " ".join(p.pattern for p in self._topics),
-            "exclude": " ".join(p.pattern for p in self._exclude),
-        }
-        data.update(self._metadata)
-        return data
 
     def _maybe_roll(self) -> None:
         f = self._file
@@ -252,9 +173,9 @@ class Recorder:
 
     def record_sample(self, key: str, payload: bytes, log_time_ns: int) -> None:
         """A sample received on `key` at `log_time_ns`; recorded as received, decoded or not."""
-        entry = self._routes.get(key)
+        entry = self.routes.known.get(key)
         if entry is None:
-            entry = self._route(key)
+            entry = self.routes.route(key)
         chan, tap = entry
         if chan is None:
             self._counts["filtered"] += 1
@@ -290,7 +211,7 @@ class Recorder:
         self._log(log_ns, LOG_WARNING, f"undecodable payload on {key}: {why}", "recorder")
 
     def _write(self, spec: ch.ChannelSpec, data: bytes, log_ns: int, primary: bool = False) -> None:
-        chan = self._channel(spec)
+        chan = self.routes.channel(spec)
         with self._lock:
             if self._closed:
                 return
@@ -336,7 +257,7 @@ class Recorder:
         """A query answered or sent on `key` (its selector kept): the request on the exchange
         query channel, the reply on the exchange reply channel, each an envelope."""
         plain = ch.strip_parameters(key)
-        if not self._wanted(plain):
+        if not self.routes.wanted(plain):
             self._counts["filtered"] += 2
             return
         kind = ch.key_kind(plain) or ""
@@ -449,7 +370,7 @@ class Recorder:
     def stats(self) -> dict[str, Any]:
         """Counters for `status` and the mainframe's heartbeat (all JSON-friendly)."""
         out: dict[str, Any] = dict(self._counts)
-        out["channels"] = len(self._channels)
+        out["channels"] = len(self.routes.channels)
         out["files"] = len(self._paths)
         out["path"] = self._paths[-1] if self._paths else ""
         out["paths"] = list(self._paths)
