@@ -76,3 +76,25 @@ def test_the_options_models_check_their_own_ranges() -> None:
         QnetConfig(eavesdrop="q01,q01")
     with pytest.raises(ValidationError):
         MainframeOptions(db="/no/such/folder/fleet.db")
+
+
+def test_booting_a_node_never_imports_the_command_tree() -> None:
+    """A node's module and everything it imports stay clear of `qubot_fleet.cli` (a launch
+    runs the module itself), and a launch's plan runs the node modules."""
+    from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
+    from qubot_fleet.world.grid import load_world
+
+    modules = [
+        f"{m}.process" if m.endswith("mainframe") else f"{m}.node" if m.endswith("recorder") else m for m in NODES
+    ]
+    code = (
+        "import importlib, sys\n"
+        f"for name in {sorted(modules)!r}:\n"
+        "    importlib.import_module(name)\n"
+        "print(sorted(m for m in sys.modules if m.startswith('qubot_fleet.cli')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", out.stdout
+    specs = plan_processes(FleetPlan(qubots=2), load_world("rooms_with_corridor"))
+    assert {s.module for s in specs} == {f"qubot_fleet.nodes.{x}" for x in ("router", "mainframe", "qnet", "qubot")}
