@@ -1,4 +1,6 @@
-"""The qnet process: the zenoh shell around `quantum.network.QuantumNetwork``.
+"""The qnet process: the zenoh shell around `quantum.network.QuantumNetwork`.
+
+`python -m qubot_fleet.nodes.qnet` (or `qubot-fleet qnet`); its flags are at the bottom.
 
 Why a shell this thin: all the physics is in the pure core; here are only the wires.
 - Quantum channel: subscribes `qcomm/*/*/qtx`, carries each message's qubits through the
@@ -15,33 +17,56 @@ One lock serialises the two worker threads' use of the core.
 
 from __future__ import annotations
 
+import argparse
 import logging
 import queue
+import sys
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from qubot_fleet.contract import messages as m
+from qubot_fleet.contract import qnet as qm
 from qubot_fleet.contract.codec import ENCODING, DecodeError, decode, encode
-from qubot_fleet.contract.keys import QUANTUM_RX, BadKey, Keys, parse_key
+from qubot_fleet.contract.keys import QUANTUM_RX, BadKey, Keys, check_id, check_link, parse_key
 from qubot_fleet.mesh.rpc import QueryServer, Rejections, Request, RequestError, publish
-from qubot_fleet.mesh.session import MeshOptions, describe, open_when_reachable
+from qubot_fleet.mesh.session import MeshOptions, add_mesh_arguments, describe, open_when_reachable, options_from_args
+from qubot_fleet.nodes.entry import run_main, usage_error
+from qubot_fleet.nodes.flags import probability
 from qubot_fleet.nodes.lifecycle import StopFlag, init_zenoh_logging
 from qubot_fleet.quantum.network import QnetError, QuantumNetwork
 
 log = logging.getLogger("qubot_fleet.qnet")
 
 
-@dataclass
-class QnetConfig:
+class QnetConfig(BaseModel):
+    """qnet's options; each checks its own range, whoever starts qnet."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
     fleet: str = "default"
-    loss: float = 0.0
-    depolarize: float = 0.0
-    eavesdrop: tuple[str, str] | None = None
-    seed: int | None = None
+    loss: float = Field(0.0, ge=0.0, le=1.0)  # probability that a channel qubit is lost
+    depolarize: float = Field(0.0, ge=0.0, le=1.0)  # per channel qubit and per Bell pair
+    eavesdrop: tuple[str, str] | None = None  # the link an intercept-resend eavesdropper sits on
+    seed: int | None = Field(None, ge=0)
+
+    @field_validator("fleet")
+    @classmethod
+    def _fleet(cls, value: str) -> str:
+        return check_id(value, "fleet")
+
+    @field_validator("eavesdrop", mode="before")
+    @classmethod
+    def _link(cls, value: object) -> object:
+        """`FROM,TO` as the flag gives it, or a pair: two different qubot ids."""
+        if isinstance(value, str):
+            return check_link(value)
+        if isinstance(value, (tuple, list)):
+            return check_link(",".join(map(str, value)))
+        return value
 
 
 class QnetService:
@@ -57,7 +82,7 @@ class QnetService:
         # same answer instead of running twice (ops such as pair or measure are not idempotent)
         self.answered: OrderedDict[tuple[str, str, str], dict[str, Any]] = OrderedDict()
 
-    def handle_ops(self, req: Request[m.QnetRequest]) -> m.QnetReply:
+    def handle_ops(self, req: Request[qm.QnetRequest]) -> qm.QnetReply:
         body = req.body
         if body is None:
             raise RequestError("empty", "the query carries no QnetRequest")
@@ -70,8 +95,8 @@ class QnetService:
                 results = self.core.run_ops(body.holder, ops)
             except QnetError as exc:
                 raise RequestError(exc.reason, exc.detail) from None
-        return m.QnetReply(
-            holder=body.holder, session=body.session, results=[m.QnetOpResult.model_validate(r) for r in results]
+        return qm.QnetReply(
+            holder=body.holder, session=body.session, results=[qm.QnetOpResult.model_validate(r) for r in results]
         )
 
     def relay(self, key: str, payload: bytes) -> tuple[str, m.QcommMessage] | None:
@@ -109,7 +134,7 @@ class QnetService:
                 raise DecodeError("addr-mismatch", f"key says {parsed.sender}, message says {msg.sender}")
             reply_channel = str(msg.body.get("reply") or "qnet.reply")
             reply_key = self.keys.qcomm("qnet", msg.sender, reply_channel)
-            ops = [m.QnetOp.model_validate(op).model_dump(mode="json") for op in msg.body.get("ops") or []]
+            ops = [qm.QnetOp.model_validate(op).model_dump(mode="json") for op in msg.body.get("ops") or []]
             if not ops:
                 raise DecodeError("bad-ops", "body.ops must be a non-empty list of QnetOp")
         except (DecodeError, BadKey, ValueError) as exc:
@@ -125,7 +150,7 @@ class QnetService:
                 body = {"ref": ref}
                 try:
                     body["results"] = [
-                        m.QnetOpResult.model_validate(r).model_dump(mode="json")
+                        qm.QnetOpResult.model_validate(r).model_dump(mode="json")
                         for r in self.core.run_ops(msg.sender, ops)
                     ]
                 except QnetError as exc:
@@ -146,11 +171,11 @@ class QnetService:
         )
         return reply_key, out
 
-    def state(self, seq: int) -> m.QnetState:
+    def state(self, seq: int) -> qm.QnetState:
         with self.lock:
             live = self.core.live()
             counters = self.core.counters.as_dict()
-        return m.QnetState(
+        return qm.QnetState(
             seq=seq,
             stamp_ns=m.now_ns(),
             fleet=self.config.fleet,
@@ -164,8 +189,6 @@ class QnetService:
 
 
 def run_qnet(config: QnetConfig, mesh: MeshOptions, stop: StopFlag) -> int:
-    import zenoh
-
     init_zenoh_logging()
     service = QnetService(config)
     keys = service.keys
@@ -196,7 +219,7 @@ def run_qnet(config: QnetConfig, mesh: MeshOptions, stop: StopFlag) -> int:
         worker.start()
         sub = session.declare_subscriber(keys.all_quantum_tx, on_sample)
         sub_ops = session.declare_subscriber(keys.qcomm_to("qnet"), on_sample)
-        server = QueryServer(session, keys.all_qnet_ops, service.handle_ops, m.QnetRequest, service.rejections)
+        server = QueryServer(session, keys.all_qnet_ops, service.handle_ops, qm.QnetRequest, service.rejections)
         token = session.liveliness().declare_token(keys.qnet_token)
         eve = ",".join(config.eavesdrop) if config.eavesdrop else "none"
         log.info(
@@ -221,5 +244,53 @@ def run_qnet(config: QnetConfig, mesh: MeshOptions, stop: StopFlag) -> int:
             sub_ops.undeclare()
             server.close()
             token.undeclare()
-    _ = zenoh
     return 0
+
+
+# ---- the process: `python -m qubot_fleet.nodes.qnet` (or `qubot-fleet qnet`) ----------------
+
+FLAGS = {"loss": "--loss", "depolarize": "--depolarize", "eavesdrop": "--eavesdrop", "seed": "--seed"}
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        config = QnetConfig(
+            fleet=args.fleet, loss=args.loss, depolarize=args.depolarize, eavesdrop=args.eavesdrop, seed=args.seed
+        )
+    except ValidationError as exc:
+        raise usage_error(exc, FLAGS) from None
+    return run_qnet(config, options_from_args(args), StopFlag())
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--fleet", default="default", help="fleet name (default: default)")
+    parser.add_argument(
+        "--loss",
+        type=probability,
+        default=0.0,
+        metavar="P",
+        help="probability that a qubit in the quantum channel is lost (default 0)",
+    )
+    parser.add_argument(
+        "--depolarize",
+        type=probability,
+        default=0.0,
+        metavar="P",
+        help="depolarizing probability per channel qubit and per Bell pair (default 0)",
+    )
+    parser.add_argument(
+        "--eavesdrop",
+        default=None,
+        metavar="FROM,TO",
+        help="put an intercept-resend eavesdropper on the link between two qubots",
+    )
+    parser.add_argument("--seed", type=int, default=None, help="seed of qnet's random numbers")
+    add_mesh_arguments(parser)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_main("qnet", "the simulated quantum network: qubit relay, Bell-pair source", add_arguments, run, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

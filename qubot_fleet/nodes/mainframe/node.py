@@ -12,25 +12,23 @@ answered.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import functools
 import logging
 import queue
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 from qubot_fleet.contract import messages as m
-from qubot_fleet.contract.codec import MAX_PAYLOAD, DecodeError, decode, encode, to_bytes
+from qubot_fleet.contract.codec import DecodeError, decode, to_bytes
 from qubot_fleet.contract.keys import BadKey, Keys, parse_key
 from qubot_fleet.contract.traffic import TrafficRequest
 from qubot_fleet.dispatch import task_ids
 from qubot_fleet.dispatch.actions import Action, Note, PublishRecord, QueryBids, SendAssignment
 from qubot_fleet.dispatch.admission import Refusal, refusal
-from qubot_fleet.dispatch.dispatcher import Dispatcher, DispatcherConfig, RequestConflict, UnknownTask
+from qubot_fleet.dispatch.dispatcher import Dispatcher, RequestConflict, UnknownTask
 from qubot_fleet.mesh import rpc
-from qubot_fleet.nodes.live_access import LiveAccess
 from qubot_fleet.nodes.mainframe.commits import Commits
 from qubot_fleet.nodes.mainframe.events import (
     AnyQuery,
@@ -49,7 +47,9 @@ from qubot_fleet.nodes.mainframe.events import (
 from qubot_fleet.nodes.mainframe.inbox import Inbox
 from qubot_fleet.nodes.mainframe.ledger import SCHEMA_VERSION, Ledger
 from qubot_fleet.nodes.mainframe.maps import Maps
+from qubot_fleet.nodes.mainframe.options import MainframeOptions
 from qubot_fleet.nodes.mainframe.outbound import Outbound
+from qubot_fleet.nodes.mainframe.queries import TaskQueries
 from qubot_fleet.nodes.mainframe.traffic import TrafficDesk
 
 log = logging.getLogger("qubot_fleet.mainframe")
@@ -58,45 +58,11 @@ STATES = m.TASK_STATES
 _LEVELS = {"debug": logging.DEBUG, "info": logging.INFO, "warning": logging.WARNING, "error": logging.ERROR}
 
 
-@dataclass
-class MainframeOptions:
-    """Everything `qubot-fleet mainframe` takes besides the mesh flags."""
-
-    fleet: str = "default"
-    db: str = "fleet.db"
-    record: str | None = None
-    world: Any = None  # a learning World, drawn by the recorder
-    split_size: int | None = None
-    split_duration: float | None = None
-    overwrite: bool = False  # replace an existing --record file (else the next free FILE.N.mcap)
-    foxglove: tuple[str, int] | None = None  # serve the live view here (host, port)
-    live: LiveAccess = field(default_factory=LiveAccess)  # what the live view exposes (nodes/live_access.py)
-    dispatch: DispatcherConfig = field(default_factory=DispatcherConfig)
-    assign_timeout_s: float = 1.0
-    state_period_s: float = 1.0
-    reply_timeout_s: float = 5.0
-    ros2: Any = None  # a ros2.graph.Ros2Options: also publish the map and the fleet to ROS 2 (nodes.ros2_bridge)
-
-
-LIST_LIMIT = 500
-
-
 @functools.lru_cache(maxsize=16384)
 def _sender(key: str) -> str | None:
     """The qubot a state or event key names: parsed once per key, not once per sample
     (every qubot sends 10 states a second on the same key); BadKey is not cached."""
     return parse_key(key).qubot
-
-
-def fit_listing(listing: m.TaskList) -> m.TaskList:
-    """Keep a TaskList under the contract's payload limit: drop histories first (`task show`
-    has them), then the oldest tasks."""
-    if len(encode(listing)) <= MAX_PAYLOAD:
-        return listing
-    tasks = [t.model_copy(update={"history": t.history[:1]}) for t in listing.tasks]
-    while tasks and len(encode(m.TaskList(tasks=tasks, stamp_ns=listing.stamp_ns))) > MAX_PAYLOAD:
-        tasks = tasks[len(tasks) // 4 or 1 :]
-    return m.TaskList(tasks=tasks, stamp_ns=listing.stamp_ns)
 
 
 class Mainframe:
@@ -134,6 +100,7 @@ class Mainframe:
         )
         self._seq = 0
         self._closed = False
+        self.queries = TaskQueries(self._events, opts.reply_timeout_s)
         self._servers: list[rpc.QueryServer] = []
         self._subs: list[Any] = []
         self._token: Any = None
@@ -150,10 +117,10 @@ class Mainframe:
         k, s = self.keys, self.session
         observe = self._observe if self.recorder is not None else None
         self._servers = [
-            rpc.QueryServer(s, k.mainframe_submit, self._on_submit, m.TaskRequest, self.rejections, observe),
-            rpc.QueryServer(s, k.mainframe_tasks, self._on_list, None, self.rejections, observe),
-            rpc.QueryServer(s, k.all_task_queries, self._on_get, None, self.rejections, observe),
-            rpc.QueryServer(s, k.all_cancels, self._on_cancel, None, self.rejections, observe),
+            rpc.QueryServer(s, k.mainframe_submit, self.queries.on_submit, m.TaskRequest, self.rejections, observe),
+            rpc.QueryServer(s, k.mainframe_tasks, self.queries.on_list, None, self.rejections, observe),
+            rpc.QueryServer(s, k.all_task_queries, self.queries.on_get, None, self.rejections, observe),
+            rpc.QueryServer(s, k.all_cancels, self.queries.on_cancel, None, self.rejections, observe),
             rpc.QueryServer(s, k.mainframe_traffic, self.traffic.on_request, TrafficRequest, self.rejections, observe),
             rpc.QueryServer(s, k.mainframe_traffic_table, self.traffic.on_table, None, self.rejections, observe),
         ]
@@ -198,7 +165,7 @@ class Mainframe:
         subscriptions, the mainframe's own queries, and last the ledger."""
         if self._closed:
             return
-        self._closed = True
+        self._closed = self.queries.closed = True
         if self._token is not None:
             self._token.undeclare()
         self._refuse_waiting()  # handlers blocked on the loop get an answer now
@@ -224,51 +191,6 @@ class Mainframe:
                 return
             if isinstance(event, Query) and not event.reply.done():
                 event.reply.set_exception(rpc.RequestError("shutting-down", "the mainframe is stopping"))
-
-    # ---- queries the mainframe answers (QueryServer threads) ----------------------------
-
-    def _ask(self, query: AnyQuery) -> Any:
-        """Hand a query to the loop and wait for its answer (this is a server thread)."""
-        if self._closed:
-            raise rpc.RequestError("shutting-down", "the mainframe is stopping")
-        self._events.put(query)
-        try:
-            return query.reply.result(timeout=self.opts.reply_timeout_s)
-        except cf.TimeoutError:
-            raise rpc.RequestError("timeout", "the mainframe did not answer in time") from None
-
-    def _on_submit(self, req: rpc.Request[m.TaskRequest]) -> m.TaskRecord:
-        if req.body is None:
-            raise rpc.RequestError("empty", "the submit query carries no TaskRequest")
-        return self._ask(Submit(request=req.body, reply=cf.Future()))
-
-    def _on_list(self, req: rpc.Request[Any]) -> m.TaskList:
-        """`tasks[?state=S][;limit=N]`: the latest N (default 500) tasks, oldest first."""
-        state = req.parameters.get("state")
-        unknown = sorted(set(req.parameters) - {"state", "limit"})
-        if unknown:
-            raise rpc.RequestError(
-                "bad-parameter", f"unknown selector parameter(s): {', '.join(unknown)} (known: state, limit)"
-            )
-        if state is not None and state not in STATES:
-            raise rpc.RequestError("bad-parameter", f"state={state!r} is not one of {', '.join(STATES)}")
-        text = req.parameters.get("limit", str(LIST_LIMIT))
-        if not text.isdigit() or not 1 <= int(text) <= 100_000:
-            raise rpc.RequestError("bad-parameter", f"limit={text!r} is not a whole number in 1..100000")
-        listing: m.TaskList = self._ask(ListTasks(state=state, limit=int(text), reply=cf.Future()))
-        return fit_listing(listing)
-
-    def _task_id(self, key: str) -> str:
-        parsed = parse_key(key)  # BadKey -> reply_err by the server
-        if parsed.task_id is None:
-            raise rpc.RequestError("bad-key", f"{key} names no task")
-        return parsed.task_id
-
-    def _on_get(self, req: rpc.Request[Any]) -> m.TaskRecord:
-        return self._ask(GetTask(task_id=self._task_id(req.key), reply=cf.Future()))
-
-    def _on_cancel(self, req: rpc.Request[Any]) -> m.TaskRecord:
-        return self._ask(CancelTask(task_id=self._task_id(req.key), reply=cf.Future()))
 
     def _observe(self, key: str, request: bytes, reply: bytes, ok: bool) -> None:
         try:
