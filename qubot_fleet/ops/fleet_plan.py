@@ -42,6 +42,9 @@ class FleetPlan:
     qkd_secret: Path | None = None
     layout: str | None = None  # where the launch wrote this fleet's Foxglove layout (a line for the user)
     ros2: Ros2Options | None = None  # `--ros2 ...` for the mainframe and every qubot; None: off
+    # Added to the launcher's niceness for every qubot: with hundreds of qubots on a few
+    # cores the router, mainframe and recorder, which every qubot depends on, go first.
+    qubot_nice: int = 5
 
 
 def has_command(module: str) -> bool:
@@ -123,5 +126,5 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
         if plan.db is not None:  # beside the ledger: a restarted qubot resumes where it stood
             args += ["--position-file", str(Path(plan.db).parent / f"{qid}.position.json")]
         args += ros2
-        specs.append(ProcessSpec(qid, args, ready=f"qubot {qid} ready"))
+        specs.append(ProcessSpec(qid, args, ready=f"qubot {qid} ready", nice=plan.qubot_nice, fork=True))
     return specs

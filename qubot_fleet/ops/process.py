@@ -115,6 +115,8 @@ class ProcessSpec:
     env: dict[str, str] = field(default_factory=dict)
     cwd: Path | None = None
     stdin: bool = False  # a pipe to write commands to (`Supervised.send`)
+    nice: int = 0  # added to the supervisor's niceness: a qubot yields the CPU to the router
+    fork: bool = False  # may be forked by a zygote (`ops.zygote`) when the supervisor has one
 
     def argv(self) -> list[str]:
         head = [sys.executable, "-m", self.module] if self.module else []
@@ -140,6 +142,26 @@ class Ladder:
 
 
 # --- one child -----------------------------------------------------------------------------
+
+
+class Child(Protocol):
+    """What supervision uses of a running child: a `subprocess.Popen`, or a zygote's
+    `ops.forked.ForkedProcess`."""
+
+    pid: int
+    stdin: IO[str] | None
+
+    def poll(self) -> int | None: ...
+
+    def wait(self, timeout: float | None = None) -> int: ...
+
+    def send_signal(self, sig: int) -> None: ...
+
+
+class Forker(Protocol):
+    """Starts a child some other way than spawn (a zygote); None: spawn it instead."""
+
+    def start(self, spec: ProcessSpec, log_path: Path) -> Child | None: ...
 
 
 class _Lines:
@@ -169,11 +191,15 @@ class Supervised:
     asked); without, it is read from its pipes on threads.
     """
 
-    def __init__(self, spec: ProcessSpec, log_path: Path | None = None, keep: int = 20000) -> None:
+    def __init__(
+        self, spec: ProcessSpec, log_path: Path | None = None, keep: int = 20000, forker: Forker | None = None
+    ) -> None:
         self.spec = spec
         self.name = spec.name
         self.log_path = log_path
-        self.proc: subprocess.Popen[str] | None = None
+        self.forker = forker if spec.fork and log_path is not None else None
+        self.forked = False  # whether this run came from the forker
+        self.proc: Child | None = None
         self.restarts = 0
         self.next_start = 0.0
         self.started_at = 0.0
@@ -201,7 +227,9 @@ class Supervised:
                 self.log_offset = self._pos = fh.tell()
                 self._partial = b""
                 self.run_start = self._lines.count
-                self.proc = subprocess.Popen(
+                forked = self.forker.start(self.spec, self.log_path) if self.forker is not None else None
+                self.forked = forked is not None
+                self.proc = forked or subprocess.Popen(
                     self.spec.argv(),
                     stdout=fh,
                     stderr=subprocess.STDOUT,
@@ -215,7 +243,8 @@ class Supervised:
             for reader in self._readers:
                 reader.join(timeout=2)
             self.run_start = self._lines.count
-            self.proc = subprocess.Popen(
+            self.forked = False
+            proc = subprocess.Popen(
                 self.spec.argv(),
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,  # a pipe of its own: a line is never cut by the other stream
@@ -226,14 +255,17 @@ class Supervised:
                 errors="replace",
                 start_new_session=True,
             )
+            self.proc = proc
             self._readers = [
                 threading.Thread(target=self._read, args=(stream,), name=f"read-{self.name}", daemon=True)
-                for stream in (self.proc.stdout, self.proc.stderr)
+                for stream in (proc.stdout, proc.stderr)
             ]
             for reader in self._readers:
                 reader.start()
         self.started_at = time.monotonic()
-        log.debug("started %s pid %d", self.name, self.proc.pid)
+        if self.spec.nice and not self.forked:  # a forked child sets its own before it runs
+            _renice(self.proc.pid, self.spec.nice)
+        log.debug("started %s pid %d%s", self.name, self.proc.pid, " (forked)" if self.forked else "")
         return self
 
     @property
@@ -379,6 +411,14 @@ class Supervised:
         ready = self.spec.readiness()
         if ready is not None:
             self.wait_until(lambda: ready.met(self), timeout, f"it to be ready ({ready})")
+
+
+def _renice(pid: int, nice: int) -> None:
+    """Raise a child's niceness by `nice` over ours (lowering it needs privileges anyway)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, min(19, os.getpriority(os.PRIO_PROCESS, 0) + nice))
+    except OSError as exc:
+        log.warning("could not renice %d: %s", pid, exc)
 
 
 def stop_all(children: Iterable[Supervised], ladder: Ladder) -> None:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from qubot_fleet.ops.process import Ladder, ProcessSpec, Supervised, stop_all
+from qubot_fleet.ops.process import Forker, Ladder, ProcessSpec, Supervised, stop_all
 
 Restart = Literal["on-failure", "never"]
 
@@ -67,8 +67,10 @@ class Supervisor:
         log_dir: Path | None = None,
         policy: RestartPolicy | None = None,
         ladder: Ladder | None = None,
+        forker: Forker | None = None,
     ) -> None:
         self.log_dir = log_dir
+        self.forker = forker  # children whose spec says `fork` are started by it when it can
         self.policy = policy or RestartPolicy()
         self.ladder = ladder or Ladder()
         if log_dir is not None:
@@ -89,7 +91,7 @@ class Supervisor:
     def add(self, spec: ProcessSpec) -> Supervised:
         """Register a child (not started)."""
         log_path = self.log_dir / f"{spec.name}.log" if self.log_dir is not None else None
-        child = Supervised(spec, log_path)
+        child = Supervised(spec, log_path, forker=self.forker)
         self.children.append(child)
         return child
 
