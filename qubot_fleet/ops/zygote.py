@@ -247,6 +247,7 @@ def _become_child(req: ForkRequest) -> None:
     """In the child: a session of its own, its log as stdio, its env and cwd, Python's
     default signal handlers, then the module as __main__; exits with the module's code."""
     code = 1
+    interrupted = False
     try:
         os.setsid()
         fd = os.open(req.log, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
@@ -274,8 +275,9 @@ def _become_child(req: ForkRequest) -> None:
             code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
             if exc.code is not None and not isinstance(exc.code, int):
                 print(exc.code, file=sys.stderr)
-        except KeyboardInterrupt:
-            code = 130
+        except KeyboardInterrupt:  # as an interpreter does: the traceback, then death by SIGINT
+            traceback.print_exc()
+            interrupted = True
         except BaseException:
             traceback.print_exc()
             code = 1
@@ -287,6 +289,9 @@ def _become_child(req: ForkRequest) -> None:
         try:
             sys.stdout.flush()
             sys.stderr.flush()
+            if interrupted:
+                signal.signal(signal.SIGINT, signal.SIG_DFL)
+                os.kill(os.getpid(), signal.SIGINT)
         finally:
             os._exit(code)
 
