@@ -69,7 +69,7 @@ def run_demo(
     t0 = time.monotonic()
     say(f"demo: starting router, mainframe{', qnet' if has_qnet else ''} and {len(qubots)} qubots in {run_dir}")
     records: dict[str, m.TaskRecord] = {}
-    with Fleet(specs, run_dir, restart="never") as fleet:
+    with Fleet(specs, run_dir, restart="never", start=plan.start) as fleet:
         local_fleet.start(fleet, specs)
         say(f"demo: fleet up in {time.monotonic() - t0:.1f} s; submitting tasks")
         for note in plan.notes:

@@ -6,6 +6,7 @@ import importlib.util
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from qubot_fleet.ops.launcher import Start
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ros2.flags import ros2_arguments
 from qubot_fleet.ros2.graph import Ros2Options
@@ -45,6 +46,7 @@ class FleetPlan:
     # Added to the launcher's niceness for every qubot: with hundreds of qubots on a few
     # cores the router, mainframe and recorder, which every qubot depends on, go first.
     qubot_nice: int = 5
+    start: Start = "zygote"  # how the qubots start: forked by a zygote, or spawned (`ops.launcher`)
 
 
 def has_command(module: str) -> bool:

@@ -62,8 +62,8 @@ class Fleet(Supervisor):
         return [c.name for c in self.children if c.name in ("router", "zygote")]
 
     def up(self, ready_timeout: float = 60.0) -> None:
-        """The router and the zygote first, then all the others at once, each waited for;
+        """The router and the zygote first (together), then all the others at once, each waited for;
         ProcessError names the first that did not get ready."""
         first = self.first()
-        self.start(first, ready_timeout=ready_timeout)
+        self.start_all_then_wait(first, ready_timeout)  # neither needs the other
         self.start_all_then_wait([c.name for c in self.children if c.name not in first], ready_timeout)

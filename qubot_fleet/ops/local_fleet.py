@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
-from qubot_fleet.ops.launcher import Fleet
+from qubot_fleet.ops.launcher import STARTS, Fleet
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ops.supervisor import free_port, port_in_use
 
@@ -78,6 +78,22 @@ def add_fleet_arguments(parser: argparse.ArgumentParser, qubots: int = 4) -> Non
     parser.add_argument(
         "--noise", default=None, metavar="SPEC", help="per-QCU noise of every qubot, e.g. depolarizing=0.01,t1=50e-6"
     )
+    defaults = FleetPlan()
+    parser.add_argument(
+        "--start",
+        choices=STARTS,
+        default=defaults.start,
+        help=f"how qubots start: forked by a zygote that imported the stack once (shared memory, seconds"
+        f" for many), or each spawned as a fresh interpreter (default {defaults.start})",
+    )
+    parser.add_argument(
+        "--qubot-nice",
+        type=int,
+        default=defaults.qubot_nice,
+        metavar="N",
+        help=f"qubots run N nicer than the router, mainframe and qnet, which they depend on"
+        f" (0-19, default {defaults.qubot_nice})",
+    )
     from qubot_fleet.ros2.flags import add_ros2_arguments
 
     add_ros2_arguments(parser, "every qubot (pose, readings, diagnostics) and the mainframe's map and fleet")
@@ -126,6 +142,8 @@ def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpe
         raise PlanError(str(exc)) from None
     if domain is not None and (reason := missing()) is not None:
         raise PlanError(f"--ros2: {reason}")
+    if not 0 <= args.qubot_nice <= 19:
+        raise PlanError(f"--qubot-nice must be in 0..19, not {args.qubot_nice}")
     if args.rate <= 0 or args.rate > 1000:
         raise PlanError(f"--rate must be in (0, 1000] Hz, not {args.rate:g}")
     run_dir = Path(args.run_dir or Path("runs") / time.strftime("%Y%m%d-%H%M%S"))
@@ -147,6 +165,8 @@ def plan_from_args(args: argparse.Namespace) -> tuple[FleetPlan, list[ProcessSpe
         qnet_args=qnet_args,
         noise="" if noise == "none" else noise,
         ros2=domain,
+        qubot_nice=args.qubot_nice,
+        start=args.start,
     )
     plan.foxglove, note = foxglove_address(args.foxglove)
     if note:

@@ -27,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import time
+
     from qubot_fleet.cli import ui
     from qubot_fleet.cli.layout_file import write_fleet_layout
     from qubot_fleet.nodes.lifecycle import StopFlag
@@ -39,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(str(exc)) from None
     ours = local_fleet.new_run_dir(run_dir)
     layout = write_fleet_layout(plan, specs, run_dir)
-    with Fleet(specs, run_dir, restart=args.restart, max_restarts=args.max_restarts) as fleet:
+    with Fleet(specs, run_dir, restart=args.restart, max_restarts=args.max_restarts, start=plan.start) as fleet:
+        t0 = time.monotonic()
         try:  # Ctrl-C here stops what started (the Fleet's exit) and ends with 130
             local_fleet.start(fleet, specs)
         except (RuntimeError, KeyboardInterrupt) as exc:
@@ -51,8 +54,10 @@ def run(args: argparse.Namespace) -> int:
             raise CliError(str(exc) + after) from None
         stop = StopFlag()  # only now: during start-up Ctrl-C interrupts at once
         qnet = "qnet, " if plan.qnet else ""
+        n = len(local_fleet.qubot_names(specs))
+        how = "forked by a zygote" if fleet.zygote is not None and plan.start == "zygote" else "spawned"
         ui.line(
-            f"fleet {plan.fleet!r} up: router {plan.endpoint}, mainframe, {qnet}{len(local_fleet.qubot_names(specs))} qubots"
+            f"fleet {plan.fleet!r} up in {time.monotonic() - t0:.1f} s: router {plan.endpoint}, mainframe, {qnet}{n} qubots ({how})"
         )
         ui.line(f"  logs:      {run_dir}/*.log")
         ui.line(f"  recording: {plan.record}")
