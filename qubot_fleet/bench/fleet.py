@@ -17,9 +17,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from qubot_fleet.bench.measure import CpuMeter, percentile, rss_bytes, uss_bytes
-from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes, router_spec
-from qubot_fleet.ops.launcher import Fleet
+from qubot_fleet.bench.fleet_runner import bench_fleet, bench_plan, start_fleet
+from qubot_fleet.bench.measure import CpuMeter, percentile, pss_bytes, rss_bytes, uss_bytes
+from qubot_fleet.ops.launcher import Start
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ops.supervisor import free_port
 
@@ -36,6 +36,9 @@ class QubotFigures:
     rate_hz: float  # recorded states per second of its own clock
     rss_max: int
     uss: int = 0  # private (unshared) bytes at the end of the window: what the process alone costs
+    pss: int = 0  # its share of every page it maps, at the end of the window
+    rss: int = 0  # resident bytes at the end of the window (shared pages counted in full)
+    last_seq: int | None = None
     window_missing: int = 0  # seqs missing among its states stamped inside the measured window
     window_hz: float = float("nan")  # its states recorded from the window, per second of it
 
@@ -43,13 +46,19 @@ class QubotFigures:
     def lost(self) -> int | None:
         return None if self.published is None else max(0, self.published - self.recorded)
 
+    @property
+    def from_first_missing(self) -> int:
+        """States missing from its very first one (seq 0, start-up included) to its last recorded."""
+        return 0 if self.last_seq is None else self.last_seq + 1 - self.recorded
+
 
 @dataclass
 class FleetRun:
     qubots: int
     rate: float
     seconds: float
-    start_seconds: float  # launch to every qubot ready
+    start_seconds: float  # the first qubot started to every qubot ready
+    start: Start = "spawn"  # how the qubots started
     figures: list[QubotFigures] = field(default_factory=list)
     latencies_ms: list[float] = field(default_factory=list)
     window_ns: tuple[int, int] = (0, 0)  # wall clock of the measured window (every qubot ready)
@@ -81,6 +90,10 @@ class FleetRun:
     @property
     def window_missing(self) -> int:
         return sum(f.window_missing for f in self.figures)
+
+    @property
+    def from_first_missing(self) -> int:
+        return sum(f.from_first_missing for f in self.figures)
 
     @property
     def unknown(self) -> int:
@@ -120,53 +133,45 @@ def run_fleet(
     ready_timeout: float = 300.0,
     progress: Callable[[str], None] | None = None,
     qubot_mode: str | None = None,
-    qubot_nice: int = 0,
+    qubot_nice: int = 5,
+    start: Start = "zygote",
 ) -> FleetRun:
+    """One fleet of `n` qubots started by `start`; `qubot_nice` lets the router and the
+    recorder have the CPU first when it is short."""
     from qubot_fleet.world.grid import load_world
 
     say = progress or (lambda _t: None)
-    fleet_name = f"bench{n}"
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    plan = FleetPlan(fleet=fleet_name, qubots=n, world=world_name, rate=rate, endpoint=endpoint, qnet=False, seed=seed)
-    if qubot_mode:  # peer or client; default: what `launch` uses
-        plan.qubot_mode = qubot_mode
-    qubot_specs = [
-        s for s in plan_processes(plan, load_world(world_name)) if s.name not in ("router", "mainframe", "qnet")
-    ]
-    if qubot_nice:  # the qubots yield the CPU to the router and the recorder when it is short
-        for spec in qubot_specs:
-            spec.prefix = ["nice", "-n", str(qubot_nice), *spec.prefix]
-    record = run_dir / f"fleet{n}.mcap"
+    plan = bench_plan("bench", n, run_dir, world_name, qubot_mode, rate=rate, seed=seed, db=None, record=None)
+    plan.qubot_nice, plan.start = qubot_nice, start
+    fleet_name, endpoint = plan.fleet, plan.endpoint
+    record = run_dir / f"fleet{n}-{start}.mcap"
     live_port = free_port()
-    specs = [
-        router_spec(endpoint),
-        ProcessSpec(
-            "recorder",
-            [
-                "record",
-                "--fleet",
-                fleet_name,
-                "--out",
-                str(record),
-                "-e",
-                endpoint,
-                "--foxglove",
-                f"127.0.0.1:{live_port}",
-            ],
-            ready="recorder ready",
-            critical=True,
-        ),
-        *qubot_specs,
-    ]
-    names = [s.name for s in qubot_specs]
-    result = FleetRun(qubots=n, rate=rate, seconds=seconds, start_seconds=0.0)
-    rss: dict[str, int] = {q: 0 for q in names}
-    with Fleet(specs, run_dir / f"logs{n}", restart="never", grace=20.0) as fl:
-        fl.start(["router", "recorder"])
-        t0 = time.monotonic()
-        say(f"{n} qubots: starting")
-        _start_in_waves(fl, names, ready_timeout, say)
-        result.start_seconds = time.monotonic() - t0
+    recorder = ProcessSpec(
+        "recorder",
+        [
+            "record",
+            "--fleet",
+            fleet_name,
+            "--out",
+            str(record),
+            "-e",
+            endpoint,
+            "--foxglove",
+            f"127.0.0.1:{live_port}",
+        ],
+        ready="recorder ready",
+        critical=True,
+    )
+    result = FleetRun(qubots=n, rate=rate, seconds=seconds, start_seconds=0.0, start=start)
+    world = load_world(world_name)
+    keep = lambda s: s.name != "mainframe"  # noqa: E731  (the recorder records, alone on its CPU)
+    with bench_fleet(plan, world, run_dir / f"logs{n}-{start}", extra=[recorder], keep=keep) as fl:
+        names = [c.name for c in fl.children if c.spec.fork]
+        rss: dict[str, int] = {q: 0 for q in names}
+        # spawned interpreters come WAVE at a time (all at once would starve the router);
+        # forked qubots have nothing left to import and all start at once
+        wave = WAVE if fl.zygote is None else None
+        result.start_seconds = start_fleet(fl, ready_timeout, say, before=("recorder",), wave=wave)
         say(f"{n} qubots: all ready after {result.start_seconds:.1f} s; measuring {seconds:g} s")
         pids = {q: fl.child(q).pid for q in names}
         rec_meter = CpuMeter(fl.child("recorder").pid or 0)
@@ -186,6 +191,8 @@ def run_fleet(
             )
             time.sleep(min(1.0, max(0.0, end - time.monotonic())))
         uss = {q: uss_bytes(pid or 0) for q, pid in pids.items()}
+        pss = {q: pss_bytes(pid or 0) for q, pid in pids.items()}
+        rss_end = {q: rss_bytes(pid or 0) for q, pid in pids.items()}
         result.window_ns = (window_start, time.time_ns())
         result.recorder_cpu = rec_meter.stop()
         result.router_cpu = router_meter.stop()
@@ -217,6 +224,9 @@ def run_fleet(
                 rate_hz=(len(stamps) - 1) / span_s if span_s > 0 else float("nan"),
                 rss_max=rss[q],
                 uss=uss.get(q, 0),
+                pss=pss.get(q, 0),
+                rss=rss_end.get(q, 0),
+                last_seq=max(seqs) if seqs else None,
             )
         )
         result.latencies_ms.extend((l - p) / 1e6 for _s, p, l in rows)
@@ -228,17 +238,6 @@ def run_fleet(
             result.figures[-1].window_hz = len(wseqs) / ((hi - lo) / 1e9)
         result.window_latencies_ms.extend((l - p) / 1e6 for _s, p, l in inside)
     return result
-
-
-def _start_in_waves(fl: Fleet, names: list[str], ready_timeout: float, say: Callable[[str], None]) -> None:
-    """Start the qubots WAVE at a time, each wave once the one before is ready: 256 processes
-    importing at once on 2 cores would starve the ones already ticking (and the router)."""
-    deadline = time.monotonic() + ready_timeout
-    for i in range(0, len(names), WAVE):
-        wave = [fl.child(q).start() for q in names[i : i + WAVE]]
-        for child in wave:
-            child.wait_ready(max(1.0, deadline - time.monotonic()))
-        say(f"{len(names)} qubots: {min(i + WAVE, len(names))} ready")
 
 
 def _log_bytes(path: Path | None) -> bytes:
@@ -272,12 +271,16 @@ def latency(run: FleetRun, q: float) -> float:
 
 MB = 2**20
 RSS_GOAL = 45 * MB  # per qubot process: the scale goal
+USS_GOAL = 12 * MB  # private memory per qubot, forked from a zygote
+START_GOAL_S = 30.0  # every qubot ready, at 256 qubots (the time scales with N: said per run)
 WAVE = 16  # qubots started together (`_start_in_waves`)
 FLEET_HEADERS = (
     "qubots",
+    "start",
     "published",
     "recorded",
     "lost",
+    "missing from seq 0",
     "of which gaps",
     "Hz per qubot",
     "min Hz",
@@ -288,6 +291,7 @@ FLEET_HEADERS = (
     "RSS MB mean",
     "RSS MB max",
     "USS MB mean",
+    "PSS MB mean",
     "cores per qubot",
     "recorder cores",
     "+1 Foxglove client",
@@ -298,7 +302,7 @@ FLEET_HEADERS = (
     "x bare",
     "start s",
 )
-QUBOT_HEADERS = ("qubot", "published", "recorded", "lost", "gaps", "first seq", "Hz", "RSS MB")
+QUBOT_HEADERS = ("qubot", "published", "recorded", "lost", "gaps", "first seq", "Hz", "RSS MB", "PSS MB", "USS MB")
 NOTE = (
     "lost = published (the qubot's own count) - recorded; gaps = missing between its first and last"
     " recorded state (loss while running, not at start or stop); Hz per qubot and window = the measured seconds after"
@@ -318,9 +322,11 @@ def fleet_rows(runs: list[FleetRun], bare: float) -> list[list[object]]:
         rows.append(
             [
                 r.qubots,
+                r.start,
                 r.published,
                 r.recorded,
                 r.lost if not r.unknown else f"{r.lost} (+{r.unknown} unknown)",
+                r.from_first_missing,
                 r.gaps,
                 sum(window_rates) / len(window_rates) if window_rates else float("nan"),
                 min(rates) if rates else float("nan"),
@@ -331,6 +337,7 @@ def fleet_rows(runs: list[FleetRun], bare: float) -> list[list[object]]:
                 sum(rss) / len(rss) / MB,
                 max(rss) / MB,
                 sum(f.uss for f in r.figures) / len(r.figures) / MB,
+                sum(f.pss for f in r.figures) / len(r.figures) / MB,
                 r.qubots_cpu / r.qubots,
                 r.recorder_cpu,
                 r.live_cpu,
@@ -357,16 +364,23 @@ def qubot_rows(r: FleetRun) -> list[list[object]]:
             f.first_seq,
             f.rate_hz,
             f.rss_max / MB,
+            f.pss / MB,
+            f.uss / MB,
         ]
         for f in r.figures
     ]
 
 
 def goal_line(r: FleetRun) -> str:
-    no_loss = r.lost == 0 and r.unknown == 0
+    no_loss = r.lost == 0 and r.unknown == 0 and r.from_first_missing == 0
     rss_ok = max(f.rss_max for f in r.figures) < RSS_GOAL
+    uss = max(f.uss for f in r.figures)
+    fast = r.start_seconds < START_GOAL_S
     return (
-        f"goal {r.qubots} qubots at {r.rate:g} Hz: no recorded loss -> {'met' if no_loss else 'MISSED'}"
-        f" ({r.window_missing} missing in the measured window); "
-        f"RSS < {RSS_GOAL // MB} MB per qubot -> {'met' if rss_ok else 'MISSED'}"
+        f"goal {r.qubots} qubots ({r.start}) at {r.rate:g} Hz: 0 lost from each first state -> "
+        f"{'met' if no_loss else 'MISSED'} ({r.from_first_missing} missing from seq 0,"
+        f" {r.window_missing} in the measured window); "
+        f"RSS < {RSS_GOAL // MB} MB per qubot -> {'met' if rss_ok else 'MISSED'}; "
+        f"USS < {USS_GOAL // MB} MB -> {'met' if uss < USS_GOAL else 'MISSED'} (max {uss / MB:.1f});"
+        f" ready in < {START_GOAL_S:g} s -> {'met' if fast else 'MISSED'} ({r.start_seconds:.1f} s)"
     )

@@ -37,11 +37,21 @@ def uss_bytes(pid: int) -> int:
     """Private (unshared) bytes of a process, from smaps_rollup: RSS counts the shared
     library pages (zenoh's, numpy's, libpython's) in every process that maps them; USS is
     what one more process adds to the machine (0 when it is gone)."""
+    return _rollup(pid, ("Private_Clean:", "Private_Dirty:"))
+
+
+def pss_bytes(pid: int) -> int:
+    """Proportional set size: each shared page divided among the processes mapping it (a
+    zygote's pages split over its children); the processes' PSS add up to the machine's."""
+    return _rollup(pid, ("Pss:",))
+
+
+def _rollup(pid: int, fields: tuple[str, ...]) -> int:
     total = 0
     try:
         with open(f"/proc/{pid}/smaps_rollup") as fh:
             for line in fh:
-                if line.startswith(("Private_Clean:", "Private_Dirty:")):
+                if line.startswith(fields):
                     total += int(line.split()[1]) * 1024
     except (OSError, IndexError, ValueError):
         return 0

@@ -20,7 +20,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--seconds", type=float, default=5.0, help="measured seconds per fleet (default 5)")
     add("--map", default="rooms_with_corridor", help="shipped world name")
     add("--yardstick-seconds", type=float, default=2.0, help="seconds of the bare-subscriber flood (default 2)")
-    add("--qubot-nice", type=int, default=0, metavar="N", help="run the qubots under `nice -n N` (0-19; default 0)")
+    from qubot_fleet.ops.fleet_plan import FleetPlan
+    from qubot_fleet.ops.launcher import STARTS
+
+    nice = FleetPlan().qubot_nice
+    add("--qubot-nice", type=int, default=nice, metavar="N", help=f"qubots run N nicer (0-19; default {nice})")
+    add(
+        "--start",
+        nargs="+",
+        choices=STARTS,
+        default=["zygote"],
+        help="how qubots start; several run side by side per fleet size (e.g. zygote spawn; default zygote)",
+    )
     add("--per-qubot", action="store_true", help="print a row per qubot (always for N <= 8)")
     add("--run-dir", default=None, help="keep logs and recordings here (default: a temporary folder)")
     add("--plot", default=None, metavar="PNG", help="also draw latency and RSS per fleet size")
@@ -65,14 +76,16 @@ def run(args: argparse.Namespace) -> int:
                 progress=bar.show,
                 qubot_mode=args.qubot_mode,
                 qubot_nice=args.qubot_nice,
+                start=start,
             )
             for n in args.qubots
+            for start in dict.fromkeys(args.start)
         ]
     ui.line(f"yardstick: bare zenoh subscriber process receives {bare:,.0f} msg/s on this machine (same run)")
     ui.table(bench.FLEET_HEADERS, bench.fleet_rows(runs, bare), markdown=True)
     for r in runs:
         if args.per_qubot or r.qubots <= 8:
-            ui.line(f"\n{r.qubots} qubots, per qubot:")
+            ui.line(f"\n{r.qubots} qubots ({r.start}), per qubot:")
             ui.table(bench.QUBOT_HEADERS, bench.qubot_rows(r), markdown=True)
     if args.plot:
         from qubot_fleet.bench.plots import plot_fleet
