@@ -32,9 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
+from qubot_fleet.bench import fleet_runner
 from qubot_fleet.ops.launcher import Fleet
-from qubot_fleet.ops.supervisor import free_port
 
 ATTACKS = ("qubot-kill", "router-blip", "mainframe-kill", "disk-full")
 DISK_HOLD_S = 4.0
@@ -148,36 +147,29 @@ def run_chaos(
         result.skipped.append("disk-full (needs root to mount a tmpfs)")
     attacks = schedule(seed, minutes, disk=mounted)
     world = load_world("rooms_with_corridor")
-    fleet_name = f"chaos{seed}"
-    keys = Keys(fleet_name)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
     db = (disk if mounted else run_dir) / "fleet.db"
     split = max(15, int(minutes * 60 / 5))
-    plan = FleetPlan(
-        fleet=fleet_name,
-        qubots=n_qubots,
-        world="rooms_with_corridor",
-        rate=rate,
-        endpoint=endpoint,
+    plan = fleet_runner.bench_plan(
+        "chaos",
+        n_qubots,
+        run_dir,
+        fleet=f"chaos{seed}",
         db=db,
         record=run_dir / "chaos.mcap",
-        qnet=False,
+        rate=rate,
         seed=seed,
         extra_mainframe=["--max-attempts", "50", "--split-duration", f"{split}s"],
     )
-    specs = plan_processes(plan, world)
-    names = [s.name for s in specs if s.name not in ("router", "mainframe", "qnet")]
+    endpoint, keys = plan.endpoint, Keys(plan.fleet)
     rng = np.random.default_rng(seed + 1)
     free = list(world.free_cells())
     conc = concurrency or 2 * n_qubots
     answered: dict[str, str] = {}  # request id -> task id
     refused_ids: list[str] = []
     try:
-        with Fleet(
-            specs, run_dir / "logs", restart="on-failure", max_restarts=10_000, backoff=0.5, backoff_cap=2.0, grace=20.0
-        ) as fl:
-            fl.start(["router", "mainframe"])
-            fl.start_all_then_wait(names, ready_timeout=300)
+        with fleet_runner.bench_fleet(plan, world, run_dir / "logs", **fleet_runner.RESTART_AT_ONCE) as fl:
+            names = fleet_runner.qubot_specs(c.spec for c in fl.children)
+            fleet_runner.start_fleet(fl, 300.0)
             with open_session(MeshOptions(mode="peer", connect=[endpoint])) as session:
                 in_flight: dict[str, str] = {}  # task id -> request id
                 pending: list[str] = []  # request ids to (re)submit

@@ -18,7 +18,6 @@ from `dispatch_cost.replay_costs`.
 
 from __future__ import annotations
 
-import os
 import queue
 import time
 from collections.abc import Callable
@@ -27,12 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
+from qubot_fleet.bench import fleet_runner
 from qubot_fleet.bench.measure import CpuMeter, percentile
 from qubot_fleet.contract.messages import FINAL_STATES, TASK_STATES
-from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
-from qubot_fleet.ops.launcher import Fleet
 from qubot_fleet.ops.process import ProcessSpec
-from qubot_fleet.ops.supervisor import free_port
 
 ASSIGNED = frozenset(TASK_STATES) - {"queued"}  # every state a task reaches once awarded
 
@@ -139,35 +136,16 @@ def run_dispatch(
 
     say = progress or (lambda _t: None)
     world = load_world(world_name)
-    fleet_name = f"dispatch{n_qubots}"
-    keys = Keys(fleet_name)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    run_tag = f"{os.getpid()}-{time.time_ns() // 1_000_000}"  # a kept run folder never replays old requests
-    plan = FleetPlan(
-        fleet=fleet_name,
-        qubots=n_qubots,
-        world=world_name,
-        rate=rate,
-        endpoint=endpoint,
-        db=run_dir / f"dispatch-{run_tag}.db",
-        record=run_dir / f"dispatch-{run_tag}.mcap",
-        qnet=False,
-        seed=seed,
-    )
-    if qubot_mode:  # peer or client; default: what `launch` uses
-        plan.qubot_mode = qubot_mode
+    run_tag = fleet_runner.run_tag()  # a kept run folder never replays old requests
+    plan = fleet_runner.bench_plan("dispatch", n_qubots, run_dir, world_name, qubot_mode, run_tag, rate=rate, seed=seed)
     plan.extra_mainframe = ["--auction", auction]
-    specs = plan_processes(plan, world)
-    names = [s.name for s in specs if s.name not in ("router", "mainframe", "qnet")]
+    fleet_name, endpoint, keys = plan.fleet, plan.endpoint, Keys(plan.fleet)
     conc = concurrency or n_qubots
     result = DispatchRun(qubots=n_qubots, tasks=n_tasks, concurrency=conc, auction=auction)
     goals = task_goals(world, n_tasks, seed)
-    with Fleet(specs, run_dir / "logs", restart="never", grace=20.0) as fl:
-        fl.start(["router", "mainframe"])
-        t0 = time.monotonic()
-        say(f"starting {n_qubots} qubots")
-        fl.start_all_then_wait(names, ready_timeout=ready_timeout)
-        result.start_seconds = time.monotonic() - t0
+    with fleet_runner.bench_fleet(plan, world, run_dir / "logs") as fl:
+        names = fleet_runner.qubot_specs(c.spec for c in fl.children)
+        result.start_seconds = fleet_runner.start_fleet(fl, ready_timeout, say)
         echo_args = ["--mode", "echo", "--fleet", fleet_name, "-e", endpoint]
         echo = fl.spawn(ProcessSpec("echo", echo_args, module="qubot_fleet.bench.sink", ready="sink ready"))
         try:

@@ -22,6 +22,8 @@ from qubot_fleet.ops.supervisor import free_port
 from qubot_fleet.world.grid import World
 
 Say = Callable[[str], None]
+# for benches that kill qubots on purpose: each comes back within seconds, however often
+RESTART_AT_ONCE: dict[str, Any] = {"restart": "on-failure", "max_restarts": 10_000, "backoff": 0.5, "backoff_cap": 2.0}
 
 
 def run_tag() -> str:
@@ -35,13 +37,14 @@ def bench_plan(
     run_dir: Path,
     world: str = "rooms_with_corridor",
     qubot_mode: str | None = None,
+    tag: str | None = None,
     **fields: Any,
 ) -> FleetPlan:
     """A fleet named `<kind><n>` on a free loopback port, without qnet, its ledger and
     recording `<run_dir>/<kind>-<tag>.db|.mcap`; `fields` set any other plan field
     (`db=None` for a fleet without a mainframe's ledger). `qubot_mode`: peer or client,
-    None for what `launch` uses."""
-    tag = run_tag()
+    None for what `launch` uses; `tag` a `run_tag()` the caller uses too."""
+    tag = tag or run_tag()
     values: dict[str, Any] = {
         "fleet": f"{kind}{n}",
         "qubots": n,

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from qubot_fleet.bench.fleet_runner import bench_plan
 from qubot_fleet.contract.messages import TASK_STATES
 from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes, router_spec
 from qubot_fleet.ops.netns import Hosts
@@ -134,18 +135,20 @@ def mesh_fleet(
     sock = run_dir / "h0.sock"
     tag = f"{time.time_ns() // 1_000_000 % 100000}"
     local = f"tcp/127.0.0.1:{PORT}"
-    plan = FleetPlan(
+    # a qubot runs in its host's network namespace (a prefix): spawned, never forked
+    plan = bench_plan(
+        "mesh",
+        hosts * qubots_per_host,
+        run_dir,
+        world_name,
+        "client",
+        tag,
         fleet=fleet,
-        qubots=hosts * qubots_per_host,
-        world=world_name,
-        rate=rate,
         endpoint=local,
-        db=run_dir / f"mesh-{tag}.db",
-        record=run_dir / f"mesh-{tag}.mcap",
-        qnet=False,
+        rate=rate,
         seed=seed,
+        start="spawn",
     )
-    plan.qubot_mode = "client"
     host_of: dict[str, int] = {}
     shapers: list[str] = []
     with Hosts(hosts, tag=tag) as net, Supervisor(log_dir=run_dir / "logs") as sup:

@@ -33,11 +33,9 @@ from typing import Any
 
 import numpy as np
 
+from qubot_fleet.bench import fleet_runner
 from qubot_fleet.bench.measure import rss_bytes
 from qubot_fleet.contract.messages import FINAL_STATES
-from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes
-from qubot_fleet.ops.launcher import Fleet
-from qubot_fleet.ops.supervisor import free_port
 
 
 @dataclass
@@ -160,39 +158,27 @@ def run_soak(
 
     say = progress or (lambda _t: None)
     world = load_world(world_name)
-    fleet_name = f"soak{n_qubots}"
-    keys = Keys(fleet_name)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    tag = f"{os.getpid()}-{time.time_ns() // 1_000_000}"
-    record = run_dir / f"soak-{tag}.mcap"
-    plan = FleetPlan(
-        fleet=fleet_name,
-        qubots=n_qubots,
-        world=world_name,
+    tag = fleet_runner.run_tag()
+    plan = fleet_runner.bench_plan(
+        "soak",
+        n_qubots,
+        run_dir,
+        world_name,
+        tag=tag,
         rate=rate,
-        endpoint=endpoint,
-        db=run_dir / f"soak-{tag}.db",
-        record=record,
-        qnet=False,
         seed=seed,
         extra_mainframe=["--max-attempts", str(max_attempts)],
     )
-    specs = plan_processes(plan, world)
-    names = [s.name for s in specs if s.name not in ("router", "mainframe", "qnet")]
+    endpoint, keys = plan.endpoint, Keys(plan.fleet)
     conc = concurrency or 2 * n_qubots
     result = SoakResult(qubots=n_qubots, tasks=n_tasks, kill_every_s=kill_every)
     rng = np.random.default_rng(seed)
     free = list(world.free_cells())
     goals = [free[int(i)] for i in rng.integers(0, len(free), size=n_tasks)]
 
-    with Fleet(
-        specs, run_dir / "logs", restart="on-failure", max_restarts=10_000, backoff=0.5, backoff_cap=2.0, grace=20.0
-    ) as fl:
-        fl.start(["router", "mainframe"])
-        t0 = time.monotonic()
-        say(f"starting {n_qubots} qubots")
-        fl.start_all_then_wait(names, ready_timeout=ready_timeout)
-        result.start_seconds = time.monotonic() - t0
+    with fleet_runner.bench_fleet(plan, world, run_dir / "logs", **fleet_runner.RESTART_AT_ONCE) as fl:
+        names = fleet_runner.qubot_specs(c.spec for c in fl.children)
+        result.start_seconds = fleet_runner.start_fleet(fl, ready_timeout, say)
         inbox: queue.SimpleQueue = queue.SimpleQueue()
         heard_events: set[tuple[Any, ...]] = set()
         completions: dict[str, set[tuple[str, int]]] = {}

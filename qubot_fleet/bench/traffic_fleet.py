@@ -10,7 +10,6 @@ task's result give the figures the reference planners are compared on (bench.tra
 
 from __future__ import annotations
 
-import os
 import queue
 import signal
 import time
@@ -21,9 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from qubot_fleet.ops.fleet_plan import FleetPlan, plan_processes, qubot_ids
-from qubot_fleet.ops.launcher import Fleet
-from qubot_fleet.ops.supervisor import free_port
+from qubot_fleet.bench import fleet_runner
+from qubot_fleet.ops.fleet_plan import qubot_ids
 from qubot_fleet.world.grid import Cell, World, load_world
 
 __all__ = ["FleetTrafficRun", "random_goals", "run_fleet_traffic", "seeded_starts"]
@@ -120,29 +118,16 @@ def run_fleet_traffic(
     say = progress or (lambda _t: None)
     world = load_world(world_name)
     goal_of = next_goal or random_goals(world, seed)
-    tag = f"{os.getpid()}-{time.time_ns() // 1_000_000}"
+    tag = fleet_runner.run_tag()
     run_dir.mkdir(parents=True, exist_ok=True)
     ids = qubot_ids(n)
     cells = list(starts) if starts is not None else seeded_starts(world, n, seed)
-    record = run_dir / f"traffic-{tag}.mcap"
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    plan = FleetPlan(
-        fleet=f"traffic{n}",
-        qubots=n,
-        world=world_name,
-        endpoint=endpoint,
-        db=run_dir / f"traffic-{tag}.db",
-        record=record,
-        qnet=False,
-        seed=seed,
-        starts=dict(zip(ids, cells)),
-    )
+    plan = fleet_runner.bench_plan("traffic", n, run_dir, world_name, tag=tag, seed=seed, starts=dict(zip(ids, cells)))
+    endpoint, record = plan.endpoint, plan.record
     result = FleetTrafficRun(world_name, n, seconds, seed, recording=str(record))
-    with Fleet(plan_processes(plan, world), run_dir / f"logs-{tag}", restart="never", grace=20.0) as fl:
-        t0 = time.monotonic()
+    with fleet_runner.bench_fleet(plan, world, run_dir / f"logs-{tag}") as fl:
         say(f"starting {n} qubots on {world_name}")
-        fl.up(ready_timeout=120.0)
-        result.start_seconds = time.monotonic() - t0
+        result.start_seconds = fleet_runner.start_fleet(fl, 120.0)
         for i in stopped:  # dead from the start: they hold their cells
             fl.child(ids[i]).signal(signal.SIGKILL)
         with open_session(MeshOptions(mode="peer", connect=[endpoint])) as session:
