@@ -1,7 +1,8 @@
 """`bench fleet` runs once with two real qubot processes, a real recorder and router.
 
 Asserts only that it ran and printed its structure (yardstick, the fleet table, the
-per-qubot rows, the goal lines); no timing or loss assertions.
+per-qubot rows, the goal lines) for both ways to start the qubots, and that the zygote
+forked them; no timing or loss assertions.
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ def test_bench_fleet_smoke(tmp_path) -> None:
             str(tmp_path),
             "--plot",
             str(tmp_path / "fleet.png"),
+            "--start",
+            "zygote",
+            "spawn",
         ],
         capture_output=True,
         text=True,
@@ -41,10 +45,15 @@ def test_bench_fleet_smoke(tmp_path) -> None:
     assert "x bare" in out.stdout and "p99 ms" in out.stdout
     assert "cores per qubot" in out.stdout and "USS MB mean" in out.stdout and "Hz per qubot" in out.stdout
     assert "| q01 " in out.stdout and "| q02 " in out.stdout
-    assert "goal 2 qubots at 10 Hz" in out.stdout
+    assert "goal 2 qubots (zygote) at 10 Hz" in out.stdout and "goal 2 qubots (spawn) at 10 Hz" in out.stdout
+    assert "PSS MB mean" in out.stdout and "missing from seq 0" in out.stdout
+    assert "2 qubots (zygote), per qubot" in out.stdout and "2 qubots (spawn), per qubot" in out.stdout
     assert "+1 Foxglove client" in out.stdout and "not measured" not in out.stdout, out.stdout
     assert "bench fleet:" in out.stderr  # progress lines
-    assert (tmp_path / "fleet2.mcap").stat().st_size > 0
+    assert (tmp_path / "fleet2-zygote.mcap").stat().st_size > 0 and (tmp_path / "fleet2-spawn.mcap").stat().st_size > 0
+    zygote_log = (tmp_path / "logs2-zygote" / "zygote.log").read_text()
+    assert "zygote stopped: 2 forked, 0 refused" in zygote_log, zygote_log
+    assert not (tmp_path / "logs2-spawn" / "zygote.log").exists()
     assert (tmp_path / "fleet.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
