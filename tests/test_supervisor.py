@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 from conftest import wait_until
 
-from qubot_fleet.ops.process import FileExists, Ladder, Line, PortOpen, ProcessError, ProcessSpec, Supervised
+from qubot_fleet.ops.process import Ladder, ProcessError, ProcessSpec, Supervised
+from qubot_fleet.ops.readiness import FileExists, Line, PortOpen
 from qubot_fleet.ops.supervisor import RestartPolicy, Supervisor, free_port
 
 FAST = Ladder(((signal.SIGINT, 1.0), (signal.SIGTERM, 1.0), (signal.SIGKILL, 5.0)))

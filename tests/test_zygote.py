@@ -189,3 +189,17 @@ def test_a_dead_zygote_sends_the_next_start_to_spawn(tmp_path: Path) -> None:
         t0 = time.monotonic()
         child = sup.spawn(spec, ready_timeout=30)
         assert not child.forked and child.alive() and client.fallbacks == 1, time.monotonic() - t0
+
+
+def test_a_qubot_nice_is_added_to_the_supervisor_s_forked_or_spawned(tmp_path: Path) -> None:
+    sup, _client = _zygote_with(tmp_path, {"sleeper": SLEEPER})
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    with sup:
+        forked = sup.spawn(ProcessSpec("f", [], module="sleeper", ready="sleeper up", fork=True, nice=3))
+        spec = ProcessSpec("s", [], module="sleeper", ready="sleeper up", nice=3, env={"PYTHONPATH": str(tmp_path)})
+        spawned = sup.spawn(spec)
+        for child in (forked, spawned):
+            child.wait_ready(30)
+        assert forked.forked and not spawned.forked
+        assert os.getpriority(os.PRIO_PROCESS, forked.pid) == min(19, own + 3)
+        assert os.getpriority(os.PRIO_PROCESS, spawned.pid) == min(19, own + 3)

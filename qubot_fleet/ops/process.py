@@ -6,11 +6,14 @@ a readiness error names what was awaited and shows the child's last lines; the s
 ladder is SIGINT (a node finishes its recording), SIGTERM after a grace period, then
 SIGKILL; each signal goes to the child's process group.
 
-A child is started with subprocess in its own session: a process holding a zenoh
-session must never fork, and Ctrl-C in a terminal must reach the supervisor only.
-Its output goes either to a log file (appended: a fleet's logs outlive the launcher)
-or to pipes (stdout and stderr apart, so one stream never cuts the other's line) read
-line by line on threads (a pipe never fills), for callers that parse what it prints. The group that restarts children is `ops.supervisor`.
+A child is started with subprocess in its own session (a process holding a zenoh
+session must never fork, and Ctrl-C in a terminal must reach the supervisor only), or,
+when its spec says `fork` and the supervisor has a zygote (`ops.zygote`), forked by
+that zygote into a session of its own and waited on the same way. Its output goes
+either to a log file (appended: a fleet's logs outlive the launcher) or to pipes
+(stdout and stderr apart, so one stream never cuts the other's line) read line by line
+on threads (a pipe never fills), for callers that parse what it prints. What says a
+child is ready is `ops.readiness`; the group that restarts children is `ops.supervisor`.
 """
 
 from __future__ import annotations
@@ -19,7 +22,6 @@ import json
 import logging
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -30,6 +32,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Protocol, TypeVar
 
+from qubot_fleet.ops.readiness import Line, Ready
+
 log = logging.getLogger("qubot_fleet.supervisor")
 
 T = TypeVar("T")
@@ -37,61 +41,6 @@ T = TypeVar("T")
 
 class ProcessError(RuntimeError):
     """A child did not get ready (or did not print what was awaited) in time, or exited first."""
-
-
-# --- readiness: what says a child is ready -------------------------------------------------
-
-
-class Ready(Protocol):
-    def met(self, child: Supervised) -> bool: ...
-
-
-@dataclass(frozen=True)
-class Line:
-    """Ready once this run of the child printed a line containing `text`."""
-
-    text: str
-
-    def met(self, child: Supervised) -> bool:
-        return child.find(self.text, after=child.run_start) is not None
-
-    def __str__(self) -> str:
-        return f"a line with {self.text!r}"
-
-
-@dataclass(frozen=True)
-class PortOpen:
-    """Ready once a TCP connection to host:port is accepted."""
-
-    port: int
-    host: str = "127.0.0.1"
-
-    def met(self, child: Supervised) -> bool:
-        try:
-            with socket.create_connection((self.host, self.port), timeout=0.2):
-                return True
-        except OSError:
-            return False
-
-    def __str__(self) -> str:
-        return f"port {self.host}:{self.port} open"
-
-
-@dataclass(frozen=True)
-class FileExists:
-    """Ready once the file exists (and, with `nonempty`, holds at least one byte)."""
-
-    path: Path
-    nonempty: bool = False
-
-    def met(self, child: Supervised) -> bool:
-        try:
-            return self.path.stat().st_size > 0 or not self.nonempty
-        except OSError:
-            return False
-
-    def __str__(self) -> str:
-        return f"file {self.path}{' written' if self.nonempty else ''}"
 
 
 # --- what to run, and how to stop it ------------------------------------------------------
