@@ -32,6 +32,7 @@ def launch(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
         (["--eavesdrop", "q01,Q/2"], "qubot id in --eavesdrop"),
         (["--fleet", "bad fleet"], "fleet name"),
         (["--max-restarts", "-1"], "--max-restarts must be >= 0"),
+        (["--qubot-nice", "20"], "--qubot-nice must be in 0..19"),
     ],
 )
 def test_bad_flags_are_one_line_before_anything_starts(tmp_path: Path, args: list[str], needle: str) -> None:

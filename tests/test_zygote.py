@@ -203,3 +203,21 @@ def test_a_qubot_nice_is_added_to_the_supervisor_s_forked_or_spawned(tmp_path: P
         assert forked.forked and not spawned.forked
         assert os.getpriority(os.PRIO_PROCESS, forked.pid) == min(19, own + 3)
         assert os.getpriority(os.PRIO_PROCESS, spawned.pid) == min(19, own + 3)
+
+
+@pytest.mark.parametrize("start, how, forks", [("zygote", "(forked by a zygote)", 2), ("spawn", "(spawned)", None)])
+def test_launch_starts_its_qubots_as_asked(tmp_path: Path, start: str, how: str, forks: int | None) -> None:
+    run_dir = tmp_path / "run"
+    args = ["launch", "--qubots", "2", "--no-qnet", "--foxglove", "off", "--port", "0", "--run-dir", str(run_dir)]
+    with Supervisor(ladder=Ladder.of(15.0)) as sup:
+        launch = sup.spawn(ProcessSpec("launch", [*args, "--start", start], ready="Ctrl-C stops"), ready_timeout=90)
+        up = launch.find("up in")
+        assert up is not None and how in up and "2 qubots" in up, launch.output()
+        launch.signal(signal.SIGINT)
+        assert launch.wait_exit(60) == 0, launch.tail()
+    zygote_log = run_dir / "zygote.log"
+    if forks is None:
+        assert not zygote_log.exists()
+    else:
+        assert f"zygote stopped: {forks} forked, 0 refused" in zygote_log.read_text()
+        assert "stopped on SIGINT" in (run_dir / "q01.log").read_text()
