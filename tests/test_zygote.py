@@ -221,3 +221,21 @@ def test_launch_starts_its_qubots_as_asked(tmp_path: Path, start: str, how: str,
     else:
         assert f"zygote stopped: {forks} forked, 0 refused" in zygote_log.read_text()
         assert "stopped on SIGINT" in (run_dir / "q01.log").read_text()
+
+
+def test_two_forked_qubots_answer_from_distinct_zenoh_ids(tmp_path: Path) -> None:
+    plan, specs = _fleet_specs(2, mainframe=False)
+    keys = Keys(plan.fleet)
+    with Fleet(specs, tmp_path, restart="never", start="zygote") as fleet:
+        fleet.up(ready_timeout=60)
+        q1, q2 = fleet.child("q01"), fleet.child("q02")
+        assert q1.forked and q2.forked and q1.pid != q2.pid
+        with open_session(MeshOptions(mode="client", connect=[plan.endpoint])) as session:
+
+            def replier(qid: str) -> str:  # a bid query without a body: refused, but answered by its session
+                replies = list(session.get(keys.qubot_bid(qid), timeout=5))
+                assert replies and replies[0].replier_id is not None, qid
+                return str(replies[0].replier_id)
+
+            ids = {replier("q01"), replier("q02")}
+            assert len(ids) == 2 and str(session.zid()) not in ids, ids
