@@ -266,7 +266,8 @@ def _become_child(req: ForkRequest) -> None:
             os.chdir(req.cwd)
         if req.nice:
             os.nice(req.nice)
-        gc.unfreeze()  # the child's own objects are collected as in any process
+        # the zygote's objects stay frozen: a collection that walked them would write to
+        # their headers and un-share their pages; the child's own objects are collected
         sys.argv = [req.module, *req.args]
         try:
             runpy.run_module(req.module, run_name="__main__", alter_sys=True)
