@@ -48,6 +48,7 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -269,6 +270,11 @@ def _become_child(req: ForkRequest) -> None:
         # the zygote's objects stay frozen: a collection that walked them would write to
         # their headers and un-share their pages; the child's own objects are collected
         sys.argv = [req.module, *req.args]
+        # runpy warns when the module is imported already (the zygote preloaded it): the
+        # run is a fresh copy as __main__, as `python -m` makes one beside any import of it
+        warnings.filterwarnings(
+            "ignore", message=".*found in sys.modules after import of package", category=RuntimeWarning
+        )
         try:
             runpy.run_module(req.module, run_name="__main__", alter_sys=True)
             code = 0
