@@ -6,6 +6,7 @@ import importlib.util
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from qubot_fleet.ops.launcher import Start
 from qubot_fleet.ops.process import ProcessSpec
 from qubot_fleet.ros2.flags import ros2_arguments
 from qubot_fleet.ros2.graph import Ros2Options
@@ -42,6 +43,10 @@ class FleetPlan:
     qkd_secret: Path | None = None
     layout: str | None = None  # where the launch wrote this fleet's Foxglove layout (a line for the user)
     ros2: Ros2Options | None = None  # `--ros2 ...` for the mainframe and every qubot; None: off
+    # Added to the launcher's niceness for every qubot: with hundreds of qubots on a few
+    # cores the router, mainframe and recorder, which every qubot depends on, go first.
+    qubot_nice: int = 5
+    start: Start = "zygote"  # how the qubots start: forked by a zygote, or spawned (`ops.launcher`)
 
 
 def has_command(module: str) -> bool:
@@ -136,5 +141,9 @@ def plan_processes(plan: FleetPlan, world: World) -> list[ProcessSpec]:
         if plan.db is not None:  # beside the ledger: a restarted qubot resumes where it stood
             args += ["--position-file", str(Path(plan.db).parent / f"{qid}.position.json")]
         args += ros2
-        specs.append(ProcessSpec(qid, args, ready=f"qubot {qid} ready", module=NODE_MODULES["qubot"]))
+        specs.append(
+            ProcessSpec(
+                qid, args, ready=f"qubot {qid} ready", module=NODE_MODULES["qubot"], nice=plan.qubot_nice, fork=True
+            )
+        )
     return specs

@@ -6,11 +6,14 @@ a readiness error names what was awaited and shows the child's last lines; the s
 ladder is SIGINT (a node finishes its recording), SIGTERM after a grace period, then
 SIGKILL; each signal goes to the child's process group.
 
-A child is started with subprocess in its own session: a process holding a zenoh
-session must never fork, and Ctrl-C in a terminal must reach the supervisor only.
-Its output goes either to a log file (appended: a fleet's logs outlive the launcher)
-or to pipes (stdout and stderr apart, so one stream never cuts the other's line) read
-line by line on threads (a pipe never fills), for callers that parse what it prints. The group that restarts children is `ops.supervisor`.
+A child is started with subprocess in its own session (a process holding a zenoh
+session must never fork, and Ctrl-C in a terminal must reach the supervisor only), or,
+when its spec says `fork` and the supervisor has a zygote (`ops.zygote`), forked by
+that zygote into a session of its own and waited on the same way. Its output goes
+either to a log file (appended: a fleet's logs outlive the launcher) or to pipes
+(stdout and stderr apart, so one stream never cuts the other's line) read line by line
+on threads (a pipe never fills), for callers that parse what it prints. What says a
+child is ready is `ops.readiness`; the group that restarts children is `ops.supervisor`.
 """
 
 from __future__ import annotations
@@ -19,7 +22,6 @@ import json
 import logging
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -30,6 +32,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Protocol, TypeVar
 
+from qubot_fleet.ops.readiness import Line, Ready
+
 log = logging.getLogger("qubot_fleet.supervisor")
 
 T = TypeVar("T")
@@ -37,61 +41,6 @@ T = TypeVar("T")
 
 class ProcessError(RuntimeError):
     """A child did not get ready (or did not print what was awaited) in time, or exited first."""
-
-
-# --- readiness: what says a child is ready -------------------------------------------------
-
-
-class Ready(Protocol):
-    def met(self, child: Supervised) -> bool: ...
-
-
-@dataclass(frozen=True)
-class Line:
-    """Ready once this run of the child printed a line containing `text`."""
-
-    text: str
-
-    def met(self, child: Supervised) -> bool:
-        return child.find(self.text, after=child.run_start) is not None
-
-    def __str__(self) -> str:
-        return f"a line with {self.text!r}"
-
-
-@dataclass(frozen=True)
-class PortOpen:
-    """Ready once a TCP connection to host:port is accepted."""
-
-    port: int
-    host: str = "127.0.0.1"
-
-    def met(self, child: Supervised) -> bool:
-        try:
-            with socket.create_connection((self.host, self.port), timeout=0.2):
-                return True
-        except OSError:
-            return False
-
-    def __str__(self) -> str:
-        return f"port {self.host}:{self.port} open"
-
-
-@dataclass(frozen=True)
-class FileExists:
-    """Ready once the file exists (and, with `nonempty`, holds at least one byte)."""
-
-    path: Path
-    nonempty: bool = False
-
-    def met(self, child: Supervised) -> bool:
-        try:
-            return self.path.stat().st_size > 0 or not self.nonempty
-        except OSError:
-            return False
-
-    def __str__(self) -> str:
-        return f"file {self.path}{' written' if self.nonempty else ''}"
 
 
 # --- what to run, and how to stop it ------------------------------------------------------
@@ -115,6 +64,8 @@ class ProcessSpec:
     env: dict[str, str] = field(default_factory=dict)
     cwd: Path | None = None
     stdin: bool = False  # a pipe to write commands to (`Supervised.send`)
+    nice: int = 0  # added to the supervisor's niceness: a qubot yields the CPU to the router
+    fork: bool = False  # may be forked by a zygote (`ops.zygote`) when the supervisor has one
 
     def argv(self) -> list[str]:
         head = [sys.executable, "-m", self.module] if self.module else []
@@ -140,6 +91,26 @@ class Ladder:
 
 
 # --- one child -----------------------------------------------------------------------------
+
+
+class Child(Protocol):
+    """What supervision uses of a running child: a `subprocess.Popen`, or a zygote's
+    `ops.forked.ForkedProcess`."""
+
+    pid: int
+    stdin: IO[str] | None
+
+    def poll(self) -> int | None: ...
+
+    def wait(self, timeout: float | None = None) -> int: ...
+
+    def send_signal(self, sig: int) -> None: ...
+
+
+class Forker(Protocol):
+    """Starts a child some other way than spawn (a zygote); None: spawn it instead."""
+
+    def start(self, spec: ProcessSpec, log_path: Path) -> Child | None: ...
 
 
 class _Lines:
@@ -169,11 +140,15 @@ class Supervised:
     asked); without, it is read from its pipes on threads.
     """
 
-    def __init__(self, spec: ProcessSpec, log_path: Path | None = None, keep: int = 20000) -> None:
+    def __init__(
+        self, spec: ProcessSpec, log_path: Path | None = None, keep: int = 20000, forker: Forker | None = None
+    ) -> None:
         self.spec = spec
         self.name = spec.name
         self.log_path = log_path
-        self.proc: subprocess.Popen[str] | None = None
+        self.forker = forker if spec.fork and log_path is not None else None
+        self.forked = False  # whether this run came from the forker
+        self.proc: Child | None = None
         self.restarts = 0
         self.next_start = 0.0
         self.started_at = 0.0
@@ -201,7 +176,9 @@ class Supervised:
                 self.log_offset = self._pos = fh.tell()
                 self._partial = b""
                 self.run_start = self._lines.count
-                self.proc = subprocess.Popen(
+                forked = self.forker.start(self.spec, self.log_path) if self.forker is not None else None
+                self.forked = forked is not None
+                self.proc = forked or subprocess.Popen(
                     self.spec.argv(),
                     stdout=fh,
                     stderr=subprocess.STDOUT,
@@ -215,7 +192,8 @@ class Supervised:
             for reader in self._readers:
                 reader.join(timeout=2)
             self.run_start = self._lines.count
-            self.proc = subprocess.Popen(
+            self.forked = False
+            proc = subprocess.Popen(
                 self.spec.argv(),
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,  # a pipe of its own: a line is never cut by the other stream
@@ -226,14 +204,17 @@ class Supervised:
                 errors="replace",
                 start_new_session=True,
             )
+            self.proc = proc
             self._readers = [
                 threading.Thread(target=self._read, args=(stream,), name=f"read-{self.name}", daemon=True)
-                for stream in (self.proc.stdout, self.proc.stderr)
+                for stream in (proc.stdout, proc.stderr)
             ]
             for reader in self._readers:
                 reader.start()
         self.started_at = time.monotonic()
-        log.debug("started %s pid %d", self.name, self.proc.pid)
+        if self.spec.nice and not self.forked:  # a forked child sets its own before it runs
+            _renice(self.proc.pid, self.spec.nice)
+        log.debug("started %s pid %d%s", self.name, self.proc.pid, " (forked)" if self.forked else "")
         return self
 
     @property
@@ -379,6 +360,14 @@ class Supervised:
         ready = self.spec.readiness()
         if ready is not None:
             self.wait_until(lambda: ready.met(self), timeout, f"it to be ready ({ready})")
+
+
+def _renice(pid: int, nice: int) -> None:
+    """Raise a child's niceness by `nice` over ours (lowering it needs privileges anyway)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, min(19, os.getpriority(os.PRIO_PROCESS, 0) + nice))
+    except OSError as exc:
+        log.warning("could not renice %d: %s", pid, exc)
 
 
 def stop_all(children: Iterable[Supervised], ladder: Ladder) -> None:
