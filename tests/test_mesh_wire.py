@@ -143,3 +143,45 @@ def test_unknown_key_gets_error_reply(echo, session) -> None:
     _wait_for_queryable(session, f"qf/{FLEET}/echo/ErrorReply")
     replies = query(session, f"qf/{FLEET}/echo/NoSuchType", m.ErrorReply, body=m.ErrorReply(error="x"), timeout=5)
     assert len(replies) == 1 and replies[0].error is not None and replies[0].error.error == "unknown-type"
+
+
+def _careful(raw: bytes, model: type) -> object:
+    """The decode path without the one-pass fast path: json.loads, then validation."""
+    from qubot_fleet.contract.codec import DecodeError, decode_object
+
+    try:
+        return model.model_validate(decode_object(raw))
+    except DecodeError as exc:
+        return ("refused", exc.reason)
+    except Exception:
+        return ("refused", "schema")
+
+
+def _decoded(raw: bytes, model: type) -> object:
+    from qubot_fleet.contract.codec import DecodeError, decode
+
+    try:
+        return decode(raw, model)
+    except DecodeError as exc:
+        return ("refused", exc.reason)
+
+
+@pytest.mark.parametrize("message", examples(), ids=lambda x: type(x).__name__)
+def test_the_one_pass_decode_accepts_and_refuses_what_the_careful_path_does(message) -> None:
+    """Every wire model, its valid example and hostile variants of it: the fast path
+    (pydantic-core parses and validates in one pass) gives the same message or the same
+    refusal as json.loads plus validation."""
+    raw = encode(message)
+    text = raw.decode()
+    variants = [
+        raw,
+        text.replace("{", '{"x": NaN, ', 1).encode(),  # NaN: json.loads takes it, strict JSON does not
+        text.replace("{", '{"stamp_ns": 1, "stamp_ns": 2, ', 1).encode(),  # duplicate keys: the last wins
+        text.replace('"', '"\\ud800', 1).encode(),  # a lone surrogate in a key
+        b"[" * 5000 + b"]" * 5000,  # deep nesting
+        raw[:-1],  # cut short
+        b"",
+        '{"é": 1}'.encode("latin-1"),  # not UTF-8
+    ]
+    for raw_variant in variants:
+        assert _decoded(raw_variant, type(message)) == _careful(raw_variant, type(message)), raw_variant[:60]
