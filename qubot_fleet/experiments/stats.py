@@ -63,6 +63,8 @@ def bootstrap_stats(
         raise ValueError("bootstrap needs at least one value")
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, data.size, size=(int(resamples), data.size))
+    if statistic is np.median or statistic is np.mean:  # row by row the same numbers, in one call
+        return np.asarray(statistic(data[picks], axis=1), dtype=float)
     return np.array([statistic(data[row]) for row in picks], dtype=float)
 
 

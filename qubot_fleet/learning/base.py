@@ -94,8 +94,8 @@ class SeedStreams:
         self._pos[idx] = pos + k
         flat = idx * self.BLOCK + pos
         if k == 1:
-            return np.take(self._buf, flat)[:, None]
-        return np.take(self._buf, flat[:, None] + np.arange(k))
+            return self._buf.take(flat)[:, None]
+        return self._buf.take(flat[:, None] + np.arange(k))
 
 
 # Row helpers over the (short) action axis.  Why not x.max(axis=1) and friends: numpy's

@@ -86,14 +86,14 @@ class Sarsa(_QTable):
     def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
         out = self._pending[idx].copy()
         fresh = out < 0
-        if np.any(fresh):
+        if fresh.any():
             out[fresh] = super().act(idx[fresh], s[fresh])
         return out
 
     def update(self, idx, s, a, r, s2, done) -> None:
         a2 = np.zeros(len(idx), dtype=np.int64)
         live = ~done
-        if np.any(live):
+        if live.any():
             a2[live] = super().act(idx[live], s2[live])
         nxt = self.Q[idx, s2, a2]  # Q(goal, .) stays 0 (never updated)
         self.Q[idx, s, a] += self.alpha[idx] * (r + self.gamma * nxt - self.Q[idx, s, a])

@@ -83,7 +83,7 @@ class QRLGrover(ValueLearner):
         target = self._td_update(idx, s, r, s2, done)
         L = np.clip(np.floor(self.k[idx] * target), 0, self.cap).astype(np.int64)
         go = L > 0
-        if np.any(go):
+        if go.any():
             rows, states, acts = idx[go], s[go], a[go]
             if self.cap == 1:  # four actions: L is 0 or 1, one iteration in closed form
                 self.amp[rows, states] = grover_once_uniform(self.amp[rows, states], acts)
@@ -167,10 +167,10 @@ class QRLGroverAA(QRLGrover):
         up[pos] = np.minimum(np.floor(kd[pos]), self.promotion_cap(c[pos])).astype(np.int64)
         down = np.minimum(np.floor(np.maximum(-kd, 0.0)), self.demote_cap).astype(np.int64)
         go = up > 0
-        if np.any(go):
+        if go.any():
             row[go] = amplify_about_self(row[go], acts[go], up[go])
         dn = down > 0
-        if np.any(dn):
+        if dn.any():
             flip = row[dn].copy()
             m = np.arange(flip.shape[0])
             flip[m, acts[dn]] *= -1.0
@@ -183,6 +183,6 @@ class QRLGroverAA(QRLGrover):
             sel = np.nonzero(dn)[0]
             row[sel[lower]] = new[lower]
             down[sel[~lower]] = 0
-        if np.any(go) or np.any(dn):
+        if go.any() or dn.any():
             self.amp[rows, states] = row
             self.iterations_applied += int(up.sum() + down.sum())

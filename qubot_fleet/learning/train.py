@@ -162,22 +162,23 @@ def greedy_lengths(world: World, policy: np.ndarray, start: int, goal: int) -> n
     n, n_states = policy.shape
     if start == goal:
         return np.zeros(n, dtype=np.int64)
-    nxt = world.transitions[np.arange(n_states)[None, :], policy]
+    n_actions = world.transitions.shape[1]
+    nxt = world.transitions.take(policy + np.arange(0, n_states * n_actions, n_actions))
     nxt[:, goal] = goal
-    base = (np.arange(n) * n_states)[:, None]  # flat row offsets: np.take beats 2-D gathers
+    base = (np.arange(n) * n_states)[:, None]  # flat row offsets: take beats 2-D gathers
     jumps = [nxt]
     for _ in range(1, max(1, n_states.bit_length())):
         prev = jumps[-1]
-        jumps.append(np.take(prev, prev + base))
+        jumps.append(prev.take(prev + base))
     rows = base[:, 0]
     pos = np.full(n, start, dtype=np.int64)
     length = np.zeros(n, dtype=np.int64)
     for k in range(len(jumps) - 1, -1, -1):
-        cand = np.take(jumps[k], rows + pos)
+        cand = jumps[k].take(rows + pos)
         short = cand != goal
         pos = np.where(short, cand, pos)
         length += short.astype(np.int64) << k
-    arrived = np.take(nxt, rows + pos) == goal
+    arrived = nxt.take(rows + pos) == goal
     return np.where(arrived, length + 1, -1)
 
 
@@ -247,8 +248,15 @@ def run_episodes(
     if window is not None and optimum is None:
         raise ValueError("an early-stop window needs the optimum")
     trans = world.transitions
+    n_actions = trans.shape[1]
     done_of = trans == goal
     reward_of = np.where(done_of, rewards.goal, np.where(world.moved, rewards.step, rewards.blocked))
+    # One flat index per step reads all three tables (a 1-D take costs a third of a 2-D gather).
+    trans_f, done_f, reward_f = trans.ravel(), done_of.ravel(), reward_of.ravel()
+    # A row's greedy length depends only on its greedy policy, which most episodes leave
+    # unchanged once a route is learnt: remember both and recompute only on a change.
+    known_policy = np.full((n, world.n_states), -1, dtype=np.int64)
+    known_length = np.full(n, -1, dtype=np.int64)
     steps = np.zeros((n, episodes), dtype=np.int64)
     greedy = np.full((n, episodes), -1, dtype=np.int64)
     ep = np.zeros(n, dtype=np.int64)
@@ -264,16 +272,24 @@ def run_episodes(
         s = pos[idx]
         a = learner.act(idx, s)
         x = a if slip is None or env is None else executed_actions(a, slip[idx], env.uniform(idx, 2), learner.n_actions)
-        s2 = trans[s, x]
-        done = done_of[s, x]
-        learner.update(idx, s, a, reward_of[s, x], s2, done)
+        f = s * n_actions + x
+        s2 = trans_f.take(f)
+        done = done_f.take(f)
+        learner.update(idx, s, a, reward_f.take(f), s2, done)
         m = moves[idx] + 1
         moves[idx] = m
         pos[idx] = s2
         ended = done | (m >= max_steps)
         if ended.any():
             rows = idx[ended]
-            g = greedy_lengths(world, learner.greedy(rows), start, goal)
+            policy = learner.greedy(rows)
+            g = known_length[rows]
+            changed = (policy != known_policy[rows]).any(axis=1)
+            if changed.any():
+                fresh = rows[changed]
+                g[changed] = greedy_lengths(world, policy[changed], start, goal)
+                known_policy[fresh] = policy[changed]
+                known_length[fresh] = g[changed]
             steps[rows, ep[rows]] = moves[rows]
             greedy[rows, ep[rows]] = g
             total[rows] += moves[rows]
