@@ -242,10 +242,10 @@ def test_the_workers_summarise_and_the_parent_only_files(monkeypatch, tmp_path) 
         algorithms=("qrl",), coop_sizes=(),
     )  # fmt: skip
     job = qrl_study._job(cfg, "study", "qrl", "two_routes", (0.0,), (0.5,), (0, 1, 2), {"lam": 1.0})
-    _key, outs, summaries, _cpu = qrl_study._run_task(job, 7, cfg.resamples, lambda done, total: None)
+    outs, summaries, _cpu = qrl_study._run_task(job, lambda done, total: None, cfg.resamples)
     assert summaries == [summarise_config(o, cfg.resamples) for o in outs] and len(summaries) == 1
     pilot = qrl_study._pilot_job(cfg, "qrl")
-    assert qrl_study._run_task(pilot, 8, cfg.resamples, lambda done, total: None)[2] == []
+    assert qrl_study._run_task(pilot, lambda done, total: None, cfg.resamples)[1] == []
 
     def not_here(*args, **kwargs):  # type: ignore[no-untyped-def]
         raise AssertionError("the parent summarised a cell")

@@ -1,33 +1,27 @@
 """The QRL study (its plan in docs/learning.md): every algorithm on one alpha grid,
 worlds, slips, tuned exploration, 20 seeds, early stop, then the cooperative fleets.
 
-Why a scheduler and not a loop: the study is a few hundred configurations of very
-different cost (a rule that never converges runs to the move budget), and the tuned
-exploration value of an algorithm must be known before its study runs; so every
-configuration is a ``Job`` (one numpy batch of alphas x seeds); an algorithm's pilot
-(does early stop change its verdicts? run to the horizon on seeds used nowhere else) comes first, its tuning
-as soon as the pilot is done, its study jobs as soon as its tuning is, the costly ones
-first, and a
-process pool (spawn context) keeps both cores busy.  ``jobs=1`` runs everything in
-this process.  Progress is counted in seed-episodes (a seed that stops early counts
-its remaining episodes as done).
+The plan is five phases, each one batch of ``Job``s (one numpy batch of alphas x seeds
+each) on one ``JobRunner``: ``pilot`` (does early stop change a rule's verdicts? run
+to the horizon on seeds used nowhere else), ``tune`` (each rule's exploration value),
+``study``, ``check`` (the early-stopped seeds to the horizon), ``coop``.  Each phase
+needs the one before it, and within a phase the runner starts the costliest jobs first
+so both cores stay busy.  ``jobs=1`` runs everything in this process, with the same
+results.  Progress is counted in seed-episodes (a seed that stops early counts its
+remaining episodes as done).
 """
 
 from __future__ import annotations
 
-import heapq
 import os
-import queue as queue_mod
-import signal
-import threading
 import time
-from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from multiprocessing import get_context
+from functools import partial
 from typing import Any
 
 from qubot_fleet.experiments.coop_study import CoopJob, CoopOutcomes, run_coop_job
+from qubot_fleet.experiments.jobs import JobRunner
 from qubot_fleet.experiments.qrl_config import EXPLORATION, StudyConfig
 from qubot_fleet.experiments.qrl_measures import ConfigSummary, SeedOutcomes, outcomes_of, summarise_config
 from qubot_fleet.learning.base import DEFAULT_HYPER, parse_algorithm
@@ -37,9 +31,8 @@ from qubot_fleet.world.rewards import Rewards
 
 __all__ = ["Job", "StudyResult", "best_cell", "early_stop_holds", "run_job", "run_study"]
 
-# Relative CPU per unit of each rule's jobs (the second full run's study jobs), for
-# starting the longest ready job first; and the phases in the order they gate others:
-# a pilot gates its rule's tuning, a tuning its study, a study its fleets and checks.
+# Relative CPU per unit of each rule's jobs (the second full run's study jobs): the
+# runner starts the costliest job of a phase first.
 _COST = {
     "qrl-grover-aa": 2.2,
     "sarsa": 1.5,
@@ -48,7 +41,6 @@ _COST = {
     "qrl-grover": 1.1,
     "qrl": 1.05,
 }
-_RANK = {"pilot": 0, "tune": 1, "cooperative": 2, "study": 2, "check": 3}
 
 
 @dataclass(frozen=True)
@@ -104,32 +96,19 @@ def run_job(job: Job, progress: Callable[[int, int], None] | None = None) -> lis
 
 _SUMMARISED = ("tune", "study")  # the phases whose outcomes the report summarises per cell
 
-Done = tuple[int, list[Any], list[ConfigSummary], float]  # key, outcomes, their summaries, CPU s
+Done = tuple[list[Any], list[ConfigSummary], float]  # outcomes, their summaries, CPU s
 
 
-def _run_task(task: Job | CoopJob, key: int, resamples: int, report: Callable[[int, int], None]) -> Done:
+def _run_task(task: Job | CoopJob, report: Callable[[int, int], None], resamples: int) -> Done:
     """One job where it runs: the training and, for tuning and study jobs, each cell's
     summary (its bootstrap intervals are most of the reduction's cost), so the parent
     only files results and the summaries run in parallel with the workers."""
     cpu = time.process_time()
     if isinstance(task, CoopJob):
-        return key, list(run_coop_job(task, report)), [], time.process_time() - cpu
+        return list(run_coop_job(task, report)), [], time.process_time() - cpu
     outs = run_job(task, report)
     summaries = [summarise_config(o, resamples) for o in outs] if task.phase in _SUMMARISED else []
-    return key, list(outs), summaries, time.process_time() - cpu
-
-
-def _pool_task(task: Job | CoopJob, key: int, resamples: int, progress_queue: Any) -> Done:
-    """Runs in a worker process; reports progress at most twice a second."""
-    last = [0.0]
-
-    def report(done: int, total: int) -> None:
-        now = time.monotonic()
-        if done == total or now - last[0] > 0.5:
-            last[0] = now
-            progress_queue.put((key, done))
-
-    return _run_task(task, key, resamples, report)
+    return list(outs), summaries, time.process_time() - cpu
 
 
 def best_cell(cells: list[ConfigSummary], min_converged: int) -> ConfigSummary:
@@ -167,23 +146,6 @@ class StudyResult:
         return best_cell(cells, self.config.min_converged)
 
 
-class _Inline:
-    """The executor interface for jobs=1: runs a task when it is submitted."""
-
-    def __init__(self, on_progress: Callable[[int, int], None], resamples: int) -> None:
-        self.on_progress = on_progress
-        self.resamples = resamples
-
-    def submit(self, task: Job | CoopJob, key: int) -> Future:
-        fut: Future = Future()
-
-        def report(done: int, total: int, _key: int = key) -> None:
-            self.on_progress(_key, done)
-
-        fut.set_result(_run_task(task, key, self.resamples, report))
-        return fut
-
-
 def _job(cfg: StudyConfig, phase: str, alg: str, world: str, slips, alphas, seeds, hyper, stop_early=True) -> Job:
     return Job(
         phase=phase,
@@ -208,187 +170,158 @@ def _default_value(alg: str) -> float:
     return DEFAULT_HYPER[parse_algorithm(alg)[0]][param]
 
 
-def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str], None] | None = None) -> StudyResult:
-    """Run the study; progress(done, total, label of the job that reported last)."""
-    cfg.check()
-    result = StudyResult(config=cfg, jobs=jobs, load_before=os.getloadavg())
-    started = time.monotonic()
-    seeds = tuple(range(cfg.seed0, cfg.seed0 + cfg.seeds))
-    tuning_seeds = tuple(range(cfg.tuning_seed0, cfg.tuning_seed0 + cfg.seeds))
-    done_units: dict[int, int] = {}
-    tasks: dict[int, Job | CoopJob] = {}
-    waiting_tune = {a: 1 if cfg.tune else 0 for a in cfg.algorithms}  # one job: all values as one batch
-    coop_algs = [a for a in cfg.coop_algorithms if a in cfg.algorithms] if cfg.coop_sizes else []
-    coop_needs = {a: cfg.coop_world in cfg.worlds and 0.0 in cfg.slips for a in coop_algs}
-    total = 0  # planned units: every job known up front, submitted when ready
-    for alg in cfg.algorithms:
-        per = len(cfg.alphas) * cfg.seeds * cfg.episodes
-        total += per * (len(cfg.exploration[alg]) if cfg.tune else 0)  # tuned jointly with the alpha grid
-        total += per * len(cfg.worlds) * len(cfg.slips)
-        total += _check_units(cfg)  # an upper bound: only converged seeds are rerun
-        total += _pilot_units(cfg, alg)
-        if coop_needs.get(alg):
-            total += cfg.seeds * len(cfg.coop_sizes) * cfg.episodes
+def _cost(task: Job | CoopJob) -> float:
+    return _COST.get(task.algorithm, 1.0) * task.units
 
-    def on_progress(key: int, done: int) -> None:
-        done_units[key] = done
-        if progress is not None:
-            progress(sum(done_units.values()), total, tasks[key].label)
 
-    pool = None
-    if jobs > 1:
-        _terminate_as_exit()
-        manager = get_context("spawn").Manager()
-        progress_queue = manager.Queue()
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"))
-        executor_submit = lambda task, key: pool.submit(_pool_task, task, key, cfg.resamples, progress_queue)  # noqa: E731
-    else:
-        inline = _Inline(on_progress, cfg.resamples)
-        executor_submit = inline.submit
-    pending: set[Future] = set()
-    ready: list[tuple[int, float, int]] = []  # a heap of (phase rank, -cost, key)
+class _Tally:
+    """Progress in seed-episodes over the whole study: the batches run so far count in
+    full (a seed that stopped early counted its remaining episodes as done)."""
 
-    def submit(batch: list[Job | CoopJob]) -> None:
-        """Jobs wait in `ready` and go to the pool only as a worker frees up, so a job that
-        gates others (a pilot, a tuning) never queues behind study batches."""
-        for task in batch:
-            key = len(tasks)
-            tasks[key] = task
-            rank = _RANK[getattr(task, "phase", "cooperative")]
-            heapq.heappush(ready, (rank, -_COST.get(task.algorithm, 1.0) * task.units, key))
+    def __init__(self, total: int, progress: Callable[[int, int, str], None] | None) -> None:
+        self.total, self.progress = total, progress
+        self.finished = 0
+        self.batch: Sequence[Job | CoopJob] = ()
+        self.done: dict[int, int] = {}
 
-    def dispatch() -> None:
-        while ready and len(pending) < max(1, jobs):
-            _, _, key = heapq.heappop(ready)
-            pending.add(executor_submit(tasks[key], key))
+    def start(self, batch: Sequence[Job | CoopJob]) -> None:
+        self.batch, self.done = batch, {}
 
-    def submit_study(alg: str) -> None:
-        hyper = result.chosen[alg]
-        stop = result.early_stop[alg]
-        submit([_job(cfg, "study", alg, w, cfg.slips, cfg.alphas, seeds, hyper, stop) for w in cfg.worlds])
+    def end(self) -> None:
+        self.finished += sum(t.units for t in self.batch)
+        self.batch, self.done = (), {}
 
-    def submit_check(outs: list[SeedOutcomes]) -> None:
+    def __call__(self, index: int, done: int) -> None:
+        self.done[index] = done
+        if self.progress is not None:
+            self.progress(self.finished + sum(self.done.values()), self.total, self.batch[index].label)
+
+
+class _Plan:
+    """The study's phases, each a batch on one runner: pilot (does early stop change a
+    rule's verdicts?), tune (each rule's exploration value), study (every world x slip x
+    alpha), check (the early-stopped seeds rerun to the horizon), coop (the fleets)."""
+
+    def __init__(self, cfg: StudyConfig, result: StudyResult, runner: JobRunner, tally: _Tally) -> None:
+        self.cfg, self.result, self.runner, self.tally = cfg, result, runner, tally
+        self.seeds = tuple(range(cfg.seed0, cfg.seed0 + cfg.seeds))
+
+    def _run(self, batch: Sequence[Job | CoopJob]) -> list[Done]:
+        self.tally.start(batch)
+        done = self.runner.batch(batch, _cost) if batch else []
+        self.tally.end()
+        for task, (_, _, cpu) in zip(batch, done):
+            self.result.cpu_s += cpu
+            self.result.job_cpu.append((task.label, round(cpu, 1)))
+        return done
+
+    def pilot(self) -> None:
+        cfg, result = self.cfg, self.result
+        algs = cfg.algorithms if cfg.pilot_seeds else ()
+        for alg, (outs, _, _) in zip(algs, self._run([_pilot_job(cfg, alg) for alg in algs])):
+            result.pilot.extend(outs)
+            result.early_stop[alg] = early_stop_holds(outs)
+        for alg in cfg.algorithms:
+            result.early_stop.setdefault(alg, True)  # no pilot: early stop for every rule
+
+    def tune(self) -> None:
+        cfg, result = self.cfg, self.result
+        if not cfg.tune:
+            result.chosen = {alg: {EXPLORATION[alg][0]: _default_value(alg)} for alg in cfg.algorithms}
+            return
+        seeds = tuple(range(cfg.tuning_seed0, cfg.tuning_seed0 + cfg.seeds))
+        batch = [
+            _job(cfg, "tune", alg, cfg.tuning_world, (0.0,), cfg.alphas, seeds,
+                 {EXPLORATION[alg][0]: tuple(cfg.exploration[alg])}, result.early_stop[alg])
+            for alg in cfg.algorithms
+        ]  # fmt: skip
+        for alg, (_, cells, _) in zip(cfg.algorithms, self._run(batch)):
+            param, _ = EXPLORATION[alg]
+            result.chosen[alg] = {param: best_cell(cells, cfg.min_converged).hyper[param]}
+            result.tuning += cells
+
+    def study(self) -> None:
+        cfg, result = self.cfg, self.result
+        batch = [
+            _job(cfg, "study", alg, w, cfg.slips, cfg.alphas, self.seeds, result.chosen[alg], result.early_stop[alg])
+            for alg in cfg.algorithms
+            for w in cfg.worlds
+        ]
+        for outs, cells, _ in self._run(batch):
+            for o in outs:
+                result.outcomes[o.key] = o
+            result.summaries.extend(cells)
+
+    def check(self) -> None:
         """The full-horizon rerun of the seeds that converged (and so stopped early).
 
         Why only those: early stop only ever stops a converged seed, so a seed that did
         not converge ran to the horizon anyway, and seed k runs the same alone as in
         any batch; rerunning the converged seeds alone is the whole comparison.
         """
+        cfg, result = self.cfg, self.result
         batch: list[Job | CoopJob] = []
-        for o in outs:
+        for o in result.outcomes.values():
             if not result.early_stop[o.algorithm]:
                 continue  # it ran every seed to the horizon: nothing to check
             if o.world == cfg.check_world and o.slip in cfg.check_slips and o.alpha in cfg.check_alphas:
                 conv = tuple(int(x) for x, c in zip(o.seeds, o.converged) if c > 0)
                 if conv:
-                    batch.append(
-                        _job(
-                            cfg,
-                            "check",
-                            o.algorithm,
-                            o.world,
-                            (o.slip,),
-                            (o.alpha,),
-                            conv,
-                            result.chosen[o.algorithm],
-                            False,
-                        )
-                    )
-        submit(batch)
+                    hyper = result.chosen[o.algorithm]
+                    batch.append(_job(cfg, "check", o.algorithm, o.world, (o.slip,), (o.alpha,), conv, hyper, False))
+        for outs, _, _ in self._run(batch):
+            result.check.extend(outs)
 
-    def submit_tuning(alg: str) -> None:
-        param, _ = EXPLORATION[alg]
-        if cfg.tune:
-            values = tuple(cfg.exploration[alg])
-            stop = result.early_stop[alg]
-            submit([_job(cfg, "tune", alg, cfg.tuning_world, (0.0,), cfg.alphas, tuning_seeds, {param: values}, stop)])
-        else:
-            result.chosen[alg] = {param: _default_value(alg)}
-            submit_study(alg)
+    def coop(self) -> None:
+        cfg, result = self.cfg, self.result
+        if cfg.coop_world not in cfg.worlds or 0.0 not in cfg.slips or not cfg.coop_sizes:
+            return
+        algs = [a for a in cfg.coop_algorithms if a in cfg.algorithms]
+        batch = [_coop_job(cfg, a, result.best(a, cfg.coop_world, 0.0).alpha, result.chosen[a]) for a in algs]
+        for outs, _, _ in self._run(batch):
+            result.coop.extend(outs)
 
-    tune_cells: dict[str, list[ConfigSummary]] = {a: [] for a in cfg.algorithms}
-    try:
-        pilots = [_pilot_job(cfg, alg) for alg in cfg.algorithms] if cfg.pilot_seeds else []
-        submit(list(pilots))
-        if not pilots:
-            for alg in cfg.algorithms:
-                result.early_stop[alg] = True
-                submit_tuning(alg)
-        coop_waiting = {a for a in coop_algs if coop_needs[a]}
-        dispatch()
-        while pending:
-            finished, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-            if pool is not None:
-                try:
-                    while True:
-                        on_progress(*progress_queue.get_nowait())
-                except queue_mod.Empty:
-                    pass
-            for fut in finished:
-                pending.discard(fut)
-                key, outs, summaries, cpu = fut.result()
-                task = tasks[key]
-                result.cpu_s += cpu
-                result.job_cpu.append((task.label, round(cpu, 1)))
-                done_units[key] = task.units
-                if isinstance(task, CoopJob):
-                    result.coop.extend(outs)
-                    continue
-                if task.phase == "pilot":
-                    result.pilot.extend(outs)
-                    result.early_stop[task.algorithm] = early_stop_holds(outs)
-                    submit_tuning(task.algorithm)
-                elif task.phase == "tune":
-                    tune_cells[task.algorithm] += summaries
-                    waiting_tune[task.algorithm] -= 1
-                    if waiting_tune[task.algorithm] == 0:
-                        best = best_cell(tune_cells[task.algorithm], cfg.min_converged)
-                        param, _ = EXPLORATION[task.algorithm]
-                        result.chosen[task.algorithm] = {param: best.hyper[param]}
-                        result.tuning += tune_cells[task.algorithm]
-                        submit_study(task.algorithm)
-                elif task.phase == "check":
-                    result.check.extend(outs)
-                else:
-                    for o in outs:
-                        result.outcomes[o.key] = o
-                    result.summaries.extend(summaries)
-                    submit_check(outs)
-                    if task.algorithm in coop_waiting and task.world == cfg.coop_world:
-                        best = result.best(task.algorithm, cfg.coop_world, 0.0)
-                        submit([_coop_job(cfg, task.algorithm, best.alpha, result.chosen[task.algorithm])])
-            dispatch()
-    except BaseException:
-        if pool is not None:  # interrupted: do not leave workers computing for a dead parent
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                proc.terminate()
-        raise
-    finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
-            manager.shutdown()
+
+def _planned_units(cfg: StudyConfig) -> int:
+    """Every job's units known up front (the check's an upper bound: only converged seeds
+    are rerun)."""
+    coop = cfg.coop_world in cfg.worlds and 0.0 in cfg.slips and bool(cfg.coop_sizes)
+    total = 0
+    for alg in cfg.algorithms:
+        per = len(cfg.alphas) * cfg.seeds * cfg.episodes
+        total += per * (len(cfg.exploration[alg]) if cfg.tune else 0)  # tuned jointly with the alpha grid
+        total += per * len(cfg.worlds) * len(cfg.slips)
+        total += _check_units(cfg)
+        total += _pilot_units(cfg, alg)
+        if coop and alg in cfg.coop_algorithms:
+            total += cfg.seeds * len(cfg.coop_sizes) * cfg.episodes
+    return total
+
+
+def run_study(cfg: StudyConfig, jobs: int = 1, progress: Callable[[int, int, str], None] | None = None) -> StudyResult:
+    """Run the study on ``jobs`` worker processes; progress(done, total, label of the job
+    that reported last)."""
+    cfg.check()
+    result = StudyResult(config=cfg, jobs=jobs, load_before=os.getloadavg())
+    started = time.monotonic()
+    tally = _Tally(_planned_units(cfg), progress)
+    with JobRunner(partial(_run_task, resamples=cfg.resamples), max(1, jobs), tally) as runner:
+        plan = _Plan(cfg, result, runner, tally)
+        plan.pilot()
+        plan.tune()
+        plan.study()
+        plan.check()
+        plan.coop()
     if progress is not None:  # the check's planned units were an upper bound
-        progress(total, total, "done")
+        progress(tally.total, tally.total, "done")
     order = {a: i for i, a in enumerate(cfg.algorithms)}
     result.summaries.sort(key=lambda s: (cfg.worlds.index(s.world), s.slip, order[s.algorithm], s.alpha))
     result.tuning.sort(key=lambda s: (order[s.algorithm], sorted(s.hyper.items()), s.alpha))
     result.coop.sort(key=lambda c: (order[c.algorithm], c.fleet))
+    result.check.sort(key=lambda o: (order[o.algorithm], cfg.worlds.index(o.world), o.slip, o.alpha))
     result.elapsed_s = time.monotonic() - started
     result.load_after = os.getloadavg()
     return result
-
-
-def _terminate_as_exit() -> None:
-    """SIGTERM becomes SystemExit in the main thread, so the pool's workers are stopped
-    on the way out (the default action would leave them computing for a dead parent)."""
-    if threading.current_thread() is not threading.main_thread():
-        return
-    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
-
-        def stop(signum: int, frame: object) -> None:
-            raise SystemExit(128 + signum)
-
-        signal.signal(signal.SIGTERM, stop)
 
 
 def early_stop_holds(pilot: list[SeedOutcomes]) -> bool:

@@ -260,26 +260,27 @@ def run_episodes(
     steps = np.zeros((n, episodes), dtype=np.int64)
     greedy = np.full((n, episodes), -1, dtype=np.int64)
     ep = np.zeros(n, dtype=np.int64)
-    moves = np.zeros(n, dtype=np.int64)
     total = np.zeros(n, dtype=np.int64)
     streak = np.zeros(n, dtype=np.int64)
     alive = np.ones(n, dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_).copy()
-    pos = np.full(n, start, dtype=np.int64)
     idx = np.nonzero(alive)[0]
     learner.begin_episode(idx)
     finished = (n - idx.size) * episodes
+    # The running rows' position and moves are kept compact, aligned with idx, so a
+    # step reads and writes them without gathering from the full batch.
+    pos_i = np.full(idx.size, start, dtype=np.int64)
+    moves_i = np.zeros(idx.size, dtype=np.int64)
     while idx.size:
-        s = pos[idx]
+        s = pos_i
         a = learner.act(idx, s)
         x = a if slip is None or env is None else executed_actions(a, slip[idx], env.uniform(idx, 2), learner.n_actions)
         f = s * n_actions + x
         s2 = trans_f.take(f)
         done = done_f.take(f)
         learner.update(idx, s, a, reward_f.take(f), s2, done)
-        m = moves[idx] + 1
-        moves[idx] = m
-        pos[idx] = s2
-        ended = done | (m >= max_steps)
+        moves_i += 1
+        pos_i = s2
+        ended = done | (moves_i >= max_steps)
         if ended.any():
             rows = idx[ended]
             policy = learner.greedy(rows)
@@ -290,12 +291,13 @@ def run_episodes(
                 g[changed] = greedy_lengths(world, policy[changed], start, goal)
                 known_policy[fresh] = policy[changed]
                 known_length[fresh] = g[changed]
-            steps[rows, ep[rows]] = moves[rows]
+            m = moves_i[ended]
+            steps[rows, ep[rows]] = m
             greedy[rows, ep[rows]] = g
-            total[rows] += moves[rows]
+            total[rows] += m
             ep[rows] += 1
-            moves[rows] = 0
-            pos[rows] = start
+            moves_i[ended] = 0
+            pos_i[ended] = start
             learner.begin_episode(rows)
             stop = ep[rows] >= episodes
             if window is not None:
@@ -305,7 +307,8 @@ def run_episodes(
                 stop |= total[rows] >= max_moves
             if stop.any():
                 alive[rows[stop]] = False
-                idx = idx[alive[idx]]
+                keep = alive[idx]
+                idx, pos_i, moves_i = idx[keep], pos_i[keep], moves_i[keep]
             finished += rows.size + int((episodes - ep[rows[stop]]).sum())
             if progress is not None:
                 progress(finished, n * episodes)
