@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from qubot_fleet.experiments.errors import BadValue
 from qubot_fleet.learning.learners import parse_algorithm
 from qubot_fleet.learning.train import BatchResult, train_sweep
 from qubot_fleet.world.catalog import resolve_world
@@ -247,18 +248,18 @@ def fig4_main(
     """
     world = resolve_world(map_name)
     if seeds < 1:
-        raise ValueError(f"--seeds must be >= 1, got {seeds}")
+        raise BadValue("seeds", f"must be >= 1, got {seeds}")
     if episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {episodes}")
+        raise BadValue("episodes", f"must be >= 1, got {episodes}")
     alphas = list(FIG4_ALPHAS) if alphas is None else list(alphas)
     for a in alphas:
         if not 0.0 < a <= 1.0:
-            raise ValueError(f"--alphas: every stepsize must be in (0, 1], got {a:g}")
+            raise BadValue("alphas", f"every stepsize must be in (0, 1], got {a:g}")
     runs = plan(algorithms, alphas, sweep_baselines)
     kwargs: dict = {"rewards": rewards}
     if max_steps is not None:
         if max_steps < 1:
-            raise ValueError(f"--max-steps must be >= 1, got {max_steps}")
+            raise BadValue("max_steps", f"must be >= 1, got {max_steps}")
         kwargs["max_steps"] = max_steps
     for path in (csv_path, plot_path):
         if path and Path(path).exists():
@@ -267,7 +268,7 @@ def fig4_main(
         try:
             import matplotlib  # noqa: F401
         except ImportError:
-            raise ValueError("--plot needs matplotlib: pip install 'qubot-fleet[plot]'") from None
+            raise BadValue("plot_path", "needs matplotlib: pip install 'qubot-fleet[plot]'") from None
 
     def on_run(i: int, n: int, alg: str, done: int, total: int) -> None:
         if progress is not None:
@@ -286,12 +287,12 @@ def fig4_main(
             with open(csv_path, "w", newline="", encoding="utf-8") as fh:
                 write_csv(results, fh)
         except OSError as exc:
-            raise ValueError(f"cannot write --csv {csv_path}: {exc}") from None
+            raise BadValue("csv_path", f"cannot write {csv_path}: {exc}") from None
         lines.append(f"csv: {csv_path}")
     if plot_path:
         try:
             plot_fig4(results, plot_path, title=f"{world.name}: steps per episode ({seeds} seeds)")
         except OSError as exc:
-            raise ValueError(f"cannot write --plot {plot_path}: {exc}") from None
+            raise BadValue("plot_path", f"cannot write {plot_path}: {exc}") from None
         lines.append(f"plot: {plot_path}")
     return Fig4Report(intro=intro, rows=table_rows([summarise(r) for r in results]), notes=lines)

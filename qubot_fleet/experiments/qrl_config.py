@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from qubot_fleet.experiments.errors import BadValue
 from qubot_fleet.learning.base import parse_algorithm
 from qubot_fleet.learning.train import DEFAULT_MAX_STEPS
 from qubot_fleet.world.catalog import resolve_world
@@ -106,15 +107,16 @@ class StudyConfig:
         if not self.worlds or not self.algorithms or not self.alphas or not self.slips:
             raise ValueError("the study needs at least one world, algorithm, alpha and slip")
         if any(not 0 < a <= 1 for a in self.alphas):
-            raise ValueError(f"every alpha must be in (0, 1], got {self.alphas}")
+            raise BadValue("alphas", f"every alpha must be in (0, 1], got {self.alphas}")
         if any(not 0 <= p <= 1 for p in self.slips):
-            raise ValueError(f"every slip must be in [0, 1], got {self.slips}")
+            raise BadValue("slips", f"every slip must be in [0, 1], got {self.slips}")
         if self.pilot_seeds < 0:
-            raise ValueError("pilot-seeds must be >= 0 (0: no pilot, early stop for every rule)")
-        if self.seeds < 1 or self.episodes < 1 or self.window < 1 or self.sync_every < 1:
-            raise ValueError("seeds, episodes, window and sync-every must be >= 1")
+            raise BadValue("pilot_seeds", "must be >= 0 (0: no pilot, early stop for every rule)")
+        for name in ("seeds", "episodes", "window", "sync_every"):
+            if getattr(self, name) < 1:
+                raise BadValue(name, f"must be >= 1, got {getattr(self, name)}")
         if any(n < 1 for n in self.coop_sizes):
-            raise ValueError(f"fleet sizes must be >= 1, got {self.coop_sizes}")
+            raise BadValue("coop_sizes", f"fleet sizes must be >= 1, got {self.coop_sizes}")
         return self
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from qubot_fleet.experiments.coop_study import CoopOutcomes
+from qubot_fleet.experiments.errors import BadValue
 from qubot_fleet.experiments.qrl_config import StudyConfig
 from qubot_fleet.experiments.qrl_hypotheses import (
     TestResult,
@@ -310,9 +311,9 @@ def run_and_report(
         try:
             import matplotlib  # noqa: F401
         except ImportError:
-            raise ValueError("--plot needs matplotlib: pip install 'qubot-fleet[plot]'") from None
+            raise BadValue("plot", "needs matplotlib: pip install 'qubot-fleet[plot]'") from None
     if jobs < 1 or jobs > (os.cpu_count() or 1) * 4:
-        raise ValueError(f"--jobs must be between 1 and {(os.cpu_count() or 1) * 4}, got {jobs}")
+        raise BadValue("jobs", f"must be between 1 and {(os.cpu_count() or 1) * 4}, got {jobs}")
     res = run_study(cfg, jobs, progress)
     tests, verdicts = run_tests(res)
     doc = summary_json(res, tests, verdicts)

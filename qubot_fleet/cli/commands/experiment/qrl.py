@@ -11,6 +11,12 @@ from qubot_fleet.cli import CliError, ui
 COMMAND = ("experiment", "qrl")
 HELP = "the paper's Fig. 4 (QRL per stepsize, classical baselines); with --preset paper-study the whole QRL study"
 _STUDY = ("preset", "worlds", "slip", "jobs", "summary_json", "cooperative", "window", "max_moves")
+# The experiments' value names (BadValue.name) as this command's flags.
+_FLAGS = {
+    "alphas": "--alphas", "seeds": "--seeds", "episodes": "--episodes", "max_steps": "--max-steps",
+    "slips": "--slip", "window": "--window", "coop_sizes": "--cooperative", "jobs": "--jobs",
+    "plot": "--plot", "plot_path": "--plot", "csv_path": "--csv",
+}  # fmt: skip
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,6 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from qubot_fleet.experiments.errors import BadValue
     from qubot_fleet.experiments.qrl import TABLE_COLUMNS, fig4_main, rewards_from
     from qubot_fleet.experiments.qrl_config import PRESETS, with_overrides
     from qubot_fleet.experiments.qrl_report import StudyOutputs, run_and_report
@@ -75,6 +82,8 @@ def run(args: argparse.Namespace) -> int:
                     args.algorithms or list(PRESETS["paper-study"].algorithms), args.sweep_baselines, rewards,
                     args.max_steps, hyper, args.csv, args.plot, progress=progress,
                 )  # fmt: skip
+    except BadValue as exc:
+        raise CliError(f"{_FLAGS.get(exc.name, exc.name)}: {exc.why}") from None
     except ValueError as exc:
         raise CliError(str(exc)) from None
     if report is None:
