@@ -15,6 +15,7 @@ from qubot_fleet.dispatch.actions import Action, Note
 from qubot_fleet.dispatch.config import NS, DispatcherConfig
 from qubot_fleet.dispatch.lifecycle import Lifecycle
 from qubot_fleet.dispatch.taskbook import HELD, holder
+from qubot_fleet.tasks.results import BadResult, parse_result
 
 Tick = Callable[[int], list[Action]]
 
@@ -105,12 +106,14 @@ class Reports:
             return [move(rec, "underway", now, "started", qubot=ev.qubot)]
         if ev.event == "completed":
             rec.result = ev.result or {}
-            return [move(rec, "completed", now, "completed", qubot=ev.qubot)] + self.tick(now)
+            checked = self._check_result(rec, ev)
+            return [*checked, move(rec, "completed", now, "completed", qubot=ev.qubot)] + self.tick(now)
         if ev.event == "failed":
             rec.error = ev.error or "failed on the qubot"
             rec.result = ev.result or rec.result  # what was done before it failed (a qkd's QBER)
+            checked = self._check_result(rec, ev)
             failed = move(rec, "failed", now, rec.error, qubot=ev.qubot)
-            return [failed, *self.steps.withdraw_all(rec, now, skip=(ev.qubot, ev.attempt))] + self.tick(now)
+            return [*checked, failed, *self.steps.withdraw_all(rec, now, skip=(ev.qubot, ev.attempt))] + self.tick(now)
         if ev.event == "canceled":
             return [move(rec, "canceled", now, f"canceled by {ev.qubot}", qubot=ev.qubot)] + self.tick(now)
         if ev.event == "rejected":
@@ -118,6 +121,19 @@ class Reports:
             self.steps.rounds.later(rec.task_id, now + int(self.config.rebid_s * NS))
             reason = ev.error or "rejected"
             return [move(rec, "queued", now, f"{ev.qubot} rejected it: {reason}")] + self.tick(now)
+        return []
+
+    def _check_result(self, rec: TaskRecord, ev: TaskEvent) -> list[Action]:
+        """A result that fails its kind's model (an old or hostile qubot) is bad input:
+        counted, said in one line, and kept in the record as the qubot sent it (it is
+        the evidence; readers fall back to its plain fields)."""
+        if not ev.result:
+            return []
+        try:
+            parse_result(rec.kind, ev.result)
+        except BadResult as exc:
+            self.stats["bad-result"] += 1
+            return [Note("warning", f"{rec.task_id}: {ev.qubot} sent a bad result, kept as sent: {exc}")]
         return []
 
     def _late_completion(self, rec: TaskRecord, ev: TaskEvent) -> bool:

@@ -26,7 +26,7 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
 
 from qubot_fleet.learning.base import ALGORITHMS
-from qubot_fleet.tasks import summary
+from qubot_fleet.tasks import results, summary
 
 __all__ = [
     "ID_PATTERN",
@@ -84,7 +84,8 @@ class TaskParams(BaseModel):
 
     @classmethod
     def summarize(cls, result: dict[str, Any]) -> str:
-        """A result of this kind in one line (`tasks.summary`)."""
+        """A result of this kind in one line (`tasks.summary`); a dict that fails the kind's
+        result model raises (a ValueError: pydantic's), and the caller falls back."""
         return summary.fallback(result)
 
 
@@ -95,7 +96,7 @@ class NavigateParams(TaskParams):
 
     @classmethod
     def summarize(cls, result: dict[str, Any]) -> str:
-        return summary.navigate(result)
+        return summary.navigate(results.NavigateResult.model_validate(result))
 
     goal: Cell = Field(description="the cell to reach")
     actions: Literal["moves", "waypoints"] = Field(
@@ -121,7 +122,7 @@ class LearnParams(TaskParams):
 
     @classmethod
     def summarize(cls, result: dict[str, Any]) -> str:
-        return summary.learn(result)
+        return summary.learn(results.LearnResult.model_validate(result))
 
     algorithm: Algorithm = Field(default="qrl", description="the learner")
     episodes: int = Field(default=200, ge=1, le=100_000, description="training episodes")
@@ -144,7 +145,7 @@ class SurveyParams(TaskParams):
 
     @classmethod
     def summarize(cls, result: dict[str, Any]) -> str:
-        return summary.survey(result)
+        return summary.survey(results.SurveyResult.model_validate(result))
 
     cells: tuple[Cell, ...] = Field(min_length=1, max_length=10_000, description="the cells to visit, in order")
     sensor: SensorName = Field(default="squid", description="the sensor to read: SquidSensor or QuantumWellHallSensor")
@@ -169,7 +170,7 @@ class QkdParams(PeerParams):
 
     @classmethod
     def summarize(cls, result: dict[str, Any]) -> str:
-        return summary.qkd(result)
+        return summary.qkd(results.QkdResult.model_validate(result))
 
     bits: int = Field(
         default=8192,
@@ -208,7 +209,7 @@ class TeleportParams(PeerParams):
 
     @classmethod
     def summarize(cls, result: dict[str, Any]) -> str:
-        return summary.teleport(result)
+        return summary.teleport(results.TeleportResult.model_validate(result))
 
     state: Amplitudes = Field(
         description="the qubit's two complex amplitudes ([re, im] pairs on the wire), normalised on use"
@@ -229,7 +230,7 @@ class SuperdenseParams(PeerParams):
 
     @classmethod
     def summarize(cls, result: dict[str, Any]) -> str:
-        return summary.superdense(result)
+        return summary.superdense(results.SuperdenseResult.model_validate(result))
 
     messages: tuple[Annotated[int, Field(ge=0, le=3)], ...] = Field(
         default=(0, 1, 2, 3),

@@ -4,12 +4,22 @@
 Why here: each kind's params model (``params.py``) names its summary as ``summarize``, so
 the kind owns it, and every place that shows a result (the CLI, the demo's table) says
 the same thing (``contract.tasks.result_summary``); a JSON dict cut at 100 characters told
-nobody that a QKD had no key.
+nobody that a QKD had no key. Each reads its kind's result object (``results.py``); a
+dict that fails its model gets ``fallback``, its plain fields as they came.
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+from qubot_fleet.tasks.results import (
+    LearnResult,
+    NavigateResult,
+    QkdResult,
+    SuperdenseResult,
+    SurveyResult,
+    TeleportResult,
+)
 
 __all__ = ["fallback", "learn", "navigate", "plural", "qkd", "superdense", "survey", "teleport"]
 
@@ -19,44 +29,40 @@ def plural(n: int, word: str, many: str | None = None) -> str:
     return f"{n} {word if n == 1 else (many or word + 's')}"
 
 
-def navigate(r: dict[str, Any]) -> str:
-    text = f"at {r.get('cell')} after {plural(int(r.get('moves', 0)), 'move')}"
-    if r.get("oracle_queries") is not None:
-        text += f", {plural(int(r['oracle_queries']), 'oracle query', 'oracle queries')}"
-    if r.get("waits"):
-        text += f", waited {float(r.get('waited_s', 0.0)):.1f} s"
+def navigate(r: NavigateResult) -> str:
+    text = f"at {r.cell} after {plural(r.moves, 'move')}"
+    text += f", {plural(r.oracle_queries, 'oracle query', 'oracle queries')}"
+    if r.waits:
+        text += f", waited {r.waited_s:.1f} s"
     return text
 
 
-def learn(r: dict[str, Any]) -> str:
-    text = f"{r.get('algorithm', '?')}, {plural(int(r.get('episodes', 0)), 'episode')}: greedy path "
-    text += f"{r.get('greedy_path_length')} moves (optimum {r.get('optimum')})"
-    if r.get("converged_episode") is not None:
-        text += f", optimal from episode {r['converged_episode']}"
+def learn(r: LearnResult) -> str:
+    text = f"{r.algorithm}, {plural(r.episodes, 'episode')}: greedy path "
+    text += f"{r.greedy_path_length} moves (optimum {r.optimum})"
+    if r.converged_episode is not None:
+        text += f", optimal from episode {r.converged_episode}"
     return text
 
 
-def survey(r: dict[str, Any]) -> str:
-    readings, anomalies = len(r.get("readings", [])), r.get("anomaly_cells", [])
-    text = f"{plural(readings, 'reading')} ({r.get('sensor', '?')}), {plural(len(anomalies), 'anomaly', 'anomalies')}"
+def survey(r: SurveyResult) -> str:
+    anomalies = r.anomaly_cells
+    text = f"{plural(len(r.readings), 'reading')} ({r.sensor}), {plural(len(anomalies), 'anomaly', 'anomalies')}"
     return text + (f" at {', '.join(str(c) for c in anomalies[:4])}" if anomalies else "")
 
 
-def qkd(r: dict[str, Any]) -> str:
-    if r.get("aborted"):
-        return f"no key: {r.get('reason', 'aborted')} (QBER {r.get('qber')})"
-    return (
-        f"key {r.get('key_length', r.get('final_length'))} bits with {r.get('peer', 'the peer')}, QBER {r.get('qber')}"
-    )
+def qkd(r: QkdResult) -> str:
+    if r.aborted:
+        return f"no key: {r.reason or 'aborted'} (QBER {r.qber})"
+    return f"key {r.key_length} bits with {r.peer or 'the peer'}, QBER {r.qber}"
 
 
-def teleport(r: dict[str, Any]) -> str:
-    return f"fidelity {r.get('fidelity')}"
+def teleport(r: TeleportResult) -> str:
+    return f"fidelity {r.fidelity}"
 
 
-def superdense(r: dict[str, Any]) -> str:
-    sent = r.get("sent") or []
-    return f"{r.get('recovered', '?')}/{plural(len(sent), 'message')} recovered, {plural(int(r.get('lost', 0)), 'qubit')} lost"
+def superdense(r: SuperdenseResult) -> str:
+    return f"{r.recovered}/{plural(len(r.sent), 'message')} recovered, {plural(r.lost, 'qubit')} lost"
 
 
 def fallback(result: dict[str, Any]) -> str:

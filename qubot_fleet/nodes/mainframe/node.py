@@ -451,7 +451,7 @@ class Mainframe:
     def state(self) -> m.MainframeState:
         d = self.dispatcher
         rejected = self.rejections.snapshot()
-        for counted in ("stale-event", "round-failed"):  # the dispatcher's own counts of bad input
+        for counted in ("stale-event", "round-failed", "bad-result"):  # the dispatcher's own counts of bad input
             if d.stats.get(counted):
                 rejected[counted] = d.stats[counted]
         recorder: dict[str, Any] = {}

@@ -28,6 +28,7 @@ from qubot_fleet.robot.mqcu import LearnedPolicy, Qubot
 from qubot_fleet.robot.tasks.base import Decline, Estimate, Executor, Step, TaskContext
 from qubot_fleet.robot.tasks.common import check_reachable
 from qubot_fleet.tasks.params import LearnParams
+from qubot_fleet.tasks.results import LearnResult
 from qubot_fleet.world.grid import Cell
 
 __all__ = ["EPISODES_PER_TICK_ESTIMATE", "MAX_CURVE", "Learn"]
@@ -141,23 +142,25 @@ class Learn(Executor[LearnParams]):
             shown = [round(float(x), 2) for x in curve[:n].reshape(-1, bucket).mean(axis=1)]
         else:
             shown = [int(x) for x in curve]
-        return {
-            "algorithm": res.algorithm,
-            "alpha": res.alpha,
-            "episodes": self.episodes,
-            "seed": res.seed,
-            "start": list(self.start_cell),
-            "goal": list(self._goal),
-            "curve": shown,
-            "curve_bucket": bucket,
-            "final_moves": int(res.curve[-1]),
-            "greedy_path_length": res.greedy_path_length,
-            "optimum": res.optimum,
-            "converged_episode": res.converged_episode,
-            "policy_rollout_moves": rollout,
-            "bus_pairs_used": pairs,
-            "elapsed_s": round(time.monotonic() - self._t0, 3),
-        }
+        return LearnResult.model_validate(
+            {
+                "algorithm": res.algorithm,
+                "alpha": res.alpha,
+                "episodes": self.episodes,
+                "seed": res.seed,
+                "start": list(self.start_cell),
+                "goal": list(self._goal),
+                "curve": shown,
+                "curve_bucket": bucket,
+                "final_moves": int(res.curve[-1]),
+                "greedy_path_length": res.greedy_path_length,
+                "optimum": res.optimum,
+                "converged_episode": res.converged_episode,
+                "policy_rollout_moves": rollout,
+                "bus_pairs_used": pairs,
+                "elapsed_s": round(time.monotonic() - self._t0, 3),
+            }
+        ).model_dump()
 
     def tick(self) -> Step:
         if self._done.is_set():

@@ -26,6 +26,7 @@ from qubot_fleet.robot.tasks.common import check_reachable
 from qubot_fleet.robot.traffic import Patience, distances_avoiding
 from qubot_fleet.robot.waypoints import WaypointPlanner
 from qubot_fleet.tasks.params import NavigateParams
+from qubot_fleet.tasks.results import NavigateResult
 from qubot_fleet.world.grid import ACTIONS, Cell, action_between
 
 __all__ = ["Navigate"]
@@ -96,25 +97,27 @@ class Navigate(Executor[NavigateParams]):
 
     def _result(self) -> dict[str, Any]:
         robot = self.ctx.robot
-        return {
-            "cell": list(robot.cell),
-            "moves": self.moves,
-            "blocked_moves": self.blocked,
-            "oracle_queries": self.oracle_queries,
-            "oracle_queries_per_move": self.oracle_queries / self.moves if self.moves else 0.0,
-            "classical_queries": self.classical if self._planner is not None else 4 * self.moves,
-            "actions": self.params.actions,
-            "values": self.values_from,
-            "waits": self.waits,
-            "waited_s": round(self.waits / self.ctx.tick_hz, 3),
-            "directed_moves": self.directed,
-            # this task's share of the decision QCU's counters (gates, measurements, differed)
-            **{
-                f"decision_{k}": v - self._decisions0.get(k, 0)
-                for k, v in robot.mqcu.decision.stats().items()
-                if k in ("gates", "measurements", "differed")
-            },
-        }
+        return NavigateResult.model_validate(
+            {
+                "cell": list(robot.cell),
+                "moves": self.moves,
+                "blocked_moves": self.blocked,
+                "oracle_queries": self.oracle_queries,
+                "oracle_queries_per_move": self.oracle_queries / self.moves if self.moves else 0.0,
+                "classical_queries": self.classical if self._planner is not None else 4 * self.moves,
+                "actions": self.params.actions,
+                "values": self.values_from,
+                "waits": self.waits,
+                "waited_s": round(self.waits / self.ctx.tick_hz, 3),
+                "directed_moves": self.directed,
+                # this task's share of the decision QCU's counters (gates, measurements, differed)
+                **{
+                    f"decision_{k}": v - self._decisions0.get(k, 0)
+                    for k, v in robot.mqcu.decision.stats().items()
+                    if k in ("gates", "measurements", "differed")
+                },
+            }
+        ).model_dump()
 
     def tick(self) -> Step:
         robot = self.ctx.robot

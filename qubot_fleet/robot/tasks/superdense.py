@@ -22,6 +22,7 @@ from qubot_fleet.robot.tasks.base import Estimate, Incoming, Outgoing, Responder
 from qubot_fleet.robot.tasks.conversation import Conversation
 from qubot_fleet.robot.tasks.teleport import accept, signed
 from qubot_fleet.tasks.params import SuperdenseParams
+from qubot_fleet.tasks.results import SuperdenseResult
 
 __all__ = ["Superdense", "SuperdenseResponder"]
 
@@ -96,15 +97,17 @@ class Superdense(Conversation[SuperdenseParams]):
             sent = [w for w, gone in zip(self.messages, lost) if not gone]
             decoded = [int(x) for x in body["decoded"]]
             return Step.complete(
-                {
-                    "peer": self.peer,
-                    "sent": self.messages,
-                    "decoded": decoded,
-                    "lost": self.lost,
-                    "recovered": sum(a == b for a, b in zip(sent, decoded)),
-                    "all_recovered": sent == decoded and self.lost == 0,
-                    "bits_per_qubit_sent": 2,
-                }
+                SuperdenseResult.model_validate(
+                    {
+                        "peer": self.peer,
+                        "sent": self.messages,
+                        "decoded": decoded,
+                        "lost": self.lost,
+                        "recovered": sum(a == b for a, b in zip(sent, decoded)),
+                        "all_recovered": sent == decoded and self.lost == 0,
+                        "bits_per_qubit_sent": 2,
+                    }
+                ).model_dump()
             )
         return None
 

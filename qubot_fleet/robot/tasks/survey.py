@@ -28,6 +28,7 @@ from qubot_fleet.robot.tasks.base import Decline, Estimate, Executor, Step, Task
 from qubot_fleet.robot.tasks.common import route_length
 from qubot_fleet.robot.traffic import Patience
 from qubot_fleet.tasks.params import SurveyParams
+from qubot_fleet.tasks.results import SurveyResult
 from qubot_fleet.world.grid import Cell
 
 __all__ = ["Survey"]
@@ -105,29 +106,32 @@ class Survey(Executor[SurveyParams]):
             self.flags_sent += 1
         reread = robot.mqcu.sensing.qnd_readout()  # the probe kept the verdict: QND reads it again
         fit = verdict.fit
-        return {
-            "sensor": self.sensor,
-            "waits": self.waits,
-            "waited_s": round(self.waits / self.ctx.tick_hz, 3),
-            "false_alarm": self.params.false_alarm,
-            "threshold_sigma": verdict.threshold_sigma if fit is not None else None,
-            "noise_t": fit.sigma_t if fit is not None else None,
-            "noise_nominal_t": robot.sensors[self.sensor].noise_t,
-            "background": verdict.summary(),
-            "readings": [[r.cell[0], r.cell[1], r.field_t, round(r.sigma, 3)] for r in res],
-            "readings_columns": ["row", "col", "field_t", "residual_sigma"],
-            "anomalies": [
-                {"cell": list(a.cell), "peak_sigma": a.peak_sigma, "cells": [list(c) for c in a.cells]} for a in found
-            ],
-            "anomaly_cells": [list(a.cell) for a in found],
-            "flagged": sum(1 for r in res if r.flagged),
-            "skipped": [list(c) for c in self.skipped],
-            "moves": self.moves,
-            "oracle_queries": self.oracle_queries,
-            "qnd_readouts": robot.mqcu.sensing.readouts,
-            "qnd_verdict": {"read": read, "reread": reread},
-            "bus_pairs_used": self.flags_sent,
-        }
+        return SurveyResult.model_validate(
+            {
+                "sensor": self.sensor,
+                "waits": self.waits,
+                "waited_s": round(self.waits / self.ctx.tick_hz, 3),
+                "false_alarm": self.params.false_alarm,
+                "threshold_sigma": verdict.threshold_sigma if fit is not None else None,
+                "noise_t": fit.sigma_t if fit is not None else None,
+                "noise_nominal_t": robot.sensors[self.sensor].noise_t,
+                "background": verdict.summary(),
+                "readings": [[r.cell[0], r.cell[1], r.field_t, round(r.sigma, 3)] for r in res],
+                "readings_columns": ["row", "col", "field_t", "residual_sigma"],
+                "anomalies": [
+                    {"cell": list(a.cell), "peak_sigma": a.peak_sigma, "cells": [list(c) for c in a.cells]}
+                    for a in found
+                ],
+                "anomaly_cells": [list(a.cell) for a in found],
+                "flagged": sum(1 for r in res if r.flagged),
+                "skipped": [list(c) for c in self.skipped],
+                "moves": self.moves,
+                "oracle_queries": self.oracle_queries,
+                "qnd_readouts": robot.mqcu.sensing.readouts,
+                "qnd_verdict": {"read": read, "reread": reread},
+                "bus_pairs_used": self.flags_sent,
+            }
+        ).model_dump()
 
     def tick(self) -> Step:
         robot = self.ctx.robot

@@ -25,6 +25,7 @@ from qubot_fleet.robot.tasks.base import Estimate, Incoming, Outgoing, Responder
 from qubot_fleet.robot.tasks.conversation import Conversation
 from qubot_fleet.robot.tasks.qkd.keys import keystore, mac_of, verify_mac
 from qubot_fleet.tasks.params import TeleportParams
+from qubot_fleet.tasks.results import TeleportResult
 
 __all__ = ["Teleport", "TeleportResponder", "signed"]
 
@@ -116,7 +117,7 @@ class Teleport(Conversation[TeleportParams]):
                 reply_authenticated=authed,
                 resent=self.resent,
             )
-            return Step.complete(self.result)
+            return Step.complete(TeleportResult.model_validate(self.result).model_dump())
         return None
 
 

@@ -52,6 +52,7 @@ from qubot_fleet.robot.tasks.qkd.keys import (
     unpack,
 )
 from qubot_fleet.tasks.params import QkdParams
+from qubot_fleet.tasks.results import QkdResult
 
 __all__ = ["Bb84Responder", "Qkd"]
 
@@ -303,7 +304,7 @@ class Qkd(Conversation[QkdParams]):
                 key_id=self.key_id,
                 keys_equal=True,  # Bob's tags matched: the keys differ with probability <= epsilon_cor
             )
-        return res
+        return QkdResult.model_validate(res).model_dump()
 
     def cancel(self) -> None:
         if self.refusal is None:
