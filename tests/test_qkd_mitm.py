@@ -12,7 +12,7 @@ from qubot_fleet.quantum.network import QuantumNetwork
 from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.tasks.base import Outgoing
 from qubot_fleet.robot.tasks.qkd.alice import Bb84Responder, Qkd
-from qubot_fleet.robot.tasks.qkd.keys import KeyStore, keystore
+from qubot_fleet.robot.tasks.qkd.keys import KeyStore, keystore, qkd_state
 from qubot_fleet.tasks.params import QkdParams
 
 RESPONDERS = {"qrx": Bb84Responder, "bb84.": Bb84Responder}
@@ -123,7 +123,7 @@ def test_bob_refuses_pads_already_used_and_alice_moves_past_them() -> None:
     secret = keystore(h.robots["q02"]).pool("q01").segments[0]
     fresh = KeyStore()
     fresh.pool("q02").add("psk", secret.bits)
-    h.robots["q01"].mqcu.communication.keys = fresh
+    qkd_state(h.robots["q01"]).keys = fresh
     res = run(h, "t2")
     assert res["aborted"] and "already used" in res["reason"]
     assert fresh.pool("q02").segments[0].used == 192  # moved up to where Bob is

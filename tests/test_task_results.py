@@ -110,3 +110,20 @@ def test_the_dispatcher_counts_notes_and_keeps_a_bad_result() -> None:
     assert h.d.stats["bad-result"] == 1
     notes = [a.text for a in actions if type(a).__name__ == "Note" and a.level == "warning"]
     assert len(notes) == 1 and "bad result" in notes[0] and "\n" not in notes[0]
+
+
+def test_qkd_keeps_its_per_peer_state_in_one_typed_object() -> None:
+    """The communication QCU holds one QkdState (the keys per peer, Bob's sessions), and
+    both sides' keys after a run are read from it, not from loose attributes."""
+    from qubot_fleet.robot.tasks.qkd.bob import BobShared
+    from qubot_fleet.robot.tasks.qkd.keys import QkdState, keystore, qkd_state
+
+    h = CommsHarness(QuantumNetwork(np.random.default_rng(5)), {"qrx": Bb84Responder, "bb84.": Bb84Responder})
+    step = h.run("q01", Qkd(h.context("q01", "t1"), QkdParams(peer="q02", bits=8192)), max_ticks=20_000)
+    assert step.error is None, step.error
+    alice, bob = (h.robots[q].mqcu.communication.held for q in ("q01", "q02"))
+    assert isinstance(alice, QkdState) and isinstance(bob, QkdState)
+    assert isinstance(bob.bob, BobShared) and bob.bob.finished  # Bob's answers to the ended session
+    assert alice.keys.get("q02") == bob.keys.get("q01") is not None
+    assert qkd_state(h.robots["q01"]) is alice and keystore(h.robots["q02"]) is bob.keys
+    assert not hasattr(h.robots["q01"].mqcu.communication, "keys")

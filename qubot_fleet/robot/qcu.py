@@ -65,6 +65,9 @@ class QCU:
     measurements: int = 0
     noise: NoiseModel = NOISELESS
     noise_rng: np.random.Generator = field(init=False)
+    # What a task kind keeps in this unit between its tasks, typed by its owner (the
+    # communication QCU holds QKD's keys and sessions: robot.tasks.qkd.keys.QkdState).
+    held: object | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:

@@ -25,6 +25,7 @@ from qubot_fleet.robot.tasks.qkd.keys import (
     keep_key,
     keystore,
     pack,
+    qkd_state,
     sifted_positions,
     toeplitz_hash,
     unpack,
@@ -55,7 +56,7 @@ class _BobSession:
 
 
 @dataclass
-class _Shared:
+class BobShared:
     """What the two responder instances of one qubot share (see Bb84Responder)."""
 
     sessions: dict[tuple[str, str], _BobSession]
@@ -63,15 +64,13 @@ class _Shared:
     rng: np.random.Generator
 
 
-def _shared_state(robot: Qubot) -> _Shared:
-    comm: Any = robot.mqcu.communication  # the communication QCU holds the protocol's state (as keys.keystore)
-    state = getattr(comm, "bb84", None)
-    if not isinstance(state, _Shared):
+def _shared_state(robot: Qubot) -> BobShared:
+    state = qkd_state(robot)
+    if state.bob is None:
         # its own random stream (Bob's bases), so answering BB84 never shifts the draws of
         # whatever task the robot is running
-        state = _Shared({}, {}, np.random.default_rng([int(robot.seed), 0xBB84]))
-        comm.bb84 = state
-    return state
+        state.bob = BobShared({}, {}, np.random.default_rng([int(robot.seed), 0xBB84]))
+    return state.bob
 
 
 class Bb84Responder(Responder):

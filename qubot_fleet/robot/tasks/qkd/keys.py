@@ -26,11 +26,14 @@ import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from qubot_fleet.robot.tasks.qkd.finite_key import sample_size
+
+if TYPE_CHECKING:  # bob.py builds on this module; only the annotation names its type
+    from qubot_fleet.robot.tasks.qkd.bob import BobShared
 
 log = logging.getLogger("qubot_fleet.comms")
 
@@ -38,6 +41,7 @@ __all__ = [
     "AUTH_BITS",
     "AuthPool",
     "KeyStore",
+    "QkdState",
     "Segment",
     "as_bits",
     "keep_key",
@@ -45,6 +49,7 @@ __all__ = [
     "keystore",
     "mac_of",
     "pack",
+    "qkd_state",
     "sample_indices",
     "sifted_positions",
     "toeplitz_hash",
@@ -197,14 +202,27 @@ def keep_key(store: KeyStore, peer: str, key_id: str, final: np.ndarray) -> None
     store.version += 1
 
 
+@dataclass
+class QkdState:
+    """What QKD keeps per qubot between its tasks, in the communication QCU: the key store
+    (per peer: keys and the authentication pool) and Bob's sessions (``bob.BobShared``,
+    made when the first BB84 message arrives)."""
+
+    keys: KeyStore = field(default_factory=lambda: KeyStore())
+    bob: BobShared | None = None
+
+
+def qkd_state(robot: Any) -> QkdState:
+    """The robot's QkdState, held by its communication QCU (made on first use)."""
+    comm = robot.mqcu.communication
+    if not isinstance(comm.held, QkdState):
+        comm.held = QkdState()
+    return comm.held
+
+
 def keystore(robot: Any) -> KeyStore:
     """The key store kept in the robot's communication QCU (made on first use)."""
-    comm = robot.mqcu.communication
-    store = getattr(comm, "keys", None)
-    if not isinstance(store, KeyStore):
-        store = KeyStore()
-        comm.keys = store
-    return store
+    return qkd_state(robot).keys
 
 
 def _canonical(sender: str, receiver: str, channel: str, session: str, body: dict[str, Any]) -> bytes:
