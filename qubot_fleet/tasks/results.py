@@ -104,16 +104,29 @@ class SurveyResult(TaskResult):
 
 
 class QkdResult(TaskResult):
-    """A BB84 run: the key's length or why there is none (the protocol's other figures,
-    the finite-key bound and the leak, ride along as further fields)."""
+    """A BB84 run: the key's length or why there is none. An abort can come at any phase,
+    so the figures of the later phases are None until that phase ran."""
 
     aborted: bool
+    peer: str | None = None
+    bits: int | None = Field(default=None, description="qubits sent")
+    authenticated: bool = False
+    auth_segment: str | None = None
+    epsilon_sec: float | None = None
+    epsilon_cor: float | None = None
+    qber_tolerance: float | None = None
+    arrived: int | None = Field(default=None, description="qubits Bob received")
+    sifted_length: int | None = None
+    sample_size: int | None = None
     qber: float | None = None
+    leaked_bits: int | None = Field(default=None, description="parities Cascade disclosed")
+    ec_rounds: int | None = None
+    verification_tag_bits: int | None = None
+    finite_key: dict[str, Any] | None = None
     final_length: int = Field(ge=0)
     key_length: int = Field(ge=0)
     reason: str | None = None
     key_id: str | None = None
-    peer: str | None = None
     resent: int = 0
 
 
