@@ -147,6 +147,20 @@ def _argmax_random_ties(x: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.argmax(np.where(best, u + 1.0, 0.0), axis=1)
 
 
+def _rows(table: np.ndarray, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """table[idx, s] of a (B, S, A) table: (n, A) rows by one flat take, about a quarter
+    of a 2-D fancy gather's cost at these sizes (the same numbers)."""
+    return table.reshape(-1, table.shape[2]).take(idx * table.shape[1] + s, axis=0)
+
+
+def _set_rows(table: np.ndarray, idx: np.ndarray, s: np.ndarray, rows: np.ndarray) -> None:
+    """table[idx, s] = rows, through the same flat view (a contiguous table's reshape is a
+    view; another's would be a copy, and the write would be lost)."""
+    if not table.flags.c_contiguous:
+        raise ValueError("a learner's table must be C-contiguous")
+    table.reshape(-1, table.shape[2])[idx * table.shape[1] + s] = rows
+
+
 def per_row(value: float | Sequence[float], n: int, name: str) -> np.ndarray:
     """One number per row (broadcast), so a sweep of a hyperparameter runs as one batch."""
     try:

@@ -7,7 +7,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from qubot_fleet.learning.base import EXPLORATIONS, Learner, _argmax_random_ties, _row_max, _row_sum, _sample, per_row
+from qubot_fleet.learning.base import (
+    EXPLORATIONS,
+    Learner,
+    _argmax_random_ties,
+    _row_max,
+    _row_sum,
+    _rows,
+    _sample,
+    per_row,
+)
 
 
 class _QTable(Learner):
@@ -39,7 +48,7 @@ class _QTable(Learner):
         self.Q = np.zeros((self.n_seeds, self.n_states, self.n_actions))
 
     def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
-        q = self.Q[idx, s]
+        q = _rows(self.Q, idx, s)
         u = self.rng.uniform(idx, 2 + self.n_actions)
         if self.exploration == "softmax":
             z = (q - _row_max(q)[:, None]) / self.tau[idx][:, None]
@@ -67,7 +76,7 @@ class QLearning(_QTable):
     name = "q-learning"
 
     def update(self, idx, s, a, r, s2, done) -> None:
-        nxt = _row_max(self.Q[idx, s2])  # Q(goal, .) stays 0 (never updated)
+        nxt = _row_max(_rows(self.Q, idx, s2))  # Q(goal, .) stays 0 (never updated)
         self.Q[idx, s, a] += self.alpha[idx] * (r + self.gamma * nxt - self.Q[idx, s, a])
 
 

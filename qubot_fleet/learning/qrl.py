@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from qubot_fleet.learning.base import ValueLearner, _row_logaddexp, _sample, per_row
+from qubot_fleet.learning.base import ValueLearner, _row_logaddexp, _rows, _sample, _set_rows, per_row
 
 
 class QRL(ValueLearner):
@@ -36,15 +36,15 @@ class QRL(ValueLearner):
 
     def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
         u = self.rng.uniform(idx, 1)[:, 0]
-        return _sample(np.exp(2.0 * self.log_amp[idx, s]), u)
+        return _sample(np.exp(2.0 * _rows(self.log_amp, idx, s)), u)
 
     def update(self, idx, s, a, r, s2, done) -> None:
         target = self._td_update(idx, s, r, s2, done)
-        row = self.log_amp[idx, s]  # (n, A) copy
+        row = _rows(self.log_amp, idx, s)  # (n, A) copy
         row[np.arange(len(idx)), a] += self.lam[idx] * target
         # Renormalise sum |C_a|^2 = 1 in log space (a stable log-sum-exp).
         row -= 0.5 * _row_logaddexp(2.0 * row)[:, None]
-        self.log_amp[idx, s] = row
+        _set_rows(self.log_amp, idx, s, row)
 
     def table(self) -> np.ndarray:
         return np.exp(2.0 * self.log_amp)

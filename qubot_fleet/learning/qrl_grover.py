@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from qubot_fleet.learning.base import ValueLearner, _sample, per_row
+from qubot_fleet.learning.base import ValueLearner, _rows, _sample, _set_rows, per_row
 from qubot_fleet.quantum.grover import amplify, grover_iterations_cap
 
 __all__ = ["QRLGrover", "QRLGroverAA", "amplify_about_self", "grover_once_uniform"]
@@ -77,7 +77,7 @@ class QRLGrover(ValueLearner):
 
     def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
         u = self.rng.uniform(idx, 1)[:, 0]
-        return _sample(self.amp[idx, s] ** 2, u)
+        return _sample(_rows(self.amp, idx, s) ** 2, u)
 
     def update(self, idx, s, a, r, s2, done) -> None:
         target = self._td_update(idx, s, r, s2, done)
@@ -86,9 +86,9 @@ class QRLGrover(ValueLearner):
         if go.any():
             rows, states, acts = idx[go], s[go], a[go]
             if self.cap == 1:  # four actions: L is 0 or 1, one iteration in closed form
-                self.amp[rows, states] = grover_once_uniform(self.amp[rows, states], acts)
+                _set_rows(self.amp, rows, states, grover_once_uniform(_rows(self.amp, rows, states), acts))
             else:
-                self.amp[rows, states] = amplify(self.amp[rows, states], acts, L[go])
+                _set_rows(self.amp, rows, states, amplify(_rows(self.amp, rows, states), acts, L[go]))
             self.iterations_applied += int(L.sum())
 
     def table(self) -> np.ndarray:
@@ -160,7 +160,7 @@ class QRLGroverAA(QRLGrover):
             return
         rows, states, acts, kd = idx[moving], s[moving], a[moving], kd[moving]
         n = np.arange(moving.size)
-        row = self.amp[rows, states]  # (n, A) copy
+        row = _rows(self.amp, rows, states)  # (n, A) copy
         c = row[n, acts]
         up = np.zeros(moving.size, dtype=np.int64)
         pos = kd > 0
@@ -184,5 +184,5 @@ class QRLGroverAA(QRLGrover):
             row[sel[lower]] = new[lower]
             down[sel[~lower]] = 0
         if go.any() or dn.any():
-            self.amp[rows, states] = row
+            _set_rows(self.amp, rows, states, row)
             self.iterations_applied += int(up.sum() + down.sum())
