@@ -14,6 +14,7 @@ from qubot_fleet.learning.base import (
     _argmax_random_ties,
     _row_max,
     _row_sum,
+    _rows,
     _sample,
     per_row,
 )
@@ -48,7 +49,7 @@ class _QTable(Learner):
         self.Q = np.zeros((self.n_seeds, self.n_states, self.n_actions))
 
     def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
-        q = self.Q[idx, s]
+        q = _rows(self.Q, idx, s)
         u = self.rng.uniform(idx, 2 + self.n_actions)
         if self.exploration == "softmax":
             z = (q - _row_max(q)[:, None]) / self.tau[idx][:, None]
@@ -76,7 +77,7 @@ class QLearning(_QTable):
     name = "q-learning"
 
     def update(self, idx, s, a, r, s2, done) -> None:
-        nxt = _row_max(self.Q[idx, s2])  # Q(goal, .) stays 0 (never updated)
+        nxt = _row_max(_rows(self.Q, idx, s2))  # Q(goal, .) stays 0 (never updated)
         self.Q[idx, s, a] += self.alpha[idx] * (r + self.gamma * nxt - self.Q[idx, s, a])
 
 
@@ -95,14 +96,14 @@ class Sarsa(_QTable):
     def act(self, idx: np.ndarray, s: np.ndarray) -> np.ndarray:
         out = self._pending[idx].copy()
         fresh = out < 0
-        if np.any(fresh):
+        if fresh.any():
             out[fresh] = super().act(idx[fresh], s[fresh])
         return out
 
     def update(self, idx, s, a, r, s2, done) -> None:
         a2 = np.zeros(len(idx), dtype=np.int64)
         live = ~done
-        if np.any(live):
+        if live.any():
             a2[live] = super().act(idx[live], s2[live])
         nxt = self.Q[idx, s2, a2]  # Q(goal, .) stays 0 (never updated)
         self.Q[idx, s, a] += self.alpha[idx] * (r + self.gamma * nxt - self.Q[idx, s, a])

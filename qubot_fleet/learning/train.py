@@ -19,6 +19,7 @@ from typing import Any, cast
 import numpy as np
 
 from qubot_fleet.learning.base import SeedStreams
+from qubot_fleet.learning.greedy import converged_episode, first_streak, greedy_lengths, greedy_path
 from qubot_fleet.learning.learners import Learner, make_learner
 from qubot_fleet.progress import Progress
 from qubot_fleet.world.dynamics import check_slip, executed_actions
@@ -121,85 +122,6 @@ class BatchResult:
         )
 
 
-def converged_episode(greedy: np.ndarray, optimum: int, window: int | None = None) -> int | None:
-    """1-based episode from which the greedy length equals the optimum to the end.
-
-    With a window, that final run must also be at least ``window`` episodes long.
-    """
-    ok = np.asarray(greedy) == optimum
-    if ok.size == 0 or not ok[-1]:
-        return None
-    bad = np.nonzero(~ok)[0]
-    first = 1 if bad.size == 0 else int(bad[-1]) + 2
-    if window is not None and ok.size - first + 1 < window:
-        return None
-    return first
-
-
-def first_streak(greedy: np.ndarray, optimum: int, window: int) -> int | None:
-    """1-based episode at which the first run of ``window`` optimal greedy lengths began.
-
-    Why beside ``converged_episode``: this is what a run with early stop reports (it
-    stops at the end of that first run), so comparing the two on one full-horizon run
-    shows whether early stop would change the verdict, without a second run.
-    """
-    ok = (np.asarray(greedy) == optimum).astype(np.int64)
-    if ok.size < window:
-        return None
-    c = np.concatenate([[0], np.cumsum(ok)])
-    full = np.nonzero(c[window:] - c[:-window] == window)[0]  # windows starting at j, all optimal
-    return int(full[0]) + 1 if full.size else None
-
-
-def greedy_lengths(world: World, policy: np.ndarray, start: int, goal: int) -> np.ndarray:
-    """Moves the greedy policy of each row takes from start to goal; -1 if it never arrives.
-
-    policy: (n, S) action per state.  Why binary lifting: a deterministic policy either
-    reaches the goal within S - 1 moves or loops forever, so we compose the policy's
-    next-state map with itself log2(S) times (the goal made absorbing) and read the
-    hitting time off bit by bit: a dozen numpy gathers instead of S rollout steps.
-    """
-    policy = np.asarray(policy)
-    n, n_states = policy.shape
-    if start == goal:
-        return np.zeros(n, dtype=np.int64)
-    nxt = world.transitions[np.arange(n_states)[None, :], policy]
-    nxt[:, goal] = goal
-    base = (np.arange(n) * n_states)[:, None]  # flat row offsets: np.take beats 2-D gathers
-    jumps = [nxt]
-    for _ in range(1, max(1, n_states.bit_length())):
-        prev = jumps[-1]
-        jumps.append(np.take(prev, prev + base))
-    rows = base[:, 0]
-    pos = np.full(n, start, dtype=np.int64)
-    length = np.zeros(n, dtype=np.int64)
-    for k in range(len(jumps) - 1, -1, -1):
-        cand = np.take(jumps[k], rows + pos)
-        short = cand != goal
-        pos = np.where(short, cand, pos)
-        length += short.astype(np.int64) << k
-    arrived = np.take(nxt, rows + pos) == goal
-    return np.where(arrived, length + 1, -1)
-
-
-def greedy_path(
-    world: World, table: np.ndarray, start: Cell | None = None, goal: Cell | None = None
-) -> list[Cell] | None:
-    """Cells visited by the greedy policy of one (rows, cols, A) table; None if it loops."""
-    start = world.start if start is None else start
-    goal = world.goal if goal is None else goal
-    policy = np.argmax(np.asarray(table).reshape(world.n_states, -1), axis=1)
-    s, g = world.index(start), world.index(goal)
-    path, seen = [world.cell(s)], {s}
-    while s != g:
-        s = int(world.transitions[s, policy[s]])
-        if s in seen:
-            return None
-        seen.add(s)
-        path.append(world.cell(s))
-    return path
-
-
 @dataclass
 class Episodes:
     """What ``run_episodes`` returns: steps and greedy lengths (B, E), episodes run (B,).
@@ -248,39 +170,56 @@ def run_episodes(
     if window is not None and optimum is None:
         raise ValueError("an early-stop window needs the optimum")
     trans = world.transitions
+    n_actions = trans.shape[1]
     done_of = trans == goal
     reward_of = np.where(done_of, rewards.goal, np.where(world.moved, rewards.step, rewards.blocked))
+    # One flat index per step reads all three tables (a 1-D take costs a third of a 2-D gather).
+    trans_f, done_f, reward_f = trans.ravel(), done_of.ravel(), reward_of.ravel()
+    # A row's greedy length depends only on its greedy policy, which most episodes leave
+    # unchanged once a route is learnt: remember both and recompute only on a change.
+    known_policy = np.full((n, world.n_states), -1, dtype=np.int64)
+    known_length = np.full(n, -1, dtype=np.int64)
     steps = np.zeros((n, episodes), dtype=np.int64)
     greedy = np.full((n, episodes), -1, dtype=np.int64)
     ep = np.zeros(n, dtype=np.int64)
-    moves = np.zeros(n, dtype=np.int64)
     total = np.zeros(n, dtype=np.int64)
     streak = np.zeros(n, dtype=np.int64)
     alive = np.ones(n, dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_).copy()
-    pos = np.full(n, start, dtype=np.int64)
     idx = np.nonzero(alive)[0]
     learner.begin_episode(idx)
     finished = (n - idx.size) * episodes
+    # The running rows' position and moves are kept compact, aligned with idx, so a
+    # step reads and writes them without gathering from the full batch.
+    pos_i = np.full(idx.size, start, dtype=np.int64)
+    moves_i = np.zeros(idx.size, dtype=np.int64)
     while idx.size:
-        s = pos[idx]
+        s = pos_i
         a = learner.act(idx, s)
         x = a if slip is None or env is None else executed_actions(a, slip[idx], env.uniform(idx, 2), learner.n_actions)
-        s2 = trans[s, x]
-        done = done_of[s, x]
-        learner.update(idx, s, a, reward_of[s, x], s2, done)
-        m = moves[idx] + 1
-        moves[idx] = m
-        pos[idx] = s2
-        ended = done | (m >= max_steps)
+        f = s * n_actions + x
+        s2 = trans_f.take(f)
+        done = done_f.take(f)
+        learner.update(idx, s, a, reward_f.take(f), s2, done)
+        moves_i += 1
+        pos_i = s2
+        ended = done | (moves_i >= max_steps)
         if ended.any():
             rows = idx[ended]
-            g = greedy_lengths(world, learner.greedy(rows), start, goal)
-            steps[rows, ep[rows]] = moves[rows]
+            policy = learner.greedy(rows)
+            g = known_length[rows]
+            changed = (policy != known_policy[rows]).any(axis=1)
+            if changed.any():
+                fresh = rows[changed]
+                g[changed] = greedy_lengths(world, policy[changed], start, goal)
+                known_policy[fresh] = policy[changed]
+                known_length[fresh] = g[changed]
+            m = moves_i[ended]
+            steps[rows, ep[rows]] = m
             greedy[rows, ep[rows]] = g
-            total[rows] += moves[rows]
+            total[rows] += m
             ep[rows] += 1
-            moves[rows] = 0
-            pos[rows] = start
+            moves_i[ended] = 0
+            pos_i[ended] = start
             learner.begin_episode(rows)
             stop = ep[rows] >= episodes
             if window is not None:
@@ -290,7 +229,8 @@ def run_episodes(
                 stop |= total[rows] >= max_moves
             if stop.any():
                 alive[rows[stop]] = False
-                idx = idx[alive[idx]]
+                keep = alive[idx]
+                idx, pos_i, moves_i = idx[keep], pos_i[keep], moves_i[keep]
             finished += rows.size + int((episodes - ep[rows[stop]]).sum())
             if progress is not None:
                 progress(finished, n * episodes)
