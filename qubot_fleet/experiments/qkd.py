@@ -22,12 +22,9 @@ k/N -> 0, error correction at the Shannon limit).
 
 from __future__ import annotations
 
-import contextlib
 import math
-import tempfile
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -45,23 +42,16 @@ __all__ = [
     "EPSILON_SEC",
     "RATE_HEADERS",
     "RATE_NOTE",
-    "RUN_HEADERS",
     "CascadeRow",
-    "Link",
     "RatePoint",
     "asymptotic_rate",
     "bound_rate",
     "cascade_rows",
     "cascade_table",
-    "head_line",
     "key_rate_sweep",
     "one_block",
     "plot_rates",
-    "qber_line",
     "rate_rows",
-    "run_qkd",
-    "run_rows",
-    "summarize",
     "tolerance_for",
 ]
 
@@ -225,114 +215,6 @@ def cascade_table(
                     CascadeRow(schedule, q, n, seeds, float(np.mean(effs)), min(effs), max(effs), max(rounds), left)
                 )
     return rows
-
-
-RUN_HEADERS = ("run", "arrived", "sifted", "sample", "QBER", "leaked", "final", "key", "aborted")
-RUN_TIMEOUT_S = 180.0
-
-
-@dataclass(frozen=True)
-class Link:
-    """qnet's channel between the two qubots."""
-
-    eavesdrop: bool = False
-    depolarize: float = 0.0
-    loss: float = 0.0
-    seed: int = 1
-
-    def qnet_args(self) -> list[str]:
-        args = ["--seed", str(self.seed), "--depolarize", str(self.depolarize), "--loss", str(self.loss)]
-        return args + (["--eavesdrop", "q01,q02"] if self.eavesdrop else [])
-
-
-def run_qkd(
-    bits: int,
-    runs: int,
-    link: Link,
-    params: dict[str, Any] | None = None,
-    progress: Progress | None = None,
-) -> list[dict[str, Any]]:
-    """`runs` qkd tasks from q01 to q02 over a qnet on `link`, the two qubot processes
-    sharing a fresh pre-shared secret; each task's result (an aborted or failed run too,
-    with its reason)."""
-    from qubot_fleet.mesh.session import MeshOptions, open_session
-    from qubot_fleet.ops.lab import TaskRunner, comms_specs, local_mesh, write_qkd_secrets
-
-    results = []
-    with contextlib.ExitStack() as stack:
-        run_dir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="qf-qkd-")))
-        secret = write_qkd_secrets(run_dir / "qkd-secrets.json", ["q01", "q02"])
-        extra = comms_specs("lab", ["q01", "q02"], qkd_secret=secret)
-        endpoint, _ = stack.enter_context(local_mesh("lab", link.qnet_args(), extra=extra, run_dir=run_dir))
-        session = stack.enter_context(open_session(MeshOptions(mode="peer", connect=[endpoint])))
-        runner = TaskRunner(session, "lab")
-        for i in range(runs):
-            ev = runner.run("q01", "qkd", {"peer": "q02", "bits": bits, **(params or {})}, timeout=RUN_TIMEOUT_S)
-            result = dict(ev.result or {})
-            if ev.event != "completed":
-                result.update(aborted=True, reason=ev.error or result.get("reason"), final_length=0, key_length=0)
-            results.append(result)
-            if progress is not None:
-                progress(i + 1, runs)
-        runner.close()
-    return results
-
-
-def summarize(bits: int, link: Link, results: list[dict[str, Any]]) -> dict[str, Any]:
-    measured = [r for r in results if r.get("qber") is not None]
-    n_sample = sum(r["sample_size"] for r in measured)
-    mean = sum(r["qber"] * r["sample_size"] for r in measured) / n_sample if n_sample else math.nan
-    return {
-        "bits": bits,
-        "runs": len(results),
-        "eavesdrop": link.eavesdrop,
-        "depolarize": link.depolarize,
-        "loss": link.loss,
-        "qber_mean": mean,  # pooled over the samples
-        "qber_sigma": math.sqrt(max(mean * (1 - mean), 1e-12) / n_sample) if n_sample else math.nan,
-        "qber_tolerance": next((r["qber_tolerance"] for r in results if "qber_tolerance" in r), math.nan),
-        "sample": n_sample,
-        "aborted": sum(bool(r.get("aborted")) for r in results),
-        "final_length_mean": sum(r.get("final_length", 0) for r in results) / max(len(results), 1),
-    }
-
-
-def run_rows(results: list[dict[str, Any]]) -> list[list[str]]:
-    """A row per run under RUN_HEADERS, then how it was authenticated or why it aborted."""
-    rows = []
-    for i, r in enumerate(results, 1):
-        qber = r.get("qber")
-        how = f"aborted: {r.get('reason')}" if r.get("aborted") else f"authenticated by {r.get('auth_segment')}"
-        rows.append(
-            [
-                str(i),
-                str(r.get("arrived", 0)),
-                str(r.get("sifted_length", 0)),
-                str(r.get("sample_size", 0)),
-                "-" if qber is None else f"{qber:.4f}",
-                str(r.get("leaked_bits", "-")),
-                str(r.get("final_length", 0)),
-                str(r.get("key_length", 0)),
-                str(bool(r.get("aborted"))),
-                how,
-            ]
-        )
-    return rows
-
-
-def head_line(summary: dict[str, Any]) -> str:
-    return (
-        f"BB84 q01 -> q02, {summary['bits']} qubits, eavesdropper {'on' if summary['eavesdrop'] else 'off'}, "
-        f"depolarize {summary['depolarize']:g}, loss {summary['loss']:g}"
-    )
-
-
-def qber_line(summary: dict[str, Any]) -> str:
-    return (
-        f"QBER {summary['qber_mean']:.4f} +- {summary['qber_sigma']:.4f} (1 sigma, pooled sample of "
-        f"{summary['sample']}); tolerance fixed in advance {summary['qber_tolerance']:g}; "
-        f"{summary['aborted']}/{summary['runs']} aborted"
-    )
 
 
 def plot_rates(

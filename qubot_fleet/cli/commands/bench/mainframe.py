@@ -27,6 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.bench import mainframe as bench
+    from qubot_fleet.bench import mainframe_report as report
     from qubot_fleet.bench.measure import machine_line
     from qubot_fleet.cli import ui
 
@@ -47,8 +48,8 @@ def run(args: argparse.Namespace) -> int:
             args.seed,
             progress=bar,
         )
-    ui.table(bench.HEADERS, bench.rows(runs), markdown=True)
-    for text in bench.lines(runs, args.task_rate):
+    ui.table(report.HEADERS, report.rows(runs), markdown=True)
+    for text in report.lines(runs, args.task_rate):
         ui.line(text)
     ui.line(machine_line())
     return 0

@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from qubot_fleet.cli import ui
     from qubot_fleet.cli.flags import needs, new_files
-    from qubot_fleet.experiments import qkd
+    from qubot_fleet.experiments import qkd, qkd_fleet
 
     if not (0 < args.epsilon_sec < 1 and 0 < args.epsilon_cor < 1) or not 1 <= args.seeds <= 1000:
         raise CliError("--epsilon-sec/--epsilon-cor must be in (0, 1) and --seeds in [1, 1000]")
@@ -59,20 +59,20 @@ def run(args: argparse.Namespace) -> int:
             and 0 <= min(probabilities) <= max(probabilities) <= 1
         ):
             raise CliError("--bits in [16, 1000000], --runs in [1, 100], --depolarize and --loss in [0, 1]")
-        link = qkd.Link(args.eavesdrop, args.depolarize, args.loss, args.seed)
+        link = qkd_fleet.Link(args.eavesdrop, args.depolarize, args.loss, args.seed)
         params = {"epsilon_sec": args.epsilon_sec, "epsilon_cor": args.epsilon_cor}
         try:
             with ui.progress(args.runs, "qkd: runs") as bar:
-                results = qkd.run_qkd(args.bits, args.runs, link, params, progress=bar)
+                results = qkd_fleet.run_qkd(args.bits, args.runs, link, params, progress=bar)
         except RuntimeError as exc:
             raise CliError(str(exc).splitlines()[0]) from None
-        summary = qkd.summarize(args.bits, link, results)
+        summary = qkd_fleet.summarize(args.bits, link, results)
         if args.json:
-            ui.line(json.dumps({"summary": summary, "runs": results}))
+            ui.line(json.dumps({"summary": summary, "runs": [r.model_dump() for r in results]}))
             return 0
-        columns: list[str | ui.Column] = [*(ui.right(h) for h in qkd.RUN_HEADERS), "authentication or reason"]
-        ui.table(columns, qkd.run_rows(results), title=qkd.head_line(summary))
-        ui.line(qkd.qber_line(summary))
+        columns: list[str | ui.Column] = [*(ui.right(h) for h in qkd_fleet.RUN_HEADERS), "authentication or reason"]
+        ui.table(columns, qkd_fleet.run_rows(results), title=qkd_fleet.head_line(summary))
+        ui.line(qkd_fleet.qber_line(summary))
         return 0
     if args.cascade:
         rows = qkd.cascade_table([0.02, 0.03, 0.04, 0.05], [3000, 10_000, 100_000], args.seeds)
