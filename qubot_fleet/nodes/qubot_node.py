@@ -282,31 +282,15 @@ class QubotNode:
             return 0
         with session:
             token = session.liveliness().declare_token(self.keys.qubot_token(cfg.qubot_id))
+            qid = cfg.qubot_id
+            served = (
+                (self.keys.qubot_bid(qid), self.queries.bid, m.TaskRecord, "bid"),
+                (self.keys.qubot_bids(qid), self.queries.bids, m.BidRequest, "bids"),
+                (self.keys.qubot_assign(qid), self.queries.assign, m.Assignment, "assign"),
+            )
             servers = [
-                QueryServer(
-                    session,
-                    self.keys.qubot_bid(cfg.qubot_id),
-                    self.queries.bid,
-                    m.TaskRecord,
-                    self.rejections,
-                    name=f"{cfg.qubot_id} bid",
-                ),
-                QueryServer(
-                    session,
-                    self.keys.qubot_bids(cfg.qubot_id),
-                    self.queries.bids,
-                    m.BidRequest,
-                    self.rejections,
-                    name=f"{cfg.qubot_id} bids",
-                ),
-                QueryServer(
-                    session,
-                    self.keys.qubot_assign(cfg.qubot_id),
-                    self.queries.assign,
-                    m.Assignment,
-                    self.rejections,
-                    name=f"{cfg.qubot_id} assign",
-                ),
+                QueryServer(session, key, handler, model, self.rejections, name=f"{qid} {what}")
+                for key, handler, model, what in served
             ]
             sub = session.declare_subscriber(self.keys.qcomm_to(cfg.qubot_id), self.on_qcomm)
             directives = session.declare_subscriber(self.keys.qubot_traffic(cfg.qubot_id), self.link.on_directive)

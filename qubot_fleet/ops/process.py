@@ -90,9 +90,6 @@ class Ladder:
         return cls(((signal.SIGINT, grace), (signal.SIGTERM, grace), (signal.SIGKILL, 5.0)))
 
 
-# --- one child -----------------------------------------------------------------------------
-
-
 class Child(Protocol):
     """What supervision uses of a running child: a `subprocess.Popen`, or a zygote's
     `ops.forked.ForkedProcess`."""
