@@ -13,6 +13,7 @@ from typing import Any
 
 from qubot_fleet.cli.client import ago, short
 
+QNET_STATE_WAIT_S = 1.5  # qnet publishes its state every second
 COLUMNS = ["QUBOT", "STATUS", "CELL", "TASK", "WORLD", "LAST SEEN"]
 
 
@@ -80,6 +81,10 @@ class FleetView:
 
     def snapshot(self) -> dict[str, Any]:
         alive = self.alive()
+        qnet_alive = self._qnet_alive()
+        if qnet_alive and self.qnet is None:
+            # qnet publishes its state once a second: a picture completed early may not have it yet
+            self.qnet = self._qnet.next(QNET_STATE_WAIT_S)
         qubots = []
         for qid in sorted(set(self.qubots) | alive):
             st = self.qubots.get(qid)
@@ -91,7 +96,7 @@ class FleetView:
             "fleet": self.client.keys.fleet,
             "mainframe": self.mainframe.model_dump(mode="json") if self.mainframe else None,
             "qnet": self.qnet.model_dump(mode="json") if self.qnet else None,
-            "qnet_alive": self._qnet_alive(),
+            "qnet_alive": qnet_alive,
             "qubots": qubots,
         }
 

@@ -19,7 +19,7 @@ import numpy as np
 from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.runtime import EventOut, QubotRuntime
 from qubot_fleet.robot.traffic import TrafficClient, joint_solver
-from qubot_fleet.tasks.params import NavigateParams
+from qubot_fleet.tasks.params import NavigateParams, TaskParams
 from qubot_fleet.traffic.protocol import Answer, Ask, Report
 from qubot_fleet.traffic.schedule import TrafficSchedule
 from qubot_fleet.world.grid import Cell, World
@@ -103,9 +103,11 @@ class Crowd:
         return moved
 
     # -- driving ------------------------------------------------------------------------
-    def assign(self, index: int, task_id: str, goal: Cell, wait_s: float = 30.0) -> bool:
+    def assign(self, index: int, task_id: str, goal: Cell | TaskParams, wait_s: float = 30.0) -> bool:
+        """A navigate to `goal` (patience `wait_s`), or any task's own params."""
         fq = self.qubots[index]
-        return fq.runtime.assign(task_id, NavigateParams(goal=goal, patience=wait_s), 1).accepted
+        params = goal if not isinstance(goal, tuple) else NavigateParams(goal=goal, patience=wait_s)
+        return fq.runtime.assign(task_id, params, 1).accepted
 
     def stop(self, index: int) -> None:
         """The qubot dies: no more ticks or reports, and its token goes."""

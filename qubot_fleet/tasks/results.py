@@ -97,6 +97,7 @@ class SurveyResult(TaskResult):
     flagged: int = Field(ge=0)
     skipped: list[CellList]
     moves: int = Field(ge=0)
+    directed_moves: int = Field(default=0, ge=0, description="moves the traffic schedule directed")
     oracle_queries: int = Field(ge=0)
     qnd_readouts: int = Field(ge=0)
     qnd_verdict: dict[str, Any]

@@ -13,6 +13,12 @@ through the sensing QCU: encoded in its probe qubit, read by repeated QND readou
 and a copy sent over the quantum bus to the communication QCU; the probe keeps the last
 verdict, and the result's `qnd_verdict` holds its majority read and one later QND reread.  Cells that are blocked or
 cannot be reached are skipped and listed in the result.
+
+With a traffic schedule the survey keeps the rules navigate keeps: a directive (a step out
+of another's way, or this qubot's part of a joint move) is obeyed first, a parked qubot's
+cell is routed around after REROUTE_S, and a listed cell held by a stopped qubot is
+skipped. Only coming closer to the next listed cell than ever counts as progress, so
+being pushed back and forth cannot wait forever.
 """
 
 from __future__ import annotations
@@ -26,14 +32,16 @@ from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.sensors import SensorSample
 from qubot_fleet.robot.tasks.base import Decline, Estimate, Executor, Step, TaskContext
 from qubot_fleet.robot.tasks.common import route_length
-from qubot_fleet.robot.traffic import Patience
+from qubot_fleet.robot.traffic import Patience, distances_avoiding
 from qubot_fleet.tasks.params import SurveyParams
 from qubot_fleet.tasks.results import SurveyResult
 from qubot_fleet.world.grid import Cell
 
 __all__ = ["Survey"]
 
-WAIT_S = 30.0  # seconds a survey waits in one place for a cell another qubot holds
+WAIT_S = 30.0  # seconds a survey goes without coming closer to its next cell before it fails
+REROUTE_S = 2.0  # waiting this long on a qubot that is not moving: route around its cell ...
+DETOUR_S = 10.0  # ... for this long
 PROGRESS_EVERY = 10  # readings between progress events
 # The qubot's pace, not the task's (so not a survey parameter): 1 m cells at 0.5 m/s
 # (assumed; a slow patrol robot).  It sets the time between readings, hence the drift.
@@ -60,8 +68,14 @@ class Survey(Executor[SurveyParams]):
         self.oracle_queries = 0
         self.patience = Patience(round(WAIT_S * ctx.tick_hz))  # a survey cell held by another: bounded wait
         self.waits = 0  # ticks the traffic schedule refused a step
+        self.directed = 0  # steps taken on the traffic schedule's directive
         self.flags_sent = 0
-        self._dist: dict[Cell, np.ndarray] = {}
+        self._dist: dict[tuple[Cell, frozenset[Cell]], np.ndarray] = {}
+        self._best: tuple[Cell, float] | None = None  # (next cell, the closest it has been)
+        self._run = 0  # refused ticks in a row
+        self._ticks = 0
+        self._reroute_ticks = max(1, round(REROUTE_S * ctx.tick_hz))
+        self._detours: dict[Cell, int] = {}  # parked qubots' cells routed around, until this tick
         self._next_progress = PROGRESS_EVERY
 
     @classmethod
@@ -126,6 +140,7 @@ class Survey(Executor[SurveyParams]):
                 "flagged": sum(1 for r in res if r.flagged),
                 "skipped": [list(c) for c in self.skipped],
                 "moves": self.moves,
+                "directed_moves": self.directed,
                 "oracle_queries": self.oracle_queries,
                 "qnd_readouts": robot.mqcu.sensing.readouts,
                 "qnd_verdict": {"read": read, "reread": reread},
@@ -136,21 +151,34 @@ class Survey(Executor[SurveyParams]):
     def tick(self) -> Step:
         robot = self.ctx.robot
         self._read_here()
+        self._skip_stopped()
         if not self.todo:
             return Step.complete(self._result())
         target = self.todo[0]
-        if target not in self._dist:
-            self._dist = {target: robot.world.distances_to(target)}
-        before = robot.cell
-        move, decision = robot.plan_step(robot.action_costs(self._dist[target]), goal=target)
-        self.oracle_queries += decision.oracle_queries
-        if robot.world.step(before, move.action) != before and not move.moved:
+        before, traffic = robot.cell, robot.traffic
+        if (
+            traffic is not None
+            and traffic.directive is not None
+            and traffic.directive in robot.world.neighbours(before)
+        ):
+            wanted, moved = True, robot.enter(traffic.directive, target)
+            self.directed += int(moved)
+        else:
+            move, decision = robot.plan_step(robot.action_costs(self._costs(target)), goal=target)
+            self.oracle_queries += decision.oracle_queries
+            wanted, moved = robot.world.step(before, move.action) != before, move.moved
+        self._run = self._run + 1 if wanted and not moved else 0
+        if self._closer(target):
+            self.patience.progress()
+        elif self.patience.stall():
+            why = traffic.blocked_reason() if traffic is not None else "no grant"
+            return Step.fail(
+                f"no progress towards {list(target)} for {WAIT_S:.0f} s, at {list(robot.cell)}: waiting for {why}",
+                result=self._result(),
+            )
+        if wanted and not moved:
             self.waits += 1
-            if self.patience.stall():
-                why = robot.traffic.blocked_reason() if robot.traffic is not None else "no grant"
-                return Step.fail(f"waited {WAIT_S:.0f} s at {list(robot.cell)} for {why}", result=self._result())
             return Step()
-        self.patience.progress()
         self.moves += 1
         self._read_here()
         if not self.todo:
@@ -159,3 +187,48 @@ class Survey(Executor[SurveyParams]):
             self._next_progress += PROGRESS_EVERY
             return Step(progress={"cell": list(robot.cell), "readings": len(self.samples), "left": len(self.todo)})
         return Step()
+
+    def _closer(self, target: Cell) -> bool:
+        """True when the qubot is closer to `target` than it has been since it became next."""
+        robot = self.ctx.robot
+        d = float(robot.world.distances_to(target)[robot.cell])
+        if self._best is None or self._best[0] != target or d < self._best[1]:
+            self._best = (target, d)
+            return True
+        return False
+
+    def _skip_stopped(self) -> None:
+        """A listed cell a stopped qubot stands on cannot be read: skip it, say so."""
+        traffic = self.ctx.robot.traffic
+        if traffic is None or not traffic.static:
+            return
+        held = [c for c in self.todo if c in traffic.static]
+        if held:
+            self.skipped.extend(held)
+            self.todo = [c for c in self.todo if c not in traffic.static]
+
+    def _costs(self, target: Cell) -> np.ndarray:
+        """BFS distances to `target` around stopped qubots, and around parked ones for a while."""
+        robot = self.ctx.robot
+        traffic = robot.traffic
+        walls: frozenset[Cell] = frozenset()
+        if traffic is not None:
+            self._ticks += 1
+            last = traffic.last
+            if (
+                last is not None
+                and last.blocked is not None
+                and last.blocker in ("idle", "busy")
+                and self._run >= self._reroute_ticks
+            ):
+                self._detours[last.blocked] = self._ticks + round(DETOUR_S * self.ctx.tick_hz)
+            self._detours = {c: t for c, t in self._detours.items() if t > self._ticks}
+            walls = frozenset(set(traffic.static) | set(self._detours)) - {target}
+        key = (target, walls)
+        if key not in self._dist:
+            if len(self._dist) > 64:
+                self._dist.clear()
+            costs = distances_avoiding(robot.world, target, walls) if walls else robot.world.distances_to(target)
+            # no way around: the map's distances, and wait for the cell (bounded by patience)
+            self._dist[key] = costs if np.isfinite(costs[robot.cell]) else robot.world.distances_to(target)
+        return self._dist[key]
