@@ -8,6 +8,7 @@ test did.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -23,6 +24,21 @@ __all__ = ["ROOT", "CliRun", "Processes", "Router", "Supervised", "free_port", "
 
 ROOT = Path(__file__).resolve().parent.parent
 T = TypeVar("T")
+
+
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    """`-n auto`: one worker more than there are cores. Most multi-process tests spend their
+    time waiting on fleets that tick at 10-50 Hz (the suite used 139 % of two cores with
+    two workers, 182 % with three), so one more worker keeps the cores busy."""
+    return (os.cpu_count() or 1) + 1
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Files marked `long` (tens of seconds each) go first, each group in the random order
+    pytest-randomly gave it: xdist hands out whole files in this order, so the suite does
+    not end with one worker still running a long file while the others are idle."""
+    items.sort(key=lambda item: item.get_closest_marker("long") is None)
 
 
 def wait_until(condition: Callable[[], T], timeout: float, what: str | Callable[[], str], every: float = 0.02) -> T:

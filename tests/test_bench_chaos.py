@@ -18,7 +18,7 @@ from conftest import ROOT
 
 from qubot_fleet.bench.chaos import schedule
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.long]
 
 
 def test_the_schedule_is_the_seed_s() -> None:

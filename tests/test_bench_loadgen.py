@@ -20,6 +20,8 @@ from qubot_fleet.bench.stand_ins import StandIns, stand_in_ids
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.codec import decode, encode
 
+pytestmark = pytest.mark.long  # tens of seconds: scheduled first (conftest.py)
+
 IDS = stand_in_ids(1, 3)
 CELLS = [(1, 1), (1, 2), (2, 1)]
 

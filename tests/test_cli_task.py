@@ -10,6 +10,8 @@ import sys
 import pytest
 from conftest import ROOT, Router, free_port
 
+pytestmark = pytest.mark.long  # tens of seconds: scheduled first (conftest.py)
+
 
 def cli(*args: str, timeout: float = 30) -> subprocess.CompletedProcess:
     return subprocess.run(

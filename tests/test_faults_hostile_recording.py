@@ -26,7 +26,7 @@ from mcap.reader import make_reader
 from qubot_fleet.contract import messages as m
 from qubot_fleet.mesh import rpc
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.long]
 
 DEEP = 100_000
 MEMORY_LIMIT = 800 << 20  # address space for a reader: under the bomb's 1 GiB, over what Python needs

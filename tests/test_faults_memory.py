@@ -28,6 +28,8 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.mesh import rpc
 from qubot_fleet.mesh.session import MeshOptions, open_session
 
+pytestmark = pytest.mark.long  # tens of seconds: scheduled first (conftest.py)
+
 QUBOTS = ("q01", "q02", "q03", "q04")
 WARMUP, TASKS, WINDOW = 500, 2000, 50
 BOUND_MB = 4.0

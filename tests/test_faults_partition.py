@@ -38,7 +38,7 @@ from faults_harness import start_mainframe, start_qubot
 from qubot_fleet.contract import messages as m
 from qubot_fleet.ops.process import ProcessSpec
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.long]
 PORT = 7447  # a fresh namespace has no other listener
 
 

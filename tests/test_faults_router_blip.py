@@ -21,7 +21,7 @@ from faults_harness import completions, mainframe_sees, observe, start_mainframe
 from qubot_fleet.contract import messages as m
 from qubot_fleet.mesh.session import MeshOptions, open_session
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.long]
 
 QUBOTS = {"q01": "0,0", "q02": "12,12", "q03": "0,12"}
 GOALS = {"q01": (12, 12), "q02": (0, 0), "q03": (12, 0)}  # 24, 24 and 24 moves: several seconds at 5 Hz

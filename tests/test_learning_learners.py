@@ -14,6 +14,8 @@ from qubot_fleet.learning.learners import QRL, QRLGrover, QRLGroverAA, make_lear
 from qubot_fleet.learning.train import converged_episode, greedy_lengths, greedy_path, train, train_batch
 from qubot_fleet.world.grid import World, load_world, parse_map
 
+pytestmark = pytest.mark.long  # tens of seconds: scheduled first (conftest.py)
+
 # The second map, built here: a room whose only door is on its right-hand side, so a
 # learner must go around it; the shortest route from S to G is 8 moves.
 SECOND_MAP = """\

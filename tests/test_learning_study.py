@@ -20,6 +20,8 @@ from qubot_fleet.experiments.qrl_measures import ConfigSummary
 from qubot_fleet.experiments.qrl_study import best_cell
 from qubot_fleet.world.rewards import DEFAULT_REWARDS
 
+pytestmark = pytest.mark.long  # tens of seconds: scheduled first (conftest.py)
+
 SMALL = [
     "--preset", "quick", "--worlds", "two_routes", "--seeds", "3", "--episodes", "80", "--alphas", "0.5",
     "--slip", "0", "0.1", "--max-moves", "8000", "--window", "10", "--cooperative", "1,2",

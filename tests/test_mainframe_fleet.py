@@ -30,7 +30,7 @@ from qubot_fleet.dispatch.task_ids import number
 from qubot_fleet.mesh import rpc
 from qubot_fleet.mesh.matching import wait_matching
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.long]
 
 KEYS = Keys("default")
 QUBOTS = {"q01": "0,0", "q02": "12,12", "q03": "0,12"}

@@ -18,7 +18,7 @@ import pytest
 from qubot_fleet.bench.faultlab.netns import unavailable
 
 WHY = unavailable()
-pytestmark = pytest.mark.skipif(WHY is not None, reason=f"network namespaces: {WHY}")
+pytestmark = [pytest.mark.skipif(WHY is not None, reason=f"network namespaces: {WHY}"), pytest.mark.long]
 
 
 @pytest.mark.timeout(120)

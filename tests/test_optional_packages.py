@@ -17,6 +17,8 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 
+pytestmark = pytest.mark.long  # tens of seconds: scheduled first (conftest.py)
+
 BLOCKED = ("matplotlib", "cryptography", "rosbags")
 
 

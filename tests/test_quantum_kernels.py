@@ -11,6 +11,8 @@ from qubot_fleet.quantum import gates as G
 from qubot_fleet.quantum import kernels, state
 from qubot_fleet.quantum.state import StateVector
 
+pytestmark = pytest.mark.long  # tens of seconds: scheduled first (conftest.py)
+
 
 @pytest.fixture(params=[True, False], ids=["frame", "direct"])
 def frame(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> bool:

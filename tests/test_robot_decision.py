@@ -16,6 +16,8 @@ from qubot_fleet.robot.controller import Actuator, QuantumController
 from qubot_fleet.robot.decision import DecisionQCU, round_ops
 from qubot_fleet.robot.decision_model import predicted_differ_rate
 
+pytestmark = pytest.mark.long  # tens of seconds: scheduled first (conftest.py)
+
 
 def hand(n_qubits: int, marked: list[int], j: int) -> np.ndarray:
     """The paper's eqs. (9)-(12) by hand: start uniform; j times flip the marked signs

@@ -23,7 +23,7 @@ from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.keys import Keys
 from qubot_fleet.mesh import rpc
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.long]
 KEYS = Keys("default")
 QUBOTS = ("q01", "q02", "q03")
 

@@ -13,7 +13,7 @@ from mcap_intervals import conflicts
 
 from qubot_fleet.bench.traffic_fleet import run_fleet_traffic
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.long]
 
 
 def test_a_crowded_floor_with_a_kill_records_no_conflict(tmp_path) -> None:

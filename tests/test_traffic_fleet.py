@@ -24,7 +24,7 @@ from qubot_fleet.contract.keys import Keys
 from qubot_fleet.contract.traffic import TrafficTable
 from qubot_fleet.mesh import rpc
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.long]
 
 KEYS = Keys("default")
 MAP = ["--map", "two_routes"]
