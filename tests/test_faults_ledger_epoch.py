@@ -58,7 +58,7 @@ def test_a_fresh_ledger_never_meets_an_old_task_id(procs: Processes, router: Rou
     assert all(r.task_id.endswith(f"-{epoch}") for r in new)
     mf3 = start_mainframe(procs, tmp_path / "b.db", router.mesh_args, name="mainframe3")
     mf3.wait_for("mainframe ready", timeout=60)
-    more = submit(session, (6, 6), request_id="b-more")
+    more = submit(session, (7, 7), request_id="b-more")  # a free cell: a wall is refused at submit
     assert more.task_id == f"t0004-{epoch}"
     assert get(session, "t0001").task_id == new[0].task_id  # the short form names this ledger's task
     for sub in subs:

@@ -56,6 +56,8 @@ def test_quick_study_end_to_end(tmp_path, capsys, jobs) -> None:
     assert "QRL study" in out and "### two_routes" in out and "Verdicts" in out
     assert "episodes" in err  # progress
     doc = json.loads(js.read_text())
+    # what a bit-for-bit rerun must match besides the code: numpy and its arcsin kernel
+    assert doc["platform"]["numpy"] == np.__version__ and doc["platform"]["kernels"]["arcsin"]
     configs = doc["configurations"]
     assert len(configs) == 2 * 2  # 2 algorithms x 1 world x 2 slips x 1 alpha
     for c in configs:

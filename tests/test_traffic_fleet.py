@@ -43,6 +43,15 @@ def holder(session: object, qubot: str) -> object:
     return next((h for h in table(session).holders if h.qubot == qubot), None)
 
 
+def rebuilt(session: object, qubots: tuple[str, ...]) -> bool:
+    """The restarted mainframe's table holds these qubots (no reply yet: not yet)."""
+    try:
+        held = {h.qubot for h in table(session).holders}
+    except rpc.NoReply:
+        return False  # its queryable not yet known to the router, or still starting
+    return set(qubots) <= held
+
+
 def qubot(procs: Processes, qid: str, start: str, router: Router, tmp_path: object, seed: int) -> object:
     child = start_qubot(
         procs, qid, start, [*router.mesh_args, *MAP, "--position-file", f"{tmp_path}/{qid}.pos"], seed=seed

@@ -13,6 +13,7 @@ import json
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -117,6 +118,30 @@ def coop_summary(c: CoopOutcomes, resamples: int) -> dict:
     }
 
 
+def platform_info() -> dict[str, Any]:
+    """What a bit-for-bit rerun must match besides the code: numpy's version and the SIMD
+    kernel it dispatches for the trigonometry the Grover rules use. qrl-grover-aa on a
+    slippery floor is chaotic in the last bit: one ulp more in arcsin moves a cell's
+    converged count by several seeds (docs/learning.md), and numpy picks an AVX-512 arcsin
+    only on CPUs that have it."""
+    import platform
+
+    kernels: dict[str, str] = {}
+    try:
+        from numpy.lib.introspect import opt_func_info
+
+        for name, sigs in opt_func_info(func_name="^(arcsin|sin|cos)$", signature="float64.*").items():
+            kernels[name] = next(iter(sigs.values()))["current"]
+    except (ImportError, StopIteration, KeyError, TypeError):
+        pass
+    return {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "machine": platform.machine(),
+        "kernels": kernels,
+    }
+
+
 def summary_json(res: StudyResult, tests: list[TestResult], verdicts: Verdicts) -> dict:
     cfg = res.config
     best = {
@@ -135,6 +160,7 @@ def summary_json(res: StudyResult, tests: list[TestResult], verdicts: Verdicts) 
         "jobs": res.jobs,
         "load_before": list(res.load_before),
         "load_after": list(res.load_after),
+        "platform": platform_info(),
         "chosen_exploration": res.chosen,
         "tuning": [t.to_json() for t in res.tuning],
         "configurations": configs,

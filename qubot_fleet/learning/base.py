@@ -224,14 +224,28 @@ class ValueLearner(Learner):
         super().__init__(n_states, n_actions, seeds, alpha, gamma)
         self.V = np.zeros((self.n_seeds, self.n_states))
 
-    def _td_update(self, idx: np.ndarray, s: np.ndarray, r: np.ndarray, s2: np.ndarray, done: np.ndarray) -> np.ndarray:
-        """V(s) <- V(s) + alpha (r + gamma V(s') - V(s)); returns r + V(s') for the action rule."""
+    def _td(self, idx: np.ndarray, s: np.ndarray, r: np.ndarray, s2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """V(s) <- V(s) + alpha delta, delta = r + gamma V(s') - V(s) (before the update);
+        returns delta and r + V(s') (after it), what the two action rules read.
+
+        Both V reads are one flat take each: a rule that needs delta too (qrl-grover-aa)
+        does not gather V again."""
         # V(goal) stays 0: episodes end on entering the goal, so it is never updated
         # (train refuses start == goal), and V[s2] needs no terminal mask.
-        v = self.V[idx, s]
-        self.V[idx, s] = v + self.alpha[idx] * (r + self.gamma * self.V[idx, s2] - v)
-        # The pseudocode updates V(s) first, so a blocked move (s' = s) sees the new V.
-        return r + self.V[idx, s2]
+        flat = self.V.reshape(-1)  # a view: V is C-contiguous (made here, never replaced)
+        base = idx * self.n_states
+        fs, fs2 = base + s, base + s2
+        v, v2 = flat.take(fs), flat.take(fs2)
+        delta = r + self.gamma * v2 - v
+        new = v + self.alpha[idx] * delta
+        flat[fs] = new
+        # The pseudocode updates V(s) first, so a blocked move (s' = s) sees the new V;
+        # each row is one seed, so no other row's write can touch V(s') of this one.
+        return delta, r + np.where(s2 == s, new, v2)
+
+    def _td_update(self, idx: np.ndarray, s: np.ndarray, r: np.ndarray, s2: np.ndarray, done: np.ndarray) -> np.ndarray:
+        """The TD(0) step; returns r + V(s') for the action rule."""
+        return self._td(idx, s, r, s2)[1]
 
     def values(self) -> np.ndarray:
         return self.V.copy()

@@ -152,8 +152,7 @@ class QRLGroverAA(QRLGrover):
         return np.where(phi > 1e-12, np.clip(cap, 0, 1 << 20), 0).astype(np.int64)
 
     def update(self, idx, s, a, r, s2, done) -> None:
-        delta = r + self.gamma * self.V[idx, s2] - self.V[idx, s]
-        self._td_update(idx, s, r, s2, done)
+        delta, _ = self._td(idx, s, r, s2)
         kd = self.k[idx] * delta
         moving = np.nonzero(np.abs(kd) >= 1.0)[0]  # L = int(k |delta|) >= 1: most steps have none
         if moving.size == 0:
