@@ -34,7 +34,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 from dataclasses import replace
 
-from qubot_fleet.traffic.groups import MAX_STATIC, occupied_near, waiting_group
+from qubot_fleet.traffic.groups import MAX_STATIC, occupied_near, waiting_group, with_queues
 from qubot_fleet.traffic.holders import Directive, Group, Holder, HolderView, Wait, status_of
 from qubot_fleet.traffic.joint import refusal
 from qubot_fleet.traffic.protocol import (
@@ -263,6 +263,10 @@ class TrafficSchedule:
         if found is None:
             return None
         members, deadlocked = found
+        if deadlocked:
+            members = with_queues(members, self._holders, self.world, self._owner, self._reserved)
+        if h not in members:
+            return None  # h waits behind a cycle that can move without it
         members = members[:MAX_GROUP]
         waiting = [m.qubot for m in members if m.wait is not None]
         if not waiting or min(waiting) != h.qubot:

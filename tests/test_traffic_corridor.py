@@ -1,10 +1,10 @@
-"""A survey keeps the traffic rules navigate keeps: it obeys a directive, so two surveys
-that meet head-on in a one-cell corridor get past each other.
+"""Head-on in a one-cell corridor: the traffic rules must get both sides past.
 
-The floor is the demo's (rooms_with_corridor) and so are the tasks: two surveys of column
-12, a one-cell corridor with pockets at rows 0, 4, 8 and 12, walked in the same order from
-opposite ends. One qubot must step aside into a pocket on the schedule's directive; a
-survey that ignored directives waited there until its patience ran out.
+The floor is the demo's (rooms_with_corridor): column 12 is a one-cell corridor with
+pockets at rows 0, 4, 8 and 12. Two surveys of the column from opposite ends (the demo's
+tasks) pass because a survey obeys directives as navigate does; two queues of navigating
+qubots pass because a deadlock with no legal joint move of its own takes in the qubots
+queued behind it, and a queue backs up into a pocket.
 """
 
 from __future__ import annotations
@@ -53,3 +53,24 @@ def test_a_listed_cell_a_stopped_qubot_stands_on_is_skipped_not_waited_for() -> 
     assert ev.event == "completed", ev
     assert ev.result is not None and ev.result["skipped"] == [[6, 12]]
     assert len(ev.result["readings"]) == 6
+
+
+def test_two_queues_meeting_head_on_in_a_corridor_back_up_and_all_arrive() -> None:
+    """A and B meet head-on in column 12 between its pockets, each with a qubot queued
+    behind it: the cycle {A, B} has no legal joint move of its own, so the group takes in
+    the queues, and a queue backs up into a pocket. Without that, A and B waited until
+    their patience ran out."""
+    world = load_world("rooms_with_corridor")
+    starts = [(5, 12), (6, 12), (4, 12), (7, 12)]
+    goals = [(11, 12), (1, 12), (12, 12), (0, 12)]
+    floor = Crowd(world, starts, seed=3, solver_for=joint_solver, decision_budget=6)
+    for i, goal in enumerate(goals):
+        assert floor.assign(i, f"n{i}", goal, wait_s=30.0)
+    for _ in range(1200):
+        floor.tick()
+        if len(floor.finals()) == len(goals):
+            break
+    finals = floor.finals()
+    assert floor.violations == []
+    assert {t: ev.event for t, ev in finals.items()} == {f"n{i}": "completed" for i in range(4)}, finals
+    assert floor.schedule.counts["deadlocks"] > 0 and floor.schedule.counts["directives"] > 0
