@@ -25,7 +25,10 @@ from qubot_fleet.world.grid import Cell, World
 if TYPE_CHECKING:
     from qubot_fleet.robot.mqcu import Qubot
 
-__all__ = ["Patience", "TrafficClient", "TrafficView", "distances_avoiding", "joint_solver"]
+__all__ = ["Detours", "Patience", "TrafficClient", "TrafficView", "distances_avoiding", "joint_solver"]
+
+REROUTE_S = 2.0  # waiting this long on a qubot that is not moving: route around its cell ...
+DETOUR_S = 10.0  # ... for this long (a detour that forgets its wall halfway turns back into it)
 
 Send = Callable[[Ask], Answer | None]
 Solver = Callable[[Problem], Proposal | None]
@@ -182,6 +185,36 @@ class Patience:
         """One more tick without progress; True once the bound is reached."""
         self.stalled += 1
         return self.stalled >= self.limit
+
+
+class Detours:
+    """The cells a moving task routes around: those of stopped qubots (the schedule names
+    them), and for DETOUR_S the cell of a qubot that has not moved for REROUTE_S while this
+    one waited for it. One per task; `walls` is asked once a tick."""
+
+    def __init__(self, tick_hz: float) -> None:
+        self._reroute_ticks = max(1, round(REROUTE_S * tick_hz))
+        self._detour_ticks = round(DETOUR_S * tick_hz)
+        self._ticks = 0
+        self._until: dict[Cell, int] = {}  # parked qubots' cells routed around, until this tick
+
+    def walls(self, traffic: TrafficClient, waited_ticks: int) -> frozenset[Cell]:
+        """This tick's walls; `waited_ticks`: ticks in a row the schedule refused a step."""
+        self._ticks += 1
+        last = traffic.last
+        if (
+            last is not None
+            and last.blocked is not None
+            and last.blocker in ("idle", "busy")
+            and waited_ticks >= self._reroute_ticks
+        ):
+            self._until[last.blocked] = self._ticks + self._detour_ticks
+        self._until = {c: until for c, until in self._until.items() if until > self._ticks}
+        return frozenset(traffic.static) | frozenset(self._until)
+
+    @property
+    def reroute_ticks(self) -> int:
+        return self._reroute_ticks
 
 
 def distances_avoiding(world: World, goal: Cell, walls: Collection[Cell]) -> np.ndarray:

@@ -23,7 +23,7 @@ import numpy as np
 from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.tasks.base import Decline, Estimate, Executor, Step, TaskContext
 from qubot_fleet.robot.tasks.common import check_reachable
-from qubot_fleet.robot.traffic import Patience, distances_avoiding
+from qubot_fleet.robot.traffic import Detours, Patience, distances_avoiding
 from qubot_fleet.robot.waypoints import WaypointPlanner
 from qubot_fleet.tasks.params import NavigateParams
 from qubot_fleet.tasks.results import NavigateResult
@@ -32,8 +32,6 @@ from qubot_fleet.world.grid import ACTIONS, Cell, action_between
 __all__ = ["Navigate"]
 
 PROGRESS_EVERY = 5  # cells between progress events
-REROUTE_S = 2.0  # waiting this long on a qubot that is not moving: route around its cell ...
-DETOUR_S = 10.0  # ... for this long (a detour that forgets its wall halfway turns back into it)
 
 
 class Navigate(Executor[NavigateParams]):
@@ -55,11 +53,9 @@ class Navigate(Executor[NavigateParams]):
         self._route: list[Cell] = []  # cells still to walk to the chosen waypoint
         self.classical = 0  # what a classical scan of the same decisions costs
         self.patience = Patience(round(params.patience * ctx.tick_hz))
-        self._reroute_ticks = max(1, round(REROUTE_S * ctx.tick_hz))
         self._map_costs = self.cost_to_go
         self._walls: frozenset[Cell] = frozenset()
-        self._detours: dict[Cell, int] = {}  # parked qubots' cells routed around, until this tick
-        self._ticks = 0
+        self._detours = Detours(ctx.tick_hz)
         self.directed = 0  # steps taken on the traffic schedule's directive
         self._held: Cell | None = None  # the cell a refused step wanted
         self.waits = 0  # ticks the schedule refused a step
@@ -137,9 +133,9 @@ class Navigate(Executor[NavigateParams]):
             self.directed += int(moved)
         elif self._planner is not None:
             wanted, moved = True, self._waypoint_step()
-        elif self._held is not None and self._run % self._reroute_ticks:
+        elif self._held is not None and self._run % self._detours.reroute_ticks:
             # waiting for a cell: ask for it again rather than decide again (the costs are
-            # unchanged, so is their minimum); a fresh decision every REROUTE_S
+            # unchanged, so is their minimum); a fresh decision every traffic.REROUTE_S
             wanted, moved = True, robot.enter(self._held, self._goal)
         else:
             move, decision = robot.plan_step(robot.action_costs(self.cost_to_go), goal=self._goal)
@@ -184,17 +180,7 @@ class Navigate(Executor[NavigateParams]):
         traffic = self.ctx.robot.traffic
         if traffic is None:
             return
-        self._ticks += 1
-        last = traffic.last
-        if (
-            last is not None
-            and last.blocked is not None
-            and last.blocker in ("idle", "busy")
-            and self._run >= self._reroute_ticks
-        ):
-            self._detours[last.blocked] = self._ticks + round(DETOUR_S * self.ctx.tick_hz)
-        self._detours = {c: until for c, until in self._detours.items() if until > self._ticks}
-        walls = set(traffic.static) | set(self._detours)
+        walls = set(self._detours.walls(traffic, self._run))
         walls.discard(self._goal)
         frozen = frozenset(walls)
         if frozen == self._walls:

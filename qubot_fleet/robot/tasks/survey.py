@@ -16,7 +16,7 @@ cannot be reached are skipped and listed in the result.
 
 With a traffic schedule the survey keeps the rules navigate keeps: a directive (a step out
 of another's way, or this qubot's part of a joint move) is obeyed first, a parked qubot's
-cell is routed around after REROUTE_S, and a listed cell held by a stopped qubot is
+cell is routed around after a while (robot.traffic.Detours), and a listed cell held by a stopped qubot is
 skipped. Only coming closer to the next listed cell than ever counts as progress, so
 being pushed back and forth cannot wait forever.
 """
@@ -32,7 +32,7 @@ from qubot_fleet.robot.mqcu import Qubot
 from qubot_fleet.robot.sensors import SensorSample
 from qubot_fleet.robot.tasks.base import Decline, Estimate, Executor, Step, TaskContext
 from qubot_fleet.robot.tasks.common import route_length
-from qubot_fleet.robot.traffic import Patience, distances_avoiding
+from qubot_fleet.robot.traffic import Detours, Patience, distances_avoiding
 from qubot_fleet.tasks.params import SurveyParams
 from qubot_fleet.tasks.results import SurveyResult
 from qubot_fleet.world.grid import Cell
@@ -40,8 +40,6 @@ from qubot_fleet.world.grid import Cell
 __all__ = ["Survey"]
 
 WAIT_S = 30.0  # seconds a survey goes without coming closer to its next cell before it fails
-REROUTE_S = 2.0  # waiting this long on a qubot that is not moving: route around its cell ...
-DETOUR_S = 10.0  # ... for this long
 PROGRESS_EVERY = 10  # readings between progress events
 # The qubot's pace, not the task's (so not a survey parameter): 1 m cells at 0.5 m/s
 # (assumed; a slow patrol robot).  It sets the time between readings, hence the drift.
@@ -73,9 +71,7 @@ class Survey(Executor[SurveyParams]):
         self._dist: dict[tuple[Cell, frozenset[Cell]], np.ndarray] = {}
         self._best: tuple[Cell, float] | None = None  # (next cell, the closest it has been)
         self._run = 0  # refused ticks in a row
-        self._ticks = 0
-        self._reroute_ticks = max(1, round(REROUTE_S * ctx.tick_hz))
-        self._detours: dict[Cell, int] = {}  # parked qubots' cells routed around, until this tick
+        self._detours = Detours(ctx.tick_hz)
         self._next_progress = PROGRESS_EVERY
 
     @classmethod
@@ -213,17 +209,7 @@ class Survey(Executor[SurveyParams]):
         traffic = robot.traffic
         walls: frozenset[Cell] = frozenset()
         if traffic is not None:
-            self._ticks += 1
-            last = traffic.last
-            if (
-                last is not None
-                and last.blocked is not None
-                and last.blocker in ("idle", "busy")
-                and self._run >= self._reroute_ticks
-            ):
-                self._detours[last.blocked] = self._ticks + round(DETOUR_S * self.ctx.tick_hz)
-            self._detours = {c: t for c, t in self._detours.items() if t > self._ticks}
-            walls = frozenset(set(traffic.static) | set(self._detours)) - {target}
+            walls = self._detours.walls(traffic, self._run) - {target}
         key = (target, walls)
         if key not in self._dist:
             if len(self._dist) > 64:
