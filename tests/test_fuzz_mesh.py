@@ -211,7 +211,9 @@ def send(live: Live, case: tuple[str, str, bytes, str]) -> None:
 
     kind, key, payload, who = case
     if kind == "put":
-        live.session.put(key, payload)
+        # BLOCK, not zenoh's default DROP: a burst of puts on a loaded machine may otherwise be
+        # dropped in a full queue, and what is tested is the count of what arrives, not delivery
+        live.session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
         live.expected[who] += 1
         live.sent += 1
         return
