@@ -112,13 +112,25 @@ def start_mainframe(
     return procs.start(*args, name=name, prefix=prefix)
 
 
+def submit_request(session: Any, req: m.TaskRequest, timeout: float = 5, tries: int = 3) -> m.TaskRecord:
+    """Submit `req`, again on no reply, as the CLI does: a request id names one task, so a
+    repeated submit gets the same task back (a reply lost on a loaded machine costs nothing)."""
+    for attempt in range(tries):
+        try:
+            return rpc.call(session, KEYS.mainframe_submit, m.TaskRecord, req, timeout=timeout)
+        except rpc.NoReply:
+            if attempt == tries - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
 def submit(
     session: Any, goal: tuple[int, int], qubot: str | None = None, request_id: str | None = None, timeout: float = 5
 ) -> m.TaskRecord:
     req = m.TaskRequest(
         request_id=request_id or uuid.uuid4().hex, kind="navigate", params={"goal": list(goal)}, priority=5, qubot=qubot
     )
-    return rpc.call(session, KEYS.mainframe_submit, m.TaskRecord, req, timeout=timeout)
+    return submit_request(session, req, timeout)
 
 
 def get(session: Any, task_id: str, timeout: float = 5) -> m.TaskRecord:

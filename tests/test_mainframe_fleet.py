@@ -23,6 +23,7 @@ from typing import Any
 
 import pytest
 from conftest import ROOT, Processes, Router, Supervised, start_router, wait_until
+from faults_harness import submit_request
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.keys import Keys
@@ -97,7 +98,7 @@ class Fleet:
             priority=priority,
             qubot=qubot,
         )
-        return rpc.call(self.session, KEYS.mainframe_submit, m.TaskRecord, req, timeout=5)
+        return submit_request(self.session, req)
 
     def get(self, task_id: str) -> m.TaskRecord:
         return rpc.call(self.session, KEYS.mainframe_task(task_id), m.TaskRecord, timeout=5)

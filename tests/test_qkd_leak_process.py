@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from faults_harness import submit_request
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.keys import Keys
@@ -118,7 +119,7 @@ def test_no_key_nor_digest_in_the_recording_or_the_logs(procs, router, session, 
     seen: list[tuple[bytes, int]] = []  # every key the two qubots held, with its length in bits
     for _ in range(2):  # the second run renews the key under the first
         req = m.TaskRequest(request_id=uuid.uuid4().hex, kind="qkd", params={"peer": "q02", "bits": 16384}, qubot="q01")
-        rec = rpc.call(session, KEYS.mainframe_submit, m.TaskRecord, req, timeout=5)
+        rec = submit_request(session, req)
         done = wait_task(session, rec.task_id)
         assert done.state == "completed", (done.error, qubots["q01"].output()[-3000:])
         assert done.result is not None and not done.result["aborted"], done.result

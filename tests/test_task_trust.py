@@ -18,6 +18,7 @@ from typing import Any
 
 import pytest
 from conftest import ROOT, Processes, Router, start_router
+from faults_harness import submit_request
 
 from qubot_fleet.contract import messages as m
 from qubot_fleet.contract.keys import Keys
@@ -46,7 +47,7 @@ class Fleet:
 
     def submit(self, kind: str, params: dict[str, Any], qubot: str | None = None) -> Any:
         req = m.TaskRequest(request_id=uuid.uuid4().hex, kind=kind, params=params, qubot=qubot)
-        return rpc.call(self.session, KEYS.mainframe_submit, m.TaskRecord, req, timeout=5)
+        return submit_request(self.session, req)
 
     def get(self, task_id: str) -> m.TaskRecord:
         return rpc.call(self.session, KEYS.mainframe_task(task_id), m.TaskRecord, timeout=5)
@@ -150,7 +151,7 @@ def test_3_an_off_map_goal_is_refused_within_one_round_trip(fleet: Fleet) -> Non
     req = m.TaskRequest(request_id=uuid.uuid4().hex, kind="navigate", params={"goal": [20, 20]})
     t0 = time.monotonic()
     with pytest.raises(rpc.RequestError) as err:
-        rpc.call(fleet.session, KEYS.mainframe_submit, m.TaskRecord, req, timeout=5)
+        submit_request(fleet.session, req)
     assert time.monotonic() - t0 < 1.0 and err.value.error == "cannot-run"
 
 

@@ -16,7 +16,7 @@ import sys
 
 import pytest
 from conftest import Processes, Router, run_cli, wait_until
-from faults_harness import get, start_mainframe, start_qubot, submit, wait_task
+from faults_harness import get, start_mainframe, start_qubot, submit, submit_request, wait_task
 from mcap_intervals import conflicts
 
 from qubot_fleet.contract import messages as m
@@ -86,7 +86,7 @@ def test_a_crowded_corridor_keeps_the_rules_through_a_kill_a_clear_and_a_restart
     req = m.TaskRequest(
         request_id="onto-dead", kind="navigate", params={"goal": list(dead_cell), "patience": 2.0}, qubot="q04"
     )
-    t = rpc.call(session, KEYS.mainframe_submit, m.TaskRecord, req, timeout=5)
+    t = submit_request(session, req)
     failed = wait_task(session, t.task_id, lambda r: r.state in m.FINAL_STATES, 60, "blocked goal final")
     assert failed.state == "failed" and "q03 (gone)" in (failed.error or ""), failed.error
 
