@@ -8,7 +8,6 @@ test did.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -24,13 +23,6 @@ __all__ = ["ROOT", "CliRun", "Processes", "Router", "Supervised", "free_port", "
 
 ROOT = Path(__file__).resolve().parent.parent
 T = TypeVar("T")
-
-
-def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
-    """`-n auto`: one worker more than there are cores. Most multi-process tests spend their
-    time waiting on fleets that tick at 10-50 Hz (the suite used 139 % of two cores with
-    two workers, 182 % with three), so one more worker keeps the cores busy."""
-    return (os.cpu_count() or 1) + 1
 
 
 @pytest.hookimpl(trylast=True)
