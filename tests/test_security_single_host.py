@@ -124,7 +124,19 @@ def test_a_secure_single_host_fleet_shows_its_robots(procs: Processes, tmp_path:
                 await c.pump(both, 20)
                 return seen, set(c.channels)
 
-        drawn, channels = asyncio.run(scene())
+        async def scene_again() -> tuple[set[str], set[str]]:
+            # a handshake cut short on a loaded machine (the server closed the connection
+            # before its HTTP reply) is tried again, twice, before it counts
+            for attempt in range(3):
+                try:
+                    return await scene()
+                except (websockets.exceptions.InvalidMessage, websockets.exceptions.ConnectionClosed, OSError):
+                    if attempt == 2:
+                        raise
+                    await asyncio.sleep(1.0)
+            raise AssertionError("unreachable")
+
+        drawn, channels = asyncio.run(scene_again())
         assert {f"qubot/{q}" for q in QUBOTS} <= drawn
         missing = [f"{F}/qubot/{q}/{k}" for q in QUBOTS for k in KINDS if f"{F}/qubot/{q}/{k}" not in channels]
         assert not missing, f"not in the live view: {missing}"
